@@ -1,0 +1,74 @@
+"""Projection models, pure numpy.
+
+OpenCV axes throughout: X right, Y down, Z forward (away from the camera); pixels with the
+origin at the top-left, x right, y down.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .model import Camera
+
+
+def project_orthographic(
+    xyz_rel: np.ndarray, root_uv: np.ndarray, scale: float | np.ndarray
+) -> np.ndarray:
+    """u = u_root + s X, v = v_root + s Y (Z is lost).
+
+    ``xyz_rel``: (F, M, 3) m root-relative; ``root_uv``: (F, 2) px; ``scale``: px/m, a scalar
+    or (F,). Returns (F, M, 2) px.
+    """
+    s = np.asarray(scale, dtype=float)
+    if s.ndim == 1:
+        s = s[:, None, None]
+    return root_uv[:, None, :] + s * xyz_rel[..., :2]
+
+
+def project_pinhole(xyz_cam: np.ndarray, camera: Camera) -> np.ndarray:
+    """u = fx X/Z + cx, v = fy Y/Z + cy for points in camera coordinates.
+
+    ``xyz_cam``: (..., 3) m with Z > 0. Returns (..., 2) px, NaN where Z <= 0.
+    """
+    z = xyz_cam[..., 2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        u = camera.fx * xyz_cam[..., 0] / z + camera.cx
+        v = camera.fy * xyz_cam[..., 1] / z + camera.cy
+    out = np.stack([u, v], axis=-1)
+    out[z <= 0] = np.nan
+    return out
+
+
+def backproject_pinhole(
+    uv: np.ndarray, depth: np.ndarray, camera: Camera
+) -> np.ndarray:
+    """The camera-frame point at ``depth`` (m) along each pixel's ray.
+
+    ``uv``: (..., 2) px; ``depth``: broadcastable to uv[..., 0]. Returns (..., 3) m.
+    """
+    z = np.broadcast_to(np.asarray(depth, dtype=float), uv.shape[:-1])
+    x = (uv[..., 0] - camera.cx) / camera.fx * z
+    y = (uv[..., 1] - camera.cy) / camera.fy * z
+    return np.stack([x, y, z], axis=-1)
+
+
+def undistort_points(uv: np.ndarray, camera: Camera) -> np.ndarray:
+    """Remove lens distortion with OpenCV, keeping pixel units (P = K).
+
+    ``uv``: (..., 2) px, NaN allowed (kept NaN). A camera without distortion returns ``uv``.
+    """
+    if camera.model != "pinhole" or not any(camera.distortion):
+        return uv
+    import cv2
+
+    flat = uv.reshape(-1, 2)
+    ok = np.isfinite(flat).all(axis=1)
+    out = np.full_like(flat, np.nan, dtype=float)
+    if ok.any():
+        K = camera.matrix
+        dist = np.asarray(camera.distortion, dtype=float)
+        pts = cv2.undistortPoints(
+            flat[ok].reshape(-1, 1, 2).astype(np.float64), K, dist, P=K
+        )
+        out[ok] = pts.reshape(-1, 2)
+    return out.reshape(uv.shape)

@@ -1,0 +1,287 @@
+"""Skeleton and camera TOML -> :class:`posefit.model.Config`, with errors naming the key."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from pathlib import Path
+from typing import Any, TypeVar
+
+from .errors import ConfigError
+from .model import Camera, Config, Hint, ScaleSpec, Segment
+from .skeleton import make_skeleton
+
+# Tables kept verbatim for the stage that owns them (each validates its own keys).
+OPTION_TABLES = ("naive", "fit", "limits", "track")
+_TOP_KEYS = {"root", "segments", "camera", "scale", "hints", *OPTION_TABLES}
+_CAMERA_KEYS = {"model", "scale", "fx", "fy", "cx", "cy", "root_depth", "distortion"}
+_SCALE_KEYS = {"source", "segment", "frame", "points", "distance"}
+_SCALE_SOURCES = (
+    "min_feasible",
+    "given",
+    "segment_in_plane",
+    "widest_segment",
+    "reference_distance",
+)
+
+
+def load_config(path: str | Path) -> Config:
+    """Read and validate a skeleton/camera TOML file (format: INTERFACE.md)."""
+    path = Path(path)
+    try:
+        raw = path.read_bytes()
+    except FileNotFoundError:
+        raise ConfigError("no such file", path=path) from None
+    except OSError as exc:
+        raise ConfigError(f"cannot read: {exc.strerror}", path=path) from None
+    try:
+        data = tomllib.loads(raw.decode("utf-8"))
+    except UnicodeDecodeError:
+        raise ConfigError("not a text file (TOML must be UTF-8)", path=path) from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"not valid TOML: {exc}", path=path) from None
+    return parse_config(data, source=str(path))
+
+
+def parse_config(data: dict[str, Any], *, source: str | None = None) -> Config:
+    """Validate a parsed TOML document; ``source`` names the file in messages."""
+
+    def fail(where: str, message: str) -> ConfigError:
+        return ConfigError(message, path=source, where=where)
+
+    unknown = sorted(set(data) - _TOP_KEYS)
+    if unknown:
+        raise fail(
+            unknown[0], f"unknown key; expected one of {', '.join(sorted(_TOP_KEYS))}"
+        )
+    root = data.get("root")
+    if not isinstance(root, str) or not root:
+        raise fail("root", "missing or not a marker name (the point held fixed)")
+    segments_raw = data.get("segments", [])
+    if not isinstance(segments_raw, list):
+        raise fail("segments", "must be an array of tables ([[segments]])")
+    segments = []
+    for k, seg in enumerate(segments_raw):
+        where = f"segments[{k + 1}]"
+        if not isinstance(seg, dict):
+            raise fail(where, "must be a table with parent, child, length")
+        extra = sorted(set(seg) - {"parent", "child", "length", "naive_sign"})
+        if extra:
+            raise fail(
+                f"{where}.{extra[0]}", "unknown key; expected parent, child, length"
+            )
+        for key in ("parent", "child"):
+            if not isinstance(seg.get(key), str) or not seg[key]:
+                raise fail(f"{where}.{key}", "missing or not a marker name")
+        length = _number(seg.get("length"), f"{where}.length", fail)
+        segments.append(Segment(seg["parent"], seg["child"], length))
+    skeleton = make_skeleton(root, segments, source=source)
+    camera = _camera(data.get("camera", {}), fail)
+    scale = _scale(data.get("scale"), camera, skeleton.markers, fail)
+    hints = _hints(data.get("hints", []), skeleton.markers, root, fail)
+    options = {name: data[name] for name in OPTION_TABLES if name in data}
+    signs = {
+        seg["child"]: seg["naive_sign"]
+        for seg in segments_raw
+        if isinstance(seg, dict) and "naive_sign" in seg
+    }
+    for k, seg in enumerate(segments_raw):
+        if "naive_sign" in seg and seg["naive_sign"] not in ("toward", "away"):
+            raise fail(f"segments[{k + 1}].naive_sign", 'must be "toward" or "away"')
+    if signs:
+        options.setdefault("naive", {})
+        options["naive"] = {**options["naive"], "signs": signs}
+    return Config(skeleton, camera, scale, hints, options, source)
+
+
+def _number(value: Any, where: str, fail, *, positive: bool = True) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise fail(where, f"must be a number, got {value!r}")
+    value = float(value)
+    if not math.isfinite(value) or (positive and value <= 0):
+        raise fail(where, f"must be a positive number, got {value!r}")
+    return value
+
+
+def _camera(table: Any, fail) -> Camera:
+    if not isinstance(table, dict):
+        raise fail("camera", "must be a table")
+    unknown = sorted(set(table) - _CAMERA_KEYS)
+    if unknown:
+        raise fail(
+            f"camera.{unknown[0]}",
+            f"unknown key; expected {', '.join(sorted(_CAMERA_KEYS))}",
+        )
+    model = table.get("model", "orthographic")
+    if model not in ("orthographic", "pinhole"):
+        raise fail(
+            "camera.model",
+            f'unknown camera model {model!r}: use "orthographic" or "pinhole"',
+        )
+    values: dict[str, Any] = {"model": model}
+    for key in ("scale", "fx", "fy", "root_depth"):
+        if key in table:
+            values[key] = _number(table[key], f"camera.{key}", fail)
+    for key in ("cx", "cy"):
+        if key in table:
+            values[key] = _number(table[key], f"camera.{key}", fail, positive=False)
+    if model == "pinhole":
+        missing = [k for k in ("fx", "fy", "cx", "cy") if k not in values]
+        if missing:
+            raise fail(
+                "camera",
+                f"a pinhole camera needs fx, fy, cx, cy (pixels); missing {', '.join(missing)}",
+            )
+        if "scale" in values:
+            raise fail(
+                "camera.scale", "a pinhole camera has no scale: give root_depth instead"
+            )
+    elif "root_depth" in values and "scale" not in values:
+        raise fail(
+            "camera.root_depth", "an orthographic camera has no root depth: give scale"
+        )
+    if "distortion" in table:
+        dist = table["distortion"]
+        if not isinstance(dist, list) or len(dist) not in (4, 5, 8, 12, 14):
+            raise fail(
+                "camera.distortion",
+                "must be OpenCV's coefficients: 4, 5, 8, 12 or 14 numbers",
+            )
+        values["distortion"] = tuple(
+            _number(d, f"camera.distortion[{i}]", fail, positive=False)
+            for i, d in enumerate(dist)
+        )
+    return Camera(**values)
+
+
+def _scale(table: Any, camera: Camera, markers: tuple[str, ...], fail) -> ScaleSpec:
+    given = camera.scale is not None or camera.root_depth is not None
+    if table is None:
+        return ScaleSpec("given" if given else "min_feasible")
+    if not isinstance(table, dict):
+        raise fail("scale", "must be a table")
+    unknown = sorted(set(table) - _SCALE_KEYS)
+    if unknown:
+        raise fail(
+            f"scale.{unknown[0]}",
+            f"unknown key; expected {', '.join(sorted(_SCALE_KEYS))}",
+        )
+    source = table.get("source", "given" if given else "min_feasible")
+    if source not in _SCALE_SOURCES:
+        raise fail(
+            "scale.source",
+            f"unknown source {source!r}; expected one of {', '.join(_SCALE_SOURCES)}",
+        )
+    if source == "given" and not given:
+        key = "root_depth" if camera.model == "pinhole" else "scale"
+        raise fail("scale.source", f'"given" needs [camera] {key}')
+    segment = frame = points = distance = None
+    if source in ("segment_in_plane", "widest_segment"):
+        seg = table.get("segment")
+        if (
+            not isinstance(seg, list)
+            or len(seg) != 2
+            or not all(isinstance(m, str) for m in seg)
+        ):
+            raise fail(
+                "scale.segment",
+                'must name two markers, e.g. ["right_shoulder", "left_shoulder"]',
+            )
+        for m in seg:
+            if m not in markers:
+                raise fail("scale.segment", f"marker {m!r} is not in the skeleton")
+        segment = (seg[0], seg[1])
+    if source == "segment_in_plane":
+        f = table.get("frame", 0)
+        if isinstance(f, bool) or not isinstance(f, int) or f < 0:
+            raise fail(
+                "scale.frame", f"must be a frame number (integer >= 0), got {f!r}"
+            )
+        frame = f
+    if source == "reference_distance":
+        pts = table.get("points")
+        ok = (
+            isinstance(pts, list)
+            and len(pts) == 2
+            and all(isinstance(p, list) and len(p) == 2 for p in pts)
+        )
+        if not ok:
+            raise fail(
+                "scale.points",
+                "must be two image points [[x1, y1], [x2, y2]] in pixels",
+            )
+        p = [
+            [_number(c, f"scale.points[{i}]", fail, positive=False) for c in pt]
+            for i, pt in enumerate(pts)
+        ]
+        if p[0] == p[1]:
+            raise fail("scale.points", "the two points coincide")
+        points = ((p[0][0], p[0][1]), (p[1][0], p[1][1]))
+        distance = _number(table.get("distance"), "scale.distance", fail)
+    return ScaleSpec(source, segment, frame, points, distance)
+
+
+def _hints(items: Any, markers: tuple[str, ...], root: str, fail) -> tuple[Hint, ...]:
+    if not isinstance(items, list):
+        raise fail("hints", "must be an array of tables ([[hints]])")
+    hints = []
+    for k, h in enumerate(items):
+        where = f"hints[{k + 1}]"
+        if not isinstance(h, dict):
+            raise fail(where, "must be a table with frame, child, depth")
+        unknown = sorted(set(h) - {"frame", "child", "depth"})
+        if unknown:
+            raise fail(
+                f"{where}.{unknown[0]}", "unknown key; expected frame, child, depth"
+            )
+        f = h.get("frame")
+        if isinstance(f, bool) or not isinstance(f, int) or f < 0:
+            raise fail(
+                f"{where}.frame", f"must be a frame number (integer >= 0), got {f!r}"
+            )
+        child = h.get("child")
+        if child not in markers or child == root:
+            raise fail(f"{where}.child", f"{child!r} is not the child of any segment")
+        if h.get("depth") not in ("toward", "away"):
+            raise fail(f"{where}.depth", 'must be "toward" or "away"')
+        hints.append(Hint(f, child, h["depth"]))
+    return tuple(hints)
+
+
+T = TypeVar("T")
+
+
+def parse_options(
+    cls: type[T], table: Any, *, name: str, source: str | None = None
+) -> T:
+    """Build the options dataclass ``cls`` from a config table ``[name]``.
+
+    Unknown keys and values of the wrong type are a :class:`ConfigError` naming ``name.key``.
+    """
+    if table is None:
+        return cls()
+    if not isinstance(table, dict):
+        raise ConfigError("must be a table", path=source, where=name)
+    fields = {f.name: f for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
+    values = {}
+    for key, value in table.items():
+        if key not in fields:
+            raise ConfigError(
+                f"unknown key; expected one of {', '.join(sorted(fields))}",
+                path=source,
+                where=f"{name}.{key}",
+            )
+        default = getattr(cls(), key)
+        if (
+            isinstance(default, bool) != isinstance(value, bool)
+            or (isinstance(default, int | float) and not isinstance(value, int | float))
+            or (isinstance(default, str) and not isinstance(value, str))
+        ):
+            raise ConfigError(
+                f"expected a value like {default!r}, got {value!r}",
+                path=source,
+                where=f"{name}.{key}",
+            )
+        values[key] = float(value) if isinstance(default, float) else value
+    return cls(**values)

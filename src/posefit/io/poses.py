@@ -1,0 +1,79 @@
+"""The 3D result CSV (INTERFACE.md): frame,marker,X,Y,Z metres, empty where unknown."""
+
+from __future__ import annotations
+
+import csv
+import math
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError
+from ..model import Poses
+from .atomic import atomic_text
+from .tracks import _float, _frame, _read_rows
+
+
+def write_poses(path: str | Path, poses: Poses) -> None:
+    """Write ``poses`` atomically; NaN becomes an empty cell, extra columns follow Z."""
+    extras = list(poses.extra)
+    with atomic_text(path) as fh:
+        w = csv.writer(fh, lineterminator="\n")
+        w.writerow(["frame", "marker", "X", "Y", "Z", *extras])
+        for i, f in enumerate(poses.frames):
+            for m, name in enumerate(poses.markers):
+                cells = [_cell(v) for v in poses.xyz[i, m]]
+                cells += [_cell(poses.extra[e][i, m]) for e in extras]
+                w.writerow([int(f), name, *cells])
+
+
+def _cell(value: float) -> str:
+    return "" if not math.isfinite(value) else f"{value:.7f}"
+
+
+def read_poses(path: str | Path) -> Poses:
+    """Read a 3D result file (e.g. ground truth for ``posefit compare --truth``)."""
+    path = Path(path)
+    rows = _read_rows(path)
+    if not rows:
+        raise InputError(
+            "empty file: expected the header frame,marker,X,Y,Z", path=path
+        )
+    header = [h.strip() for h in rows[0]]
+    for c in ("frame", "marker", "X", "Y", "Z"):
+        if c not in header:
+            raise InputError(
+                f"missing column {c!r}: expected frame,marker,X,Y,Z",
+                path=path,
+                where="1",
+            )
+    i_f, i_m, i_x, i_y, i_z = (
+        header.index(c) for c in ("frame", "marker", "X", "Y", "Z")
+    )
+    markers: list[str] = []
+    values: dict[tuple[int, str], tuple[float, float, float]] = {}
+    for n, row in enumerate(rows[1:], start=2):
+        if not any(cell.strip() for cell in row):
+            continue
+        if len(row) < len(header):
+            raise InputError(
+                f"{len(row)} fields where the header has {len(header)}",
+                path=path,
+                where=str(n),
+            )
+        f = _frame(row[i_f], path, n)
+        name = row[i_m].strip()
+        if name not in markers:
+            markers.append(name)
+        values[(f, name)] = tuple(
+            _float(row[i], path, n, c) for i, c in ((i_x, "X"), (i_y, "Y"), (i_z, "Z"))
+        )
+    if not values:
+        raise InputError("no data rows", path=path)
+    frames = np.array(sorted({f for f, _ in values}), dtype=int)
+    xyz = np.full((len(frames), len(markers), 3), np.nan)
+    row_of = {f: i for i, f in enumerate(frames)}
+    col_of = {m: j for j, m in enumerate(markers)}
+    for (f, name), v in values.items():
+        xyz[row_of[f], col_of[name]] = v
+    return Poses(tuple(markers), frames, xyz)

@@ -1,0 +1,336 @@
+"""Readers and writer of 2D tracks: the contract's long and wide CSV, DeepLabCut's CSV.
+
+All readers return :class:`posefit.model.Tracks` with markers in order of first appearance.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import logging
+import math
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError
+from ..model import Tracks
+from .atomic import atomic_text
+
+log = logging.getLogger("posefit")
+
+
+def read_tracks(path: str | Path) -> Tracks:
+    """Read a tracks file, detecting its layout from the header (long, wide or DeepLabCut)."""
+    path = Path(path)
+    rows = _read_rows(path)
+    if not rows or not any(cell.strip() for cell in rows[0]):
+        raise InputError(
+            "empty file: expected a header such as frame,marker,x,y", path=path
+        )
+    header = [h.strip() for h in rows[0]]
+    lowered = [h.lower() for h in header]
+    if lowered and lowered[0] == "scorer":
+        return _read_dlc(path, rows)
+    if "marker" in lowered:
+        return _read_long(path, header, rows[1:])
+    if any(h.endswith("_x") for h in lowered):
+        return _read_wide(path, header, rows[1:])
+    raise InputError(
+        "header is neither the long layout (frame,marker,x,y), the wide one "
+        "(frame,<marker>_x,<marker>_y,...) nor DeepLabCut's (scorer/bodyparts/coords)",
+        path=path,
+        where="1",
+    )
+
+
+def _read_rows(path: Path) -> list[list[str]]:
+    try:
+        raw = path.read_bytes()
+    except FileNotFoundError:
+        raise InputError("no such file", path=path) from None
+    except IsADirectoryError:
+        raise InputError("is a directory, not a tracks CSV", path=path) from None
+    except OSError as exc:
+        raise InputError(f"cannot read: {exc.strerror}", path=path) from None
+    if b"\x00" in raw:
+        raise InputError("binary data, not a CSV text file", path=path)
+    try:
+        text = raw.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        line = raw[: exc.start].count(b"\n") + 1
+        raise InputError("not UTF-8 text", path=path, where=str(line)) from None
+    try:
+        return [row for row in csv.reader(io.StringIO(text))]
+    except csv.Error as exc:
+        raise InputError(f"not a CSV file: {exc}", path=path) from None
+
+
+def _float(cell: str, path: Path, line: int, column: str) -> float:
+    """A number, or NaN for an empty cell."""
+    cell = cell.strip()
+    if cell == "" or cell.lower() == "nan":
+        return math.nan
+    try:
+        value = float(cell)
+    except ValueError:
+        raise InputError(
+            f"{column}: not a number: {cell!r}", path=path, where=str(line)
+        ) from None
+    if not math.isfinite(value):
+        raise InputError(
+            f"{column}: not a finite number: {cell!r}", path=path, where=str(line)
+        )
+    return value
+
+
+def _frame(cell: str, path: Path, line: int) -> int:
+    cell = cell.strip()
+    try:
+        value = float(cell)
+    except ValueError:
+        raise InputError(
+            f"frame: not an integer: {cell!r}", path=path, where=str(line)
+        ) from None
+    if not value.is_integer() or value < 0:
+        raise InputError(
+            f"frame: must be an integer >= 0, got {cell!r}", path=path, where=str(line)
+        )
+    return int(value)
+
+
+def _weight(cell: str, path: Path, line: int, column: str) -> float:
+    w = _float(cell, path, line, column)
+    if math.isnan(w):
+        return 1.0
+    if not 0.0 <= w <= 1.0:
+        raise InputError(
+            f"{column}: must lie in 0..1, got {cell!r}", path=path, where=str(line)
+        )
+    return w
+
+
+def _assemble(
+    path: Path,
+    markers: list[str],
+    obs: dict[tuple[int, int], tuple[float, float, float]],
+    times: dict[int, float],
+) -> Tracks:
+    if not obs:
+        raise InputError("no data rows: the file has a header but no frames", path=path)
+    frames = np.array(sorted({f for f, _ in obs}), dtype=int)
+    row = {f: i for i, f in enumerate(frames)}
+    uv = np.full((len(frames), len(markers), 2), np.nan)
+    weight = np.zeros((len(frames), len(markers)))
+    for (f, m), (x, y, w) in obs.items():
+        if math.isnan(x) or math.isnan(y):
+            continue
+        uv[row[f], m] = (x, y)
+        weight[row[f], m] = w
+    time = None
+    if times:
+        time = np.array([times.get(f, math.nan) for f in frames])
+        if np.isnan(time).any():
+            time = None
+            log.warning(
+                "%s: the time column is not given for every frame: ignored", path
+            )
+        elif np.any(np.diff(time) <= 0):
+            raise InputError("time: must increase with the frame number", path=path)
+    return Tracks(tuple(markers), frames, uv, weight, time, str(path))
+
+
+def _column(header_lower: list[str], name: str) -> int | None:
+    return header_lower.index(name) if name in header_lower else None
+
+
+def _read_long(path: Path, header: list[str], body: list[list[str]]) -> Tracks:
+    lowered = [h.lower() for h in header]
+    for required in ("frame", "marker", "x", "y"):
+        if required not in lowered:
+            raise InputError(
+                f"missing column {required!r}: the long layout is frame,marker,x,y",
+                path=path,
+                where="1",
+            )
+    i_f, i_m, i_x, i_y = (lowered.index(c) for c in ("frame", "marker", "x", "y"))
+    i_t, i_w = _column(lowered, "time"), _column(lowered, "weight")
+    markers: list[str] = []
+    index: dict[str, int] = {}
+    obs: dict[tuple[int, int], tuple[float, float, float]] = {}
+    times: dict[int, float] = {}
+    for n, row in enumerate(body, start=2):
+        if not any(cell.strip() for cell in row):
+            continue
+        if len(row) < len(header):
+            raise InputError(
+                f"{len(row)} fields where the header has {len(header)}",
+                path=path,
+                where=str(n),
+            )
+        frame = _frame(row[i_f], path, n)
+        name = row[i_m].strip()
+        if not name:
+            raise InputError("marker: empty name", path=path, where=str(n))
+        if name not in index:
+            index[name] = len(markers)
+            markers.append(name)
+        key = (frame, index[name])
+        if key in obs:
+            raise InputError(
+                f"marker {name!r} appears twice in frame {frame}",
+                path=path,
+                where=str(n),
+            )
+        x = _float(row[i_x], path, n, "x")
+        y = _float(row[i_y], path, n, "y")
+        w = 1.0 if i_w is None else _weight(row[i_w], path, n, "weight")
+        obs[key] = (x, y, w)
+        if i_t is not None:
+            t = _float(row[i_t], path, n, "time")
+            if not math.isnan(t):
+                if frame in times and times[frame] != t:
+                    raise InputError(
+                        f"time: frame {frame} has two times ({times[frame]} and {t})",
+                        path=path,
+                        where=str(n),
+                    )
+                times[frame] = t
+    return _assemble(path, markers, obs, times)
+
+
+def _read_wide(path: Path, header: list[str], body: list[list[str]]) -> Tracks:
+    lowered = [h.lower() for h in header]
+    if "frame" not in lowered:
+        raise InputError(
+            "missing column 'frame' in the wide layout", path=path, where="1"
+        )
+    i_f, i_t = lowered.index("frame"), _column(lowered, "time")
+    markers, cols = [], []
+    for j, h in enumerate(header):
+        if h.endswith("_x"):
+            name = h[:-2]
+            if f"{name}_y" not in header:
+                raise InputError(
+                    f"column {h!r} has no {name}_y beside it", path=path, where="1"
+                )
+            wname = f"{name}_weight"
+            cols.append(
+                (
+                    j,
+                    header.index(f"{name}_y"),
+                    header.index(wname) if wname in header else None,
+                )
+            )
+            markers.append(name)
+    used = {i_f, i_t} | {c for trio in cols for c in trio}
+    ignored = [h for j, h in enumerate(header) if j not in used]
+    if ignored:
+        log.warning("%s: columns not read as tracks: %s", path, ", ".join(ignored))
+    obs: dict[tuple[int, int], tuple[float, float, float]] = {}
+    times: dict[int, float] = {}
+    seen: set[int] = set()
+    for n, row in enumerate(body, start=2):
+        if not any(cell.strip() for cell in row):
+            continue
+        if len(row) < len(header):
+            raise InputError(
+                f"{len(row)} fields where the header has {len(header)}",
+                path=path,
+                where=str(n),
+            )
+        frame = _frame(row[i_f], path, n)
+        if frame in seen:
+            raise InputError(f"frame {frame} appears twice", path=path, where=str(n))
+        seen.add(frame)
+        for m, (jx, jy, jw) in enumerate(cols):
+            x = _float(row[jx], path, n, header[jx])
+            y = _float(row[jy], path, n, header[jy])
+            w = 1.0 if jw is None else _weight(row[jw], path, n, header[jw])
+            obs[(frame, m)] = (x, y, w)
+        if i_t is not None:
+            t = _float(row[i_t], path, n, "time")
+            if not math.isnan(t):
+                times[frame] = t
+    return _assemble(path, markers, obs, times)
+
+
+def _read_dlc(path: Path, rows: list[list[str]]) -> Tracks:
+    if len(rows) < 3 or rows[1][0].strip().lower() != "bodyparts":
+        if len(rows) > 1 and rows[1][0].strip().lower() == "individuals":
+            raise InputError(
+                "multi-animal DeepLabCut files are not supported: export one individual",
+                path=path,
+                where="2",
+            )
+        raise InputError(
+            "DeepLabCut CSV needs three header rows: scorer, bodyparts, coords",
+            path=path,
+            where="2",
+        )
+    parts, coords = rows[1], rows[2]
+    if coords[0].strip().lower() != "coords":
+        raise InputError(
+            "third header row must start with 'coords'", path=path, where="3"
+        )
+    markers: list[str] = []
+    cols: dict[str, dict[str, int]] = {}
+    for j in range(1, len(parts)):
+        name, coord = (
+            parts[j].strip(),
+            coords[j].strip().lower() if j < len(coords) else "",
+        )
+        if name not in cols:
+            cols[name] = {}
+            markers.append(name)
+        cols[name][coord] = j
+    for name in markers:
+        if not {"x", "y"} <= set(cols[name]):
+            raise InputError(
+                f"bodypart {name!r} lacks an x or y column", path=path, where="3"
+            )
+    obs: dict[tuple[int, int], tuple[float, float, float]] = {}
+    for n, row in enumerate(rows[3:], start=4):
+        if not any(cell.strip() for cell in row):
+            continue
+        if len(row) < len(parts):
+            raise InputError(
+                f"{len(row)} fields where the header has {len(parts)}",
+                path=path,
+                where=str(n),
+            )
+        label = row[0].strip()
+        # DeepLabCut indexes rows by frame number, or by image path for labelled frames.
+        frame = int(label) if label.isdigit() else n - 4
+        for m, name in enumerate(markers):
+            c = cols[name]
+            x = _float(row[c["x"]], path, n, f"{name} x")
+            y = _float(row[c["y"]], path, n, f"{name} y")
+            w = (
+                _weight(row[c["likelihood"]], path, n, f"{name} likelihood")
+                if "likelihood" in c
+                else 1.0
+            )
+            obs[(frame, m)] = (x, y, w)
+    return _assemble(path, markers, obs, {})
+
+
+def write_tracks(path: str | Path, tracks: Tracks) -> None:
+    """Write ``tracks`` in the contract's long layout (with ``time``/``weight`` when known)."""
+    with atomic_text(path) as fh:
+        w = csv.writer(fh, lineterminator="\n")
+        header = ["frame", "marker", "x", "y"]
+        if tracks.time is not None:
+            header.append("time")
+        header.append("weight")
+        w.writerow(header)
+        for i, f in enumerate(tracks.frames):
+            for m, name in enumerate(tracks.markers):
+                x, y = tracks.uv[i, m]
+                if not (np.isfinite(x) and np.isfinite(y)):
+                    continue
+                row = [int(f), name, f"{x:.3f}", f"{y:.3f}"]
+                if tracks.time is not None:
+                    row.append(f"{tracks.time[i]:.6f}")
+                row.append(f"{tracks.weight[i, m]:.3f}")
+                w.writerow(row)

@@ -1,0 +1,215 @@
+"""The data that flows between posefit's stages: frozen dataclasses over numpy arrays.
+
+Conventions, everywhere in posefit:
+- image points are pixels, origin at the top-left corner, x right, y down;
+- 3D points are metres in the camera's axes as OpenCV has them: X right, Y down, Z along the
+  optical axis away from the camera; results are root-relative (the root is at the origin);
+- F frames, M markers; marker 0 is the skeleton's root and marker m >= 1 is the child of
+  segment m - 1 (see :class:`Skeleton`); a missing value is NaN.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import numpy as np
+
+TOWARD = "toward"  # the child is nearer the camera than its parent (smaller Z)
+AWAY = "away"
+
+
+@dataclass(frozen=True)
+class Segment:
+    """A rigid link from ``parent`` to ``child`` marker, ``length`` metres long."""
+
+    parent: str
+    child: str
+    length: float
+
+
+@dataclass(frozen=True)
+class Skeleton:
+    """A tree of rigid segments rooted at ``root``, in topological order.
+
+    ``segments[k].child`` is marker ``k + 1``; ``markers[0]`` is the root. Build one with
+    :func:`posefit.skeleton.make_skeleton`, which orders and validates the tree.
+    """
+
+    root: str
+    segments: tuple[Segment, ...]
+
+    @property
+    def markers(self) -> tuple[str, ...]:
+        return (self.root, *(s.child for s in self.segments))
+
+    @property
+    def n_markers(self) -> int:
+        return len(self.segments) + 1
+
+    @property
+    def lengths(self) -> np.ndarray:
+        """(M-1,) segment lengths in metres."""
+        return np.array([s.length for s in self.segments], dtype=float)
+
+    @property
+    def parents(self) -> np.ndarray:
+        """(M-1,) marker index of each segment's parent (children are 1..M-1)."""
+        index = {m: i for i, m in enumerate(self.markers)}
+        return np.array([index[s.parent] for s in self.segments], dtype=int)
+
+    def index(self, marker: str) -> int:
+        return self.markers.index(marker)
+
+    def segment_of(self, child: str) -> int:
+        """Index of the segment whose child is ``child``."""
+        return self.markers.index(child) - 1
+
+
+@dataclass(frozen=True)
+class Camera:
+    """How 3D points (metres, camera axes) map to pixels.
+
+    ``orthographic``: u = u_root + scale * (X - X_root), the same for v/Y; ``scale`` px per
+    metre is solved for unless given. ``pinhole``: u = fx X / Z + cx, v = fy Y / Z + cy with the
+    root's depth ``root_depth`` (metres) solved for unless given. ``distortion`` holds OpenCV's
+    coefficients (k1, k2, p1, p2[, k3, ...]); tracks are undistorted before any solve.
+    """
+
+    model: Literal["orthographic", "pinhole"] = "orthographic"
+    scale: float | None = None
+    fx: float | None = None
+    fy: float | None = None
+    cx: float | None = None
+    cy: float | None = None
+    root_depth: float | None = None
+    distortion: tuple[float, ...] = ()
+
+    @property
+    def matrix(self) -> np.ndarray:
+        """(3, 3) intrinsic matrix K of a pinhole camera."""
+        if self.model != "pinhole":
+            raise ValueError("an orthographic camera has no intrinsic matrix")
+        return np.array(
+            [[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]]
+        )
+
+
+ScaleSource = Literal[
+    "min_feasible", "given", "segment_in_plane", "widest_segment", "reference_distance"
+]
+
+
+@dataclass(frozen=True)
+class ScaleSpec:
+    """How the orthographic scale (px/m), or the pinhole root depth, is fixed.
+
+    - ``given``: ``Camera.scale`` (or ``Camera.root_depth``) as configured;
+    - ``min_feasible``: the smallest scale at which no segment is longer in the image than in
+      reality (a lower bound: Taylor 2000), the default when nothing else is known;
+    - ``segment_in_plane``: ``segment`` lies in the image plane at ``frame`` (seed formula 1.2,
+      the paper's precondition 4);
+    - ``widest_segment``: ``segment`` is in the image plane where it looks longest (formula 1.4);
+    - ``reference_distance``: the image points ``points`` (2, 2) px are ``distance`` metres
+      apart at the root's depth (a calibration stick).
+    """
+
+    source: ScaleSource = "min_feasible"
+    segment: tuple[str, str] | None = None
+    frame: int | None = None
+    points: tuple[tuple[float, float], tuple[float, float]] | None = None
+    distance: float | None = None
+
+
+@dataclass(frozen=True)
+class Hint:
+    """At ``frame``, the segment ending at ``child`` points ``toward`` or ``away`` from the camera."""
+
+    frame: int
+    child: str
+    depth: Literal["toward", "away"]
+
+
+@dataclass(frozen=True)
+class Config:
+    """Everything a skeleton TOML says; ``options`` holds the per-solver tables verbatim
+    (already checked by :mod:`posefit.config`), e.g. ``options["naive"]``, ``options["fit"]``."""
+
+    skeleton: Skeleton
+    camera: Camera = field(default_factory=Camera)
+    scale: ScaleSpec = field(default_factory=ScaleSpec)
+    hints: tuple[Hint, ...] = ()
+    options: dict[str, dict[str, Any]] = field(default_factory=dict)
+    source: str | None = None  # the file it came from, for messages
+
+
+@dataclass(frozen=True)
+class Tracks:
+    """2D observations. ``uv``: (F, M, 2) px, NaN where missing; ``weight``: (F, M) in 0..1
+    (0 where missing); ``frames``: (F,) int frame numbers, increasing, gaps allowed;
+    ``time``: (F,) seconds or None; ``markers``: (M,) names in the order of the arrays."""
+
+    markers: tuple[str, ...]
+    frames: np.ndarray
+    uv: np.ndarray
+    weight: np.ndarray
+    time: np.ndarray | None = None
+    source: str | None = None
+
+    @property
+    def observed(self) -> np.ndarray:
+        """(F, M) bool, True where a marker was seen."""
+        return np.isfinite(self.uv).all(axis=-1) & (self.weight > 0)
+
+    @property
+    def n_frames(self) -> int:
+        return int(self.frames.shape[0])
+
+    def select(self, markers: tuple[str, ...]) -> Tracks:
+        """The same tracks with the columns reordered to ``markers`` (NaN for unseen ones)."""
+        index = {m: i for i, m in enumerate(self.markers)}
+        F = self.n_frames
+        uv = np.full((F, len(markers), 2), np.nan)
+        weight = np.zeros((F, len(markers)))
+        for j, m in enumerate(markers):
+            if m in index:
+                uv[:, j] = self.uv[:, index[m]]
+                weight[:, j] = self.weight[:, index[m]]
+        return Tracks(markers, self.frames, uv, weight, self.time, self.source)
+
+
+@dataclass(frozen=True)
+class Poses:
+    """3D result: ``xyz`` (F, M, 3) metres, root-relative, OpenCV camera axes, NaN where a
+    marker could not be reconstructed; ``frames`` (F,) int; ``markers`` (M,) names;
+    ``extra``: optional per-marker columns of shape (F, M) (e.g. ``"sigma_Z"`` in metres)."""
+
+    markers: tuple[str, ...]
+    frames: np.ndarray
+    xyz: np.ndarray
+    extra: dict[str, np.ndarray] = field(default_factory=dict)
+
+
+@dataclass
+class Result:
+    """What a solve returns: the poses and how they were obtained.
+
+    ``uv_fit``: (F, M, 2) px, the result's reprojection (NaN where not reconstructed);
+    ``scale``: px/m used (orthographic) or None; ``root_depth``: (F,) m (pinhole) or None;
+    ``cos_failures``: (F, M-1) bool, segment-frames where the closed form had cos α > 1;
+    ``signs``: (F, M-1) int, +1 where the child is nearer the camera than its parent,
+    -1 farther, 0 undecided; ``info``: method-specific facts for the report (JSON-able).
+    """
+
+    method: str
+    poses: Poses
+    uv_fit: np.ndarray
+    scale: float | None
+    scale_source: str
+    root_depth: np.ndarray | None = None
+    cos_failures: np.ndarray | None = None
+    signs: np.ndarray | None = None
+    status: list[str] = field(default_factory=list)
+    warnings: list[str] = field(default_factory=list)
+    info: dict[str, Any] = field(default_factory=dict)
+    wall_time_s: float = 0.0

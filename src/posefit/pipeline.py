@@ -1,0 +1,70 @@
+"""The solve pipeline, files kept out: tracks + config -> :class:`posefit.model.Result`."""
+
+from __future__ import annotations
+
+import logging
+import time
+from typing import Any, Literal
+
+import numpy as np
+
+from .camera import undistort_points
+from .errors import InputError
+from .model import Config, Result, Tracks
+
+log = logging.getLogger("posefit")
+
+Method = Literal["optimize", "naive"]
+
+
+def prepare_tracks(tracks: Tracks, config: Config) -> Tracks:
+    """Select the skeleton's markers in skeleton order and undistort them.
+
+    A marker of the config that the tracks never show is an :class:`InputError`; markers the
+    config does not use are dropped with a warning.
+    """
+    markers = config.skeleton.markers
+    missing = [m for m in markers if m not in tracks.markers]
+    if missing:
+        raise InputError(
+            f"marker(s) of the config not in the tracks: {', '.join(missing)} "
+            f"(the tracks have: {', '.join(tracks.markers)})",
+            path=tracks.source,
+        )
+    unused = [m for m in tracks.markers if m not in markers]
+    if unused:
+        log.warning("markers not in the config, ignored: %s", ", ".join(unused))
+    selected = tracks.select(markers)
+    uv = undistort_points(selected.uv, config.camera)
+    return Tracks(markers, selected.frames, uv, selected.weight, selected.time, tracks.source)
+
+
+def solve(
+    tracks: Tracks, config: Config, method: Method = "optimize", **options: Any
+) -> Result:
+    """Reconstruct root-relative 3D poses from ``tracks`` with ``method``.
+
+    ``options`` override the config's ``[naive]`` or ``[fit]`` table for this call.
+    """
+    prepared = prepare_tracks(tracks, config)
+    start = time.perf_counter()
+    if method == "naive":
+        from .solvers.naive import solve_naive
+
+        result = solve_naive(prepared, config, **options)
+    elif method == "optimize":
+        from .solvers.fit import solve_fit
+
+        result = solve_fit(prepared, config, **options)
+    else:
+        raise ValueError(f"unknown method {method!r}: use 'optimize' or 'naive'")
+    result.wall_time_s = time.perf_counter() - start
+    missing = int((~prepared.observed).sum())
+    if missing:
+        result.info.setdefault("missing_observations", missing)
+    return result
+
+
+def reprojection_errors(tracks: Tracks, result: Result) -> np.ndarray:
+    """(F, M) px distance between observed and reprojected points (NaN where either is missing)."""
+    return np.linalg.norm(tracks.uv - result.uv_fit, axis=-1)
