@@ -39,9 +39,7 @@ def project_pinhole(xyz_cam: np.ndarray, camera: Camera) -> np.ndarray:
     return out
 
 
-def backproject_pinhole(
-    uv: np.ndarray, depth: np.ndarray, camera: Camera
-) -> np.ndarray:
+def backproject_pinhole(uv: np.ndarray, depth: np.ndarray, camera: Camera) -> np.ndarray:
     """The camera-frame point at ``depth`` (m) along each pixel's ray.
 
     ``uv``: (..., 2) px; ``depth``: broadcastable to uv[..., 0]. Returns (..., 3) m.
@@ -67,8 +65,6 @@ def undistort_points(uv: np.ndarray, camera: Camera) -> np.ndarray:
     if ok.any():
         K = camera.matrix
         dist = np.asarray(camera.distortion, dtype=float)
-        pts = cv2.undistortPoints(
-            flat[ok].reshape(-1, 1, 2).astype(np.float64), K, dist, P=K
-        )
+        pts = cv2.undistortPoints(flat[ok].reshape(-1, 1, 2).astype(np.float64), K, dist, P=K)
         out[ok] = pts.reshape(-1, 2)
     return out.reshape(uv.shape)

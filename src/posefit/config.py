@@ -52,9 +52,7 @@ def parse_config(data: dict[str, Any], *, source: str | None = None) -> Config:
 
     unknown = sorted(set(data) - _TOP_KEYS)
     if unknown:
-        raise fail(
-            unknown[0], f"unknown key; expected one of {', '.join(sorted(_TOP_KEYS))}"
-        )
+        raise fail(unknown[0], f"unknown key; expected one of {', '.join(sorted(_TOP_KEYS))}")
     root = data.get("root")
     if not isinstance(root, str) or not root:
         raise fail("root", "missing or not a marker name (the point held fixed)")
@@ -68,9 +66,7 @@ def parse_config(data: dict[str, Any], *, source: str | None = None) -> Config:
             raise fail(where, "must be a table with parent, child, length")
         extra = sorted(set(seg) - {"parent", "child", "length", "naive_sign"})
         if extra:
-            raise fail(
-                f"{where}.{extra[0]}", "unknown key; expected parent, child, length"
-            )
+            raise fail(f"{where}.{extra[0]}", "unknown key; expected parent, child, length")
         for key in ("parent", "child"):
             if not isinstance(seg.get(key), str) or not seg[key]:
                 raise fail(f"{where}.{key}", "missing or not a marker name")
@@ -134,13 +130,9 @@ def _camera(table: Any, fail) -> Camera:
                 f"a pinhole camera needs fx, fy, cx, cy (pixels); missing {', '.join(missing)}",
             )
         if "scale" in values:
-            raise fail(
-                "camera.scale", "a pinhole camera has no scale: give root_depth instead"
-            )
+            raise fail("camera.scale", "a pinhole camera has no scale: give root_depth instead")
     elif "root_depth" in values and "scale" not in values:
-        raise fail(
-            "camera.root_depth", "an orthographic camera has no root depth: give scale"
-        )
+        raise fail("camera.root_depth", "an orthographic camera has no root depth: give scale")
     if "distortion" in table:
         dist = table["distortion"]
         if not isinstance(dist, list) or len(dist) not in (4, 5, 8, 12, 14):
@@ -149,8 +141,7 @@ def _camera(table: Any, fail) -> Camera:
                 "must be OpenCV's coefficients: 4, 5, 8, 12 or 14 numbers",
             )
         values["distortion"] = tuple(
-            _number(d, f"camera.distortion[{i}]", fail, positive=False)
-            for i, d in enumerate(dist)
+            _number(d, f"camera.distortion[{i}]", fail, positive=False) for i, d in enumerate(dist)
         )
     return Camera(**values)
 
@@ -179,11 +170,7 @@ def _scale(table: Any, camera: Camera, markers: tuple[str, ...], fail) -> ScaleS
     segment = frame = points = distance = None
     if source in ("segment_in_plane", "widest_segment"):
         seg = table.get("segment")
-        if (
-            not isinstance(seg, list)
-            or len(seg) != 2
-            or not all(isinstance(m, str) for m in seg)
-        ):
+        if not isinstance(seg, list) or len(seg) != 2 or not all(isinstance(m, str) for m in seg):
             raise fail(
                 "scale.segment",
                 'must name two markers, e.g. ["right_shoulder", "left_shoulder"]',
@@ -195,9 +182,7 @@ def _scale(table: Any, camera: Camera, markers: tuple[str, ...], fail) -> ScaleS
     if source == "segment_in_plane":
         f = table.get("frame", 0)
         if isinstance(f, bool) or not isinstance(f, int) or f < 0:
-            raise fail(
-                "scale.frame", f"must be a frame number (integer >= 0), got {f!r}"
-            )
+            raise fail("scale.frame", f"must be a frame number (integer >= 0), got {f!r}")
         frame = f
     if source == "reference_distance":
         pts = table.get("points")
@@ -232,14 +217,10 @@ def _hints(items: Any, markers: tuple[str, ...], root: str, fail) -> tuple[Hint,
             raise fail(where, "must be a table with frame, child, depth")
         unknown = sorted(set(h) - {"frame", "child", "depth"})
         if unknown:
-            raise fail(
-                f"{where}.{unknown[0]}", "unknown key; expected frame, child, depth"
-            )
+            raise fail(f"{where}.{unknown[0]}", "unknown key; expected frame, child, depth")
         f = h.get("frame")
         if isinstance(f, bool) or not isinstance(f, int) or f < 0:
-            raise fail(
-                f"{where}.frame", f"must be a frame number (integer >= 0), got {f!r}"
-            )
+            raise fail(f"{where}.frame", f"must be a frame number (integer >= 0), got {f!r}")
         child = h.get("child")
         if child not in markers or child == root:
             raise fail(f"{where}.child", f"{child!r} is not the child of any segment")
@@ -252,9 +233,7 @@ def _hints(items: Any, markers: tuple[str, ...], root: str, fail) -> tuple[Hint,
 T = TypeVar("T")
 
 
-def parse_options(
-    cls: type[T], table: Any, *, name: str, source: str | None = None
-) -> T:
+def parse_options(cls: type[T], table: Any, *, name: str, source: str | None = None) -> T:
     """Build the options dataclass ``cls`` from a config table ``[name]``.
 
     Unknown keys and values of the wrong type are a :class:`ConfigError` naming ``name.key``.

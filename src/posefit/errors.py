@@ -12,9 +12,7 @@ from pathlib import Path
 class PosefitError(Exception):
     """A problem with the user's input or settings, with a message fit to print as is."""
 
-    def __init__(
-        self, message: str, *, path: str | Path | None = None, where: str | None = None
-    ):
+    def __init__(self, message: str, *, path: str | Path | None = None, where: str | None = None):
         self.path = None if path is None else str(path)
         self.where = where
         self.detail = message

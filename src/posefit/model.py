@@ -90,9 +90,7 @@ class Camera:
         """(3, 3) intrinsic matrix K of a pinhole camera."""
         if self.model != "pinhole":
             raise ValueError("an orthographic camera has no intrinsic matrix")
-        return np.array(
-            [[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]]
-        )
+        return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
 
 
 ScaleSource = Literal[
@@ -123,7 +121,8 @@ class ScaleSpec:
 
 @dataclass(frozen=True)
 class Hint:
-    """At ``frame``, the segment ending at ``child`` points ``toward`` or ``away`` from the camera."""
+    """At ``frame``, the segment ending at ``child`` points ``toward`` or ``away`` from the
+    camera."""
 
     frame: int
     child: str

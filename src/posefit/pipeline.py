@@ -39,9 +39,7 @@ def prepare_tracks(tracks: Tracks, config: Config) -> Tracks:
     return Tracks(markers, selected.frames, uv, selected.weight, selected.time, tracks.source)
 
 
-def solve(
-    tracks: Tracks, config: Config, method: Method = "optimize", **options: Any
-) -> Result:
+def solve(tracks: Tracks, config: Config, method: Method = "optimize", **options: Any) -> Result:
     """Reconstruct root-relative 3D poses from ``tracks`` with ``method``.
 
     ``options`` override the config's ``[naive]`` or ``[fit]`` table for this call.

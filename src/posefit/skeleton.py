@@ -13,9 +13,7 @@ from .errors import ConfigError
 from .model import Segment, Skeleton
 
 
-def make_skeleton(
-    root: str, segments: Iterable[Segment], *, source: str | None = None
-) -> Skeleton:
+def make_skeleton(root: str, segments: Iterable[Segment], *, source: str | None = None) -> Skeleton:
     """Order ``segments`` parent-before-child from ``root`` and check they form a tree.
 
     Raises :class:`ConfigError` naming the offending segment (by its 1-based position in the
@@ -33,9 +31,7 @@ def make_skeleton(
                 where=where,
             )
         if s.parent == s.child:
-            raise ConfigError(
-                f"segment joins {s.parent!r} to itself", path=source, where=where
-            )
+            raise ConfigError(f"segment joins {s.parent!r} to itself", path=source, where=where)
         if s.child == root:
             raise ConfigError(
                 f"the root {root!r} cannot be a segment's child",

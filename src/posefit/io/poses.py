@@ -36,9 +36,7 @@ def read_poses(path: str | Path) -> Poses:
     path = Path(path)
     rows = _read_rows(path)
     if not rows:
-        raise InputError(
-            "empty file: expected the header frame,marker,X,Y,Z", path=path
-        )
+        raise InputError("empty file: expected the header frame,marker,X,Y,Z", path=path)
     header = [h.strip() for h in rows[0]]
     for c in ("frame", "marker", "X", "Y", "Z"):
         if c not in header:
@@ -47,9 +45,7 @@ def read_poses(path: str | Path) -> Poses:
                 path=path,
                 where="1",
             )
-    i_f, i_m, i_x, i_y, i_z = (
-        header.index(c) for c in ("frame", "marker", "X", "Y", "Z")
-    )
+    i_f, i_m, i_x, i_y, i_z = (header.index(c) for c in ("frame", "marker", "X", "Y", "Z"))
     markers: list[str] = []
     values: dict[tuple[int, str], tuple[float, float, float]] = {}
     for n, row in enumerate(rows[1:], start=2):

@@ -25,9 +25,7 @@ def read_tracks(path: str | Path) -> Tracks:
     path = Path(path)
     rows = _read_rows(path)
     if not rows or not any(cell.strip() for cell in rows[0]):
-        raise InputError(
-            "empty file: expected a header such as frame,marker,x,y", path=path
-        )
+        raise InputError("empty file: expected a header such as frame,marker,x,y", path=path)
     header = [h.strip() for h in rows[0]]
     lowered = [h.lower() for h in header]
     if lowered and lowered[0] == "scorer":
@@ -74,13 +72,9 @@ def _float(cell: str, path: Path, line: int, column: str) -> float:
     try:
         value = float(cell)
     except ValueError:
-        raise InputError(
-            f"{column}: not a number: {cell!r}", path=path, where=str(line)
-        ) from None
+        raise InputError(f"{column}: not a number: {cell!r}", path=path, where=str(line)) from None
     if not math.isfinite(value):
-        raise InputError(
-            f"{column}: not a finite number: {cell!r}", path=path, where=str(line)
-        )
+        raise InputError(f"{column}: not a finite number: {cell!r}", path=path, where=str(line))
     return value
 
 
@@ -89,9 +83,7 @@ def _frame(cell: str, path: Path, line: int) -> int:
     try:
         value = float(cell)
     except ValueError:
-        raise InputError(
-            f"frame: not an integer: {cell!r}", path=path, where=str(line)
-        ) from None
+        raise InputError(f"frame: not an integer: {cell!r}", path=path, where=str(line)) from None
     if not value.is_integer() or value < 0:
         raise InputError(
             f"frame: must be an integer >= 0, got {cell!r}", path=path, where=str(line)
@@ -104,9 +96,7 @@ def _weight(cell: str, path: Path, line: int, column: str) -> float:
     if math.isnan(w):
         return 1.0
     if not 0.0 <= w <= 1.0:
-        raise InputError(
-            f"{column}: must lie in 0..1, got {cell!r}", path=path, where=str(line)
-        )
+        raise InputError(f"{column}: must lie in 0..1, got {cell!r}", path=path, where=str(line))
     return w
 
 
@@ -132,9 +122,7 @@ def _assemble(
         time = np.array([times.get(f, math.nan) for f in frames])
         if np.isnan(time).any():
             time = None
-            log.warning(
-                "%s: the time column is not given for every frame: ignored", path
-            )
+            log.warning("%s: the time column is not given for every frame: ignored", path)
         elif np.any(np.diff(time) <= 0):
             raise InputError("time: must increase with the frame number", path=path)
     return Tracks(tuple(markers), frames, uv, weight, time, str(path))
@@ -202,18 +190,14 @@ def _read_long(path: Path, header: list[str], body: list[list[str]]) -> Tracks:
 def _read_wide(path: Path, header: list[str], body: list[list[str]]) -> Tracks:
     lowered = [h.lower() for h in header]
     if "frame" not in lowered:
-        raise InputError(
-            "missing column 'frame' in the wide layout", path=path, where="1"
-        )
+        raise InputError("missing column 'frame' in the wide layout", path=path, where="1")
     i_f, i_t = lowered.index("frame"), _column(lowered, "time")
     markers, cols = [], []
     for j, h in enumerate(header):
         if h.endswith("_x"):
             name = h[:-2]
             if f"{name}_y" not in header:
-                raise InputError(
-                    f"column {h!r} has no {name}_y beside it", path=path, where="1"
-                )
+                raise InputError(f"column {h!r} has no {name}_y beside it", path=path, where="1")
             wname = f"{name}_weight"
             cols.append(
                 (
@@ -270,9 +254,7 @@ def _read_dlc(path: Path, rows: list[list[str]]) -> Tracks:
         )
     parts, coords = rows[1], rows[2]
     if coords[0].strip().lower() != "coords":
-        raise InputError(
-            "third header row must start with 'coords'", path=path, where="3"
-        )
+        raise InputError("third header row must start with 'coords'", path=path, where="3")
     markers: list[str] = []
     cols: dict[str, dict[str, int]] = {}
     for j in range(1, len(parts)):
@@ -286,9 +268,7 @@ def _read_dlc(path: Path, rows: list[list[str]]) -> Tracks:
         cols[name][coord] = j
     for name in markers:
         if not {"x", "y"} <= set(cols[name]):
-            raise InputError(
-                f"bodypart {name!r} lacks an x or y column", path=path, where="3"
-            )
+            raise InputError(f"bodypart {name!r} lacks an x or y column", path=path, where="3")
     obs: dict[tuple[int, int], tuple[float, float, float]] = {}
     for n, row in enumerate(rows[3:], start=4):
         if not any(cell.strip() for cell in row):
