@@ -1,0 +1,194 @@
+"""Ground-truth bodies from motion capture: the CMU BVH skeleton mapped to posefit markers.
+
+Two marker sets: ``body17`` (pelvis root; hips, knees, ankles, spine, thorax, neck, head,
+shoulders, elbows, wrists, the Human3.6M-style 17 joints; ``configs/body17.toml``) and ``arm``
+(right shoulder root, elbow, wrist). The CMU joints chosen for each marker are in
+:data:`CMU_BODY17`. A joint of the BVH is a rotation centre, so a segment made of one BVH bone
+is rigid; a segment spanning several bones (spine to thorax, thorax to shoulder across the
+collar) is not, and :func:`length_stats` measures by how much.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .io.bvh import Bvh, read_bvh
+from .model import Camera, Config, Hint, ScaleSpec, Segment, Skeleton
+from .skeleton import make_skeleton
+
+# posefit marker -> CMU joint. The CMU "Neck" joint sits at shoulder height at the base of the
+# neck (where Human3.6M puts the thorax), "Head" at the base of the skull and the head's end
+# site at its top; "Chest" is the lower thoracic spine, 0.11 m above the pelvis.
+CMU_BODY17: dict[str, str] = {
+    "pelvis": "Hips",
+    "left_hip": "LeftHip",
+    "left_knee": "LeftKnee",
+    "left_ankle": "LeftAnkle",
+    "right_hip": "RightHip",
+    "right_knee": "RightKnee",
+    "right_ankle": "RightAnkle",
+    "spine": "Chest",
+    "thorax": "Neck",
+    "neck": "Head",
+    "head": "Head_End",
+    "left_shoulder": "LeftShoulder",
+    "left_elbow": "LeftElbow",
+    "left_wrist": "LeftWrist",
+    "right_shoulder": "RightShoulder",
+    "right_elbow": "RightElbow",
+    "right_wrist": "RightWrist",
+}
+
+# (parent, child) in tree order; the root is the first parent.
+BODY17: tuple[tuple[str, str], ...] = (
+    ("pelvis", "left_hip"),
+    ("left_hip", "left_knee"),
+    ("left_knee", "left_ankle"),
+    ("pelvis", "right_hip"),
+    ("right_hip", "right_knee"),
+    ("right_knee", "right_ankle"),
+    ("pelvis", "spine"),
+    ("spine", "thorax"),
+    ("thorax", "neck"),
+    ("neck", "head"),
+    ("thorax", "left_shoulder"),
+    ("left_shoulder", "left_elbow"),
+    ("left_elbow", "left_wrist"),
+    ("thorax", "right_shoulder"),
+    ("right_shoulder", "right_elbow"),
+    ("right_elbow", "right_wrist"),
+)
+ARM: tuple[tuple[str, str], ...] = (
+    ("right_shoulder", "right_elbow"),
+    ("right_elbow", "right_wrist"),
+)
+MARKER_SETS: dict[str, tuple[tuple[str, str], ...]] = {"body17": BODY17, "arm": ARM}
+
+
+@dataclass(frozen=True)
+class Clip:
+    """Marker trajectories of a motion-capture clip.
+
+    ``world``: (F, M, 3) metres in the capture's world axes (BVH: Y up); ``markers`` (M,) in
+    the skeleton's tree order (root first, marker k + 1 the child of ``pairs[k]``, as in
+    :class:`posefit.model.Skeleton`); ``fps`` frames per second.
+    """
+
+    name: str
+    markers: tuple[str, ...]
+    pairs: tuple[tuple[str, str], ...]
+    world: np.ndarray
+    fps: float
+
+    @property
+    def n_frames(self) -> int:
+        return int(self.world.shape[0])
+
+
+def marker_order(pairs: tuple[tuple[str, str], ...]) -> tuple[str, ...]:
+    """Root first, then every segment's child in the order given."""
+    return (pairs[0][0], *(c for _, c in pairs))
+
+
+def tree_order(pairs: tuple[tuple[str, str], ...]) -> tuple[tuple[str, str], ...]:
+    """``pairs`` in the order :func:`posefit.skeleton.make_skeleton` puts segments, so that
+    :func:`marker_order` matches ``Skeleton.markers``."""
+    skeleton = make_skeleton(pairs[0][0], [Segment(a, b, 1.0) for a, b in pairs])
+    return tuple((s.parent, s.child) for s in skeleton.segments)
+
+
+def clip_from_bvh(
+    bvh: Bvh, marker_set: str = "body17", *, mapping: dict[str, str] | None = None
+) -> Clip:
+    """The markers of ``marker_set`` (``"body17"`` or ``"arm"``) from a parsed BVH."""
+    if marker_set not in MARKER_SETS:
+        raise ValueError(f"unknown marker set {marker_set!r}: use one of {sorted(MARKER_SETS)}")
+    mapping = CMU_BODY17 if mapping is None else mapping
+    pairs = tree_order(MARKER_SETS[marker_set])
+    markers = marker_order(pairs)
+    absent = [mapping.get(m, m) for m in markers if mapping.get(m) not in bvh.names]
+    if absent:
+        raise ValueError(f"the BVH has no joint(s) {', '.join(absent)}")
+    positions = bvh.positions()
+    world = positions[:, [bvh.index(mapping[m]) for m in markers]]
+    name = Path(bvh.source).stem if bvh.source else "bvh"
+    return Clip(name, markers, pairs, world, bvh.fps)
+
+
+def load_clip(path: str | Path, marker_set: str = "body17") -> Clip:
+    """Read a CMU BVH file (metres, Y up) and keep the markers of ``marker_set``."""
+    return clip_from_bvh(read_bvh(path), marker_set)
+
+
+def segment_lengths(world: np.ndarray, pairs: tuple[tuple[str, str], ...]) -> np.ndarray:
+    """(F, S) metres: each segment's length in every frame. ``world``: (F, M, 3) in the
+    marker order of :func:`marker_order`."""
+    markers = marker_order(pairs)
+    idx = {m: i for i, m in enumerate(markers)}
+    p = np.array([idx[a] for a, _ in pairs])
+    c = np.array([idx[b] for _, b in pairs])
+    return np.linalg.norm(world[:, c] - world[:, p], axis=-1)
+
+
+@dataclass(frozen=True)
+class LengthStat:
+    """One segment's length over a clip, metres; ``variation`` = (max - min) / mean."""
+
+    parent: str
+    child: str
+    mean: float
+    std: float
+    min: float
+    max: float
+
+    @property
+    def variation(self) -> float:
+        return (self.max - self.min) / self.mean
+
+    @property
+    def max_deviation(self) -> float:
+        """The largest relative departure from the mean, max |L - mean| / mean."""
+        return max(self.max - self.mean, self.mean - self.min) / self.mean
+
+
+def length_stats(clip: Clip) -> list[LengthStat]:
+    """Mean, spread and range of every segment's length over the whole clip."""
+    lengths = segment_lengths(clip.world, clip.pairs)
+    return [
+        LengthStat(a, b, float(col.mean()), float(col.std()), float(col.min()), float(col.max()))
+        for (a, b), col in zip(clip.pairs, lengths.T, strict=True)
+    ]
+
+
+def skeleton_with_lengths(
+    pairs: tuple[tuple[str, str], ...], lengths: np.ndarray | list[float]
+) -> Skeleton:
+    """A :class:`Skeleton` of ``pairs`` with ``lengths`` (S,) metres; ``pairs`` must already
+    be in tree order (as a :class:`Clip`'s are), so the skeleton's markers keep their order."""
+    segments = [Segment(a, b, float(L)) for (a, b), L in zip(pairs, lengths, strict=True)]
+    skeleton = make_skeleton(pairs[0][0], segments)
+    if skeleton.markers != marker_order(pairs):
+        raise ValueError("pairs are not in tree order: pass them through tree_order first")
+    return skeleton
+
+
+def clip_config(
+    clip: Clip,
+    camera: Camera | None = None,
+    scale: ScaleSpec | None = None,
+    hints: tuple[Hint, ...] = (),
+    options: dict | None = None,
+) -> Config:
+    """A Config whose segment lengths are the clip's mean lengths (what a user measuring the
+    subject once would write). ``scale`` defaults to ``given`` when the camera carries a
+    scale or root depth, else ``min_feasible``."""
+    camera = Camera() if camera is None else camera
+    if scale is None:
+        given = camera.scale is not None or camera.root_depth is not None
+        scale = ScaleSpec("given" if given else "min_feasible")
+    means = [s.mean for s in length_stats(clip)]
+    skeleton = skeleton_with_lengths(clip.pairs, means)
+    return Config(skeleton, camera, scale, tuple(hints), dict(options or {}), clip.name)

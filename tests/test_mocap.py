@@ -1,0 +1,112 @@
+"""CMU skeleton -> body17 / arm markers, segment length statistics, configs."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import posefit
+from posefit.io.bvh import parse_bvh
+from posefit.mocap import (
+    ARM,
+    BODY17,
+    CMU_BODY17,
+    clip_config,
+    clip_from_bvh,
+    length_stats,
+    load_clip,
+)
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def mocap_dir() -> Path:
+    env = os.environ.get("POSEFIT_MOCAP")
+    return Path(env) if env else REPO.parent / "shared" / "mocap"
+
+
+def clip_path(name: str) -> Path:
+    path = mocap_dir() / f"scaled_{name}.bvh"
+    if not path.exists():
+        pytest.skip(f"{path} not present")
+    return path
+
+
+# shoulder -> elbow 0.3 m along x, elbow -> wrist 0.4 m along x, the elbow bending about Z
+ARM_BVH = """HIERARCHY
+ROOT Sh
+{
+  OFFSET 0 0 0
+  CHANNELS 3 Xposition Yposition Zposition
+  JOINT El
+  {
+    OFFSET 0.3 0 0
+    CHANNELS 1 Zrotation
+    End Site
+    {
+      OFFSET 0.4 0 0
+    }
+  }
+}
+MOTION
+Frames: 2
+Frame Time: 0.01
+0 0 0 0
+1 1 1 90
+"""
+
+
+def test_body17_config_matches_the_code():
+    config = posefit.load_config(REPO / "configs" / "body17.toml")
+    assert config.skeleton.root == "pelvis"
+    assert config.skeleton.n_markers == 17
+    assert {(s.parent, s.child) for s in config.skeleton.segments} == set(BODY17)
+    assert set(CMU_BODY17) == set(config.skeleton.markers)
+
+
+def test_arm_from_a_hand_written_bvh():
+    mapping = {"right_shoulder": "Sh", "right_elbow": "El", "right_wrist": "El_End"}
+    clip = clip_from_bvh(parse_bvh(ARM_BVH), "arm", mapping=mapping)
+    assert clip.markers == ("right_shoulder", "right_elbow", "right_wrist")
+    assert clip.fps == pytest.approx(100.0)
+    # frame 1: shoulder moved to (1,1,1), forearm turned 90 degrees about Z: wrist (1.3,1.4,1)
+    assert clip.world[1] == pytest.approx(np.array([[1, 1, 1], [1.3, 1, 1], [1.3, 1.4, 1]]))
+    stats = length_stats(clip)
+    assert [(s.mean, s.variation) for s in stats] == [
+        pytest.approx((0.3, 0.0)),
+        pytest.approx((0.4, 0.0)),
+    ]
+    config = clip_config(clip, posefit.Camera(scale=500.0))
+    assert config.skeleton.lengths == pytest.approx([0.3, 0.4])
+    assert config.scale.source == "given"
+    with pytest.raises(ValueError, match="no joint"):
+        clip_from_bvh(parse_bvh(ARM_BVH), "arm")
+
+
+@pytest.mark.parametrize("name", ["131_01", "131_02"])
+def test_cmu_body17_lengths(name):
+    clip = load_clip(clip_path(name))
+    assert len(clip.markers) == 17 and len(clip.pairs) == 16
+    stats = {(s.parent, s.child): s for s in length_stats(clip)}
+    # one BVH bone each: rigid, and as long as the file's OFFSET
+    # (RightElbow OFFSET 0 -0.251781 0, LeftKnee OFFSET 0.140731 -0.386656 0)
+    assert stats["right_shoulder", "right_elbow"].mean == pytest.approx(0.251781, abs=1e-6)
+    assert stats["left_hip", "left_knee"].mean == pytest.approx(np.hypot(0.140731, 0.386656))
+    for pair in [("pelvis", "left_hip"), ("left_knee", "left_ankle"), ("neck", "head")]:
+        assert stats[pair].variation < 1e-9
+    # across the collar: not rigid (the issue measured up to 8 %)
+    for side in ("left", "right"):
+        dev = stats["thorax", f"{side}_shoulder"].max_deviation
+        assert 0.04 < dev < 0.09
+    config = clip_config(clip)
+    assert config.skeleton.markers == clip.markers
+    assert config.scale.source == "min_feasible"
+
+
+def test_cmu_arm():
+    clip = load_clip(clip_path("131_01"), "arm")
+    assert clip.pairs == ARM
+    assert clip.world.shape == (995, 3, 3)
