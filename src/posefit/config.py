@@ -66,7 +66,9 @@ def parse_config(data: dict[str, Any], *, source: str | None = None) -> Config:
             raise fail(where, "must be a table with parent, child, length")
         extra = sorted(set(seg) - {"parent", "child", "length", "naive_sign"})
         if extra:
-            raise fail(f"{where}.{extra[0]}", "unknown key; expected parent, child, length")
+            raise fail(
+                f"{where}.{extra[0]}", "unknown key; expected parent, child, length, naive_sign"
+            )
         for key in ("parent", "child"):
             if not isinstance(seg.get(key), str) or not seg[key]:
                 raise fail(f"{where}.{key}", "missing or not a marker name")

@@ -1,0 +1,124 @@
+"""posefit's command line: parse, call the library, print a summary, set the exit status.
+
+A user mistake (:class:`PosefitError`) is one line on standard error and exit status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from . import __version__
+from .config import load_config
+from .errors import InputError, PosefitError
+from .io import read_tracks, write_poses
+from .io.atomic import atomic_text
+from .pipeline import prepare_tracks, solve
+from .report import build_report, format_summary
+
+log = logging.getLogger("posefit")
+EXIT_USER_ERROR = 2
+
+
+class _OneLine(logging.Formatter):
+    def format(self, record: logging.LogRecord) -> str:
+        return f"posefit: {record.levelname.lower()}: {record.getMessage()}"
+
+
+def _setup_logging(verbosity: int) -> None:
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setFormatter(_OneLine())
+    log.handlers[:] = [handler]
+    log.setLevel(logging.WARNING if verbosity <= 0 else logging.INFO if verbosity == 1 else 10)
+    log.propagate = False
+
+
+def default_output(tracks_path: Path) -> Path:
+    """``<TRACKS stem>.posefit.csv`` beside the input (INTERFACE.md)."""
+    return tracks_path.with_name(f"{tracks_path.stem}.posefit.csv")
+
+
+def _check_outputs(inputs: Sequence[Path], outputs: Sequence[Path | None]) -> None:
+    ins = {p.resolve() for p in inputs}
+    for out in outputs:
+        if out is not None and out.resolve() in ins:
+            raise InputError("refusing to overwrite an input file", path=out)
+
+
+def run_solve(args: argparse.Namespace) -> int:
+    tracks_path = Path(args.tracks)
+    out = Path(args.output) if args.output else default_output(tracks_path)
+    report_path = Path(args.report) if args.report else None
+    rrd_path = Path(args.rrd) if args.rrd else None
+    _check_outputs([tracks_path, Path(args.config)], [out, report_path, rrd_path])
+    config = load_config(args.config)
+    tracks = read_tracks(tracks_path)
+    options = {"clamp": True} if args.clamp else {}
+    if args.clamp and args.method != "naive":
+        log.warning("--clamp applies to --method naive only: ignored")
+        options = {}
+    result = solve(tracks, config, method=args.method, **options)
+    prepared = prepare_tracks(tracks, config)
+    report = build_report(prepared, config, result)
+    for w in result.warnings:
+        log.warning("%s", w)
+    write_poses(out, result.poses)
+    if report_path is not None:
+        with atomic_text(report_path) as fh:
+            json.dump(report, fh, indent=2)
+            fh.write("\n")
+    if rrd_path is not None or args.spawn:
+        from .viz.recording import write_recording
+
+        write_recording(rrd_path, prepared, config, {result.method: result}, spawn=args.spawn)
+    print(format_summary(report))
+    print(
+        f"wrote {out}"
+        + (f", {report_path}" if report_path else "")
+        + (f", {rrd_path}" if rrd_path else "")
+    )
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="posefit",
+        description="3D motion of an articulated body from one camera's 2D marker tracks.",
+    )
+    parser.add_argument("--version", action="version", version=f"posefit {__version__}")
+    parser.add_argument("-v", "--verbose", action="count", default=0, help="more log output")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    p = sub.add_parser("solve", help="reconstruct 3D poses from 2D tracks")
+    p.add_argument("tracks", help="tracks CSV (long or wide layout, or DeepLabCut CSV)")
+    p.add_argument("-c", "--config", required=True, help="skeleton and camera TOML")
+    p.add_argument("--method", choices=("optimize", "naive"), default="optimize")
+    p.add_argument("-o", "--output", help="3D result CSV (default: <TRACKS stem>.posefit.csv)")
+    p.add_argument("--report", help="write a JSON report of the solve here")
+    p.add_argument("--rrd", help="write a rerun.io recording here")
+    p.add_argument("--spawn", action="store_true", help="open the rerun viewer on the result")
+    p.add_argument("--clamp", action="store_true", help="naive: clamp cos α > 1 to 1")
+    p.set_defaults(func=run_solve)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    _setup_logging(args.verbose)
+    try:
+        return args.func(args)
+    except PosefitError as exc:
+        print(f"posefit: error: {exc}", file=sys.stderr)
+        return EXIT_USER_ERROR
+    except KeyboardInterrupt:
+        print("posefit: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

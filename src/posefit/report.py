@@ -1,0 +1,109 @@
+"""Metrics of one solve, for ``--report`` JSON and the CLI's summary table."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from .model import Config, Result, Tracks
+from .pipeline import reprojection_errors
+from .skeleton import segment_name, segment_vectors
+
+
+def _rms(values: np.ndarray) -> float | None:
+    v = values[np.isfinite(values)]
+    return float(np.sqrt(np.mean(v**2))) if v.size else None
+
+
+def _jsonable(value: Any) -> Any:
+    """Numpy scalars and arrays -> plain JSON values (NaN -> None)."""
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return _jsonable(value.tolist())
+    if isinstance(value, np.bool_ | bool):
+        return bool(value)
+    if isinstance(value, np.integer):
+        return int(value)
+    if isinstance(value, np.floating | float):
+        return float(value) if np.isfinite(value) else None
+    return value
+
+
+def build_report(tracks: Tracks, config: Config, result: Result) -> dict[str, Any]:
+    """A JSON-able summary of ``result`` on prepared ``tracks``.
+
+    Reprojection RMS in px over observed, reconstructed points; segment-length error in m
+    (max |length - L| over reconstructed segment-frames); counts of cos α > 1 per segment.
+    """
+    skeleton = config.skeleton
+    xyz = result.poses.xyz
+    err = reprojection_errors(tracks, result)  # (F, M) px
+    seg_len = np.linalg.norm(segment_vectors(skeleton, xyz), axis=-1)  # (F, M-1) m
+    len_err = np.abs(seg_len - skeleton.lengths)
+    names = [segment_name(s) for s in skeleton.segments]
+    reconstructed = np.isfinite(xyz).all(axis=(1, 2))
+    cos_fail = result.cos_failures
+    report: dict[str, Any] = {
+        "method": result.method,
+        "input": tracks.source,
+        "config": config.source,
+        "frames": tracks.n_frames,
+        "frames_reconstructed": int(reconstructed.sum()),
+        "frames_incomplete": int((~reconstructed).sum()),
+        "frames_with_missing_markers": int((~tracks.observed).any(axis=1).sum()),
+        "markers": list(skeleton.markers),
+        "camera_model": config.camera.model,
+        "scale_px_per_m": result.scale,
+        "scale_source": result.scale_source,
+        "scale_detail": result.info.get("scale_detail"),
+        "root_depth_m_median": (
+            float(np.nanmedian(result.root_depth)) if result.root_depth is not None else None
+        ),
+        "reprojection_rms_px": _rms(err),
+        "reprojection_rms_px_per_marker": {
+            m: _rms(err[:, j]) for j, m in enumerate(skeleton.markers)
+        },
+        "segment_length_error_max_m": (
+            float(np.nanmax(len_err)) if np.isfinite(len_err).any() else None
+        ),
+        "cos_alpha_gt_1": {
+            n: int(cos_fail[:, k].sum()) if cos_fail is not None else 0 for k, n in enumerate(names)
+        },
+        "cos_alpha_gt_1_total": int(cos_fail.sum()) if cos_fail is not None else 0,
+        "status_per_frame": list(result.status),
+        "warnings": list(result.warnings),
+        "wall_time_s": result.wall_time_s,
+    }
+    if result.signs is not None:
+        report["signs_per_frame"] = {n: result.signs[:, k] for k, n in enumerate(names)}
+    extra = {k: v for k, v in result.info.items() if k not in ("cos_alpha", "alpha_deg")}
+    report["info"] = extra
+    return _jsonable(report)
+
+
+def format_summary(report: dict[str, Any]) -> str:
+    """A short human-readable table of a report, for the terminal."""
+
+    def fmt(value: Any, spec: str) -> str:
+        return "-" if value is None else format(value, spec)
+
+    rows = [
+        ("method", report["method"]),
+        ("frames reconstructed", f"{report['frames_reconstructed']} / {report['frames']}"),
+        ("camera", report["camera_model"]),
+        ("scale (px/m)", f"{fmt(report['scale_px_per_m'], '.2f')}  [{report['scale_source']}]"),
+    ]
+    if report.get("root_depth_m_median") is not None:
+        rows.append(("root depth (m, median)", fmt(report["root_depth_m_median"], ".3f")))
+    rows += [
+        ("reprojection RMS (px)", fmt(report["reprojection_rms_px"], ".3f")),
+        ("max length error (m)", fmt(report["segment_length_error_max_m"], ".2e")),
+        ("cos α > 1 (segment-frames)", str(report["cos_alpha_gt_1_total"])),
+        ("wall time (s)", fmt(report["wall_time_s"], ".3f")),
+    ]
+    width = max(len(k) for k, _ in rows)
+    return "\n".join(f"{k:<{width}}  {v}" for k, v in rows)

@@ -1,0 +1,138 @@
+"""The seed paper's closed-form method, reproduced exactly and generalised to any tree.
+
+Per segment and frame (seed formulas 1.1-1.6, 2.1): the projected length l' (px), the
+scale s (px/m, see :mod:`posefit.scale`) and the true length L (m) give
+cos α = l' / (s L); the child's depth differs from its parent's by ± l' tan α =
+± sqrt((s L)² - l'²) px, chained out from the root. Where cos α > 1 the closed form has no
+answer: the segment (and everything beyond it) is left empty (NaN), as the paper's
+spreadsheet shows, unless ``clamp`` sets cos α = 1 there.
+
+Signs: the paper adds the first segment's depth toward the camera (the elbow is raised,
+formula 1.5) and takes the next away (the wrist, 1.6). Generalised, a segment at odd depth
+in the tree (1, 3, ...) defaults to ``toward`` and one at even depth to ``away``;
+``[[segments]] naive_sign`` overrides one segment for all frames, and ``[[hints]]`` override
+it from the hint's frame on (the first hint of a segment also covers the frames before it).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..config import parse_options
+from ..errors import SolveError
+from ..model import TOWARD, Config, Poses, Result, Tracks
+from ..scale import closed_form_scale, projected_lengths
+from ..skeleton import depths
+
+
+@dataclass(frozen=True)
+class NaiveOptions:
+    """``[naive]`` settings. ``clamp``: cos α > 1 becomes 1 (depth 0) instead of empty;
+    ``signs``: child marker -> "toward"/"away", the sign for all frames (from
+    ``naive_sign`` in ``[[segments]]``)."""
+
+    clamp: bool = False
+    signs: dict[str, str] = field(default_factory=dict)
+
+
+def default_signs(config: Config, frames: np.ndarray) -> np.ndarray:
+    """(F, M-1) int: +1 where the child is taken nearer the camera than its parent, -1 farther,
+    from the tree depth rule, ``naive_sign`` and ``[[hints]]`` (see the module docstring)."""
+    skeleton = config.skeleton
+    opts = parse_options(NaiveOptions, config.options.get("naive"), name="naive")
+    per_segment = np.where(depths(skeleton) % 2 == 1, 1, -1)
+    for child, sign in opts.signs.items():
+        per_segment[skeleton.segment_of(child)] = 1 if sign == TOWARD else -1
+    signs = np.tile(per_segment, (len(frames), 1))
+    for k in range(len(skeleton.segments)):
+        hints = sorted(
+            (h for h in config.hints if skeleton.segment_of(h.child) == k), key=lambda h: h.frame
+        )
+        for j, h in enumerate(hints):
+            start = -np.inf if j == 0 else h.frame
+            signs[frames >= start, k] = 1 if h.depth == TOWARD else -1
+    return signs
+
+
+def solve_naive(
+    tracks: Tracks,
+    config: Config,
+    *,
+    clamp: bool | None = None,
+    signs: np.ndarray | None = None,
+    **unknown: Any,
+) -> Result:
+    """The seed's closed form on prepared ``tracks`` (markers in skeleton order).
+
+    ``signs``: optional (F, M-1) array of +1/-1 replacing the sign rule (e.g. an oracle in
+    benchmarks). Returns a Result whose ``info`` holds ``cos_alpha`` (F, M-1), unclamped, NaN
+    where a segment is unseen.
+    """
+    if unknown:
+        raise SolveError(f"unknown naive option(s): {', '.join(sorted(unknown))}")
+    skeleton = config.skeleton
+    opts = parse_options(
+        NaiveOptions, config.options.get("naive"), name="naive", source=config.source
+    )
+    clamp = opts.clamp if clamp is None else clamp
+    camera = config.camera
+    estimate = closed_form_scale(tracks, skeleton, config.scale, camera)
+    s = estimate.scale
+    F, M = tracks.n_frames, skeleton.n_markers
+    lp = projected_lengths(tracks, skeleton)  # (F, M-1) px
+    true_px = s * skeleton.lengths  # (M-1,) px
+    cos = lp / true_px
+    failed = cos > 1.0
+    if signs is None:
+        signs = default_signs(config, tracks.frames)
+    elif signs.shape != (F, M - 1):
+        raise ValueError(f"signs: expected shape {(F, M - 1)}, got {signs.shape}")
+    with np.errstate(invalid="ignore"):
+        depth_px = np.sqrt(np.maximum(true_px**2 - lp**2, 0.0) if clamp else true_px**2 - lp**2)
+    # OpenCV axes: toward the camera is -Z.
+    dz = -signs * depth_px / s
+    xyz = np.full((F, M, 3), np.nan)
+    root_uv = tracks.uv[:, 0]
+    xyz[:, 0] = np.where(np.isfinite(root_uv).all(axis=1)[:, None], 0.0, np.nan)
+    for k, p in enumerate(skeleton.parents):
+        m = k + 1
+        xy = (tracks.uv[:, m] - root_uv) / s
+        z = xyz[:, p, 2] + dz[:, k]
+        ok = np.isfinite(z) & np.isfinite(xy).all(axis=1)
+        xyz[ok, m, :2] = xy[ok]
+        xyz[ok, m, 2] = z[ok]
+    uv_fit = root_uv[:, None, :] + s * xyz[..., :2]
+    status = ["ok" if np.isfinite(xyz[i]).all() else "incomplete" for i in range(F)]
+    warnings = []
+    if estimate.source == "min_feasible":
+        warnings.append(
+            "scale is the smallest feasible one (a lower bound): give [camera] scale or a "
+            "[scale] rule if it is known"
+        )
+    n_fail = int(failed.sum())
+    if n_fail and not clamp:
+        warnings.append(f"cos α > 1 in {n_fail} segment-frame(s): left empty (use --clamp)")
+    alpha = np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
+    alpha[failed & (not clamp)] = np.nan
+    info = {
+        "scale_detail": estimate.detail,
+        "clamp": clamp,
+        "cos_alpha": cos,
+        "alpha_deg": alpha,
+    }
+    poses = Poses(skeleton.markers, tracks.frames, xyz)
+    return Result(
+        method="naive",
+        poses=poses,
+        uv_fit=uv_fit,
+        scale=s,
+        scale_source=estimate.source,
+        cos_failures=failed,
+        signs=signs,
+        status=status,
+        warnings=warnings,
+        info=info,
+    )

@@ -1,0 +1,24 @@
+"""Shared fixtures: where the repo and the data beside it live."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+SHARED = Path(os.environ.get("POSEFIT_SHARED", REPO.parent / "shared"))
+SEED = SHARED / "seed"
+
+
+@pytest.fixture
+def seed_dir() -> Path:
+    if not (SEED / "tour_jump_tracks.csv").exists():
+        pytest.skip(f"seed data not found at {SEED}")
+    return SEED
+
+
+@pytest.fixture
+def repo() -> Path:
+    return REPO

@@ -1,0 +1,177 @@
+"""Bad input: one line on stderr naming the file and line or key, exit 2, no output file."""
+
+from __future__ import annotations
+
+import pytest
+
+from posefit.cli import main
+
+ARM = """root = "s"
+[[segments]]
+parent = "s"
+child = "e"
+length = 0.3
+[[segments]]
+parent = "e"
+child = "w"
+length = 0.25
+"""
+TRACKS = (
+    "frame,marker,x,y\n0,s,100,100\n0,e,100,160\n0,w,130,200\n"
+    "1,s,101,100\n1,e,99,161\n1,w,128,203\n"
+)
+
+
+def run(tmp_path, capsys, tracks=TRACKS, config=ARM, extra=(), raw_tracks=None):
+    t = tmp_path / "t.csv"
+    if raw_tracks is not None:
+        t.write_bytes(raw_tracks)
+    else:
+        t.write_text(tracks)
+    c = tmp_path / "c.toml"
+    c.write_text(config)
+    out = tmp_path / "out.csv"
+    code = main(["solve", str(t), "-c", str(c), "--method", "naive", "-o", str(out), *extra])
+    err = capsys.readouterr().err.strip().splitlines()
+    return code, err, out
+
+
+def test_good_input_succeeds(tmp_path, capsys):
+    code, err, out = run(tmp_path, capsys)
+    assert code == 0, err
+    assert out.read_text().startswith("frame,marker,X,Y,Z\n")
+
+
+TRACK_CASES = {
+    "missing column": ("frame,marker,x\n0,s,1\n", "t.csv:1: missing column 'y'"),
+    "non-number": ("frame,marker,x,y\n0,s,1,1\n0,e,abc,2\n", "t.csv:3: x: not a number: 'abc'"),
+    "non-integer frame": ("frame,marker,x,y\n0.5,s,1,1\n", "t.csv:2: frame: must be an integer"),
+    "text frame": ("frame,marker,x,y\none,s,1,1\n", "t.csv:2: frame: not an integer"),
+    "no frames": ("frame,marker,x,y\n", "no data rows"),
+    "empty file": ("", "empty file"),
+    "unknown header": ("a,b,c\n1,2,3\n", "t.csv:1: header is neither"),
+    "short row": ("frame,marker,x,y\n0,s,1\n", "t.csv:2: 3 fields where the header has 4"),
+    "duplicate": ("frame,marker,x,y\n0,s,1,1\n0,s,2,2\n", "t.csv:3: marker 's' appears twice"),
+    "weight out of range": (
+        "frame,marker,x,y,weight\n0,s,1,1,1.5\n",
+        "t.csv:2: weight: must lie in 0..1",
+    ),
+    "config marker absent": (
+        "frame,marker,x,y\n0,s,1,1\n0,e,1,50\n",
+        "marker(s) of the config not in the tracks: w",
+    ),
+    "infinite": ("frame,marker,x,y\n0,s,inf,1\n", "t.csv:2: x: not a finite number"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(TRACK_CASES))
+def test_bad_tracks(tmp_path, capsys, case):
+    text, expected = TRACK_CASES[case]
+    code, err, out = run(tmp_path, capsys, tracks=text)
+    assert code == 2
+    assert len(err) == 1, err
+    assert err[0].startswith("posefit: error: ") and str(tmp_path / "t.csv") in err[0]
+    assert expected in err[0]
+    assert not out.exists()
+
+
+def test_binary_garbage(tmp_path, capsys):
+    code, err, out = run(tmp_path, capsys, raw_tracks=b"\x89PNG\r\n\x1a\n\x00\x00\x00")
+    assert code == 2 and len(err) == 1 and "binary data" in err[0] and not out.exists()
+
+
+def test_not_utf8(tmp_path, capsys):
+    code, err, out = run(tmp_path, capsys, raw_tracks=b"frame,marker,x,y\n0,\xff\xfe,1,1\n")
+    assert code == 2 and len(err) == 1 and "t.csv:2: not UTF-8" in err[0] and not out.exists()
+
+
+SEG = '[[segments]]\nparent = "{p}"\nchild = "{c}"\nlength = {L}\n'
+CONFIG_CASES = {
+    "toml syntax": ('root = "s"\n[[segments]\n', "c.toml: not valid TOML"),
+    "no root": (SEG.format(p="s", c="e", L=0.3), "c.toml:root: missing"),
+    "length zero": ('root = "s"\n' + SEG.format(p="s", c="e", L=0), "segments[1].length"),
+    "length negative": ('root = "s"\n' + SEG.format(p="s", c="e", L=-1), "segments[1].length"),
+    "length text": ('root = "s"\n' + SEG.format(p="s", c="e", L='"x"'), "segments[1].length"),
+    "two parents": (
+        'root = "s"\n'
+        + SEG.format(p="s", c="e", L=0.3)
+        + SEG.format(p="s", c="w", L=0.2)
+        + SEG.format(p="e", c="w", L=0.2),
+        "segments[3]: marker 'w' has two parents",
+    ),
+    "cycle": (
+        'root = "s"\n'
+        + SEG.format(p="s", c="e", L=0.3)
+        + SEG.format(p="a", c="b", L=0.2)
+        + SEG.format(p="b", c="a", L=0.2),
+        "segments[2]: segment 'a' -> 'b' is not connected",
+    ),
+    "unreachable": (
+        'root = "s"\n' + SEG.format(p="s", c="e", L=0.3) + SEG.format(p="x", c="w", L=0.2),
+        "segments[2]: segment 'x' -> 'w' is not connected",
+    ),
+    "root as child": ('root = "s"\n' + SEG.format(p="e", c="s", L=0.3), "cannot be a segment"),
+    "unknown camera": (ARM + '[camera]\nmodel = "fisheye"\n', "camera.model: unknown camera model"),
+    "pinhole without intrinsics": (
+        ARM + '[camera]\nmodel = "pinhole"\nfx = 1000.0\n',
+        "camera: a pinhole camera needs fx, fy, cx, cy",
+    ),
+    "unknown key": ("colour = 3\n" + ARM, "c.toml:colour: unknown key"),
+    "unknown segment key": (ARM + "colour = 3\n", "segments[2].colour: unknown key"),
+    "bad hint": (
+        ARM + '[[hints]]\nframe = 0\nchild = "e"\ndepth = "up"\n',
+        "hints[1].depth",
+    ),
+    "hint for the root": (
+        ARM + '[[hints]]\nframe = 0\nchild = "s"\ndepth = "toward"\n',
+        "hints[1].child",
+    ),
+    "scale given without value": (ARM + '[scale]\nsource = "given"\n', "scale.source"),
+    "scale segment unknown": (
+        ARM + '[scale]\nsource = "widest_segment"\nsegment = ["s", "q"]\n',
+        "scale.segment: marker 'q'",
+    ),
+    "naive option": (ARM + "[naive]\nclampp = true\n", "naive.clampp: unknown key"),
+    "binary config": ("\x00\x01\x02", "c.toml: not valid TOML"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(CONFIG_CASES))
+def test_bad_config(tmp_path, capsys, case):
+    text, expected = CONFIG_CASES[case]
+    code, err, out = run(tmp_path, capsys, config=text)
+    assert code == 2
+    assert len(err) == 1, err
+    assert str(tmp_path / "c.toml") in err[0] and expected in err[0], err[0]
+    assert not out.exists()
+
+
+def test_missing_files(tmp_path, capsys):
+    code = main(["solve", str(tmp_path / "none.csv"), "-c", str(tmp_path / "none.toml")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and "none.toml: no such file" in err[0]
+    (tmp_path / "c.toml").write_text(ARM)
+    code = main(["solve", str(tmp_path / "none.csv"), "-c", str(tmp_path / "c.toml")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and "none.csv: no such file" in err[0]
+
+
+def test_refuses_to_overwrite_input(tmp_path, capsys):
+    t = tmp_path / "t.csv"
+    t.write_text(TRACKS)
+    (tmp_path / "c.toml").write_text(ARM)
+    code = main(
+        ["solve", str(t), "-c", str(tmp_path / "c.toml"), "--method", "naive", "-o", str(t)]
+    )
+    assert code == 2 and "refusing to overwrite an input" in capsys.readouterr().err
+    assert t.read_text() == TRACKS
+
+
+def test_unused_markers_warn_and_missing_frames_written_empty(tmp_path, capsys):
+    tracks = TRACKS + "0,hat,5,5\n2,s,100,100\n2,e,100,160\n"
+    code, err, out = run(tmp_path, capsys, tracks=tracks)
+    assert code == 0
+    assert any("markers not in the config, ignored: hat" in line for line in err)
+    rows = out.read_text().splitlines()
+    assert "2,w,,," in rows  # frame 2 lacks the wrist: written empty, not dropped
+    assert not any(",hat," in r for r in rows)

@@ -1,0 +1,98 @@
+"""Tracks readers (long, wide, DeepLabCut), the poses writer/reader, atomic writes."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from posefit.errors import InputError
+from posefit.io import read_poses, read_tracks, write_poses, write_tracks
+from posefit.io.atomic import atomic_text
+from posefit.model import Poses
+
+
+def write(tmp_path, text, name="t.csv"):
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+def test_long_layout_with_gaps_empty_cells_time_and_weight(tmp_path):
+    p = write(
+        tmp_path,
+        "frame,marker,x,y,time,weight\n"
+        "0,a,1.5,2.5,0.0,1\n0,b,,,0.0,\n"
+        "3,a,4,5,0.1,0.25\n3,b,6,7,0.1,0.5\n",
+    )
+    t = read_tracks(p)
+    assert t.markers == ("a", "b")
+    np.testing.assert_array_equal(t.frames, [0, 3])  # a frame with no rows is absent
+    np.testing.assert_array_equal(t.uv[0, 0], [1.5, 2.5])
+    assert np.isnan(t.uv[0, 1]).all() and not t.observed[0, 1]
+    np.testing.assert_array_equal(t.weight[1], [0.25, 0.5])
+    np.testing.assert_array_equal(t.time, [0.0, 0.1])
+
+
+def test_wide_layout_matches_long(tmp_path):
+    long = read_tracks(write(tmp_path, "frame,marker,x,y\n0,a,1,2\n0,b,3,4\n1,a,5,6\n", "l.csv"))
+    wide = read_tracks(write(tmp_path, "frame,a_x,a_y,b_x,b_y\n0,1,2,3,4\n1,5,6,,\n", "w.csv"))
+    assert wide.markers == long.markers
+    np.testing.assert_array_equal(wide.frames, long.frames)
+    np.testing.assert_array_equal(np.isnan(wide.uv), np.isnan(long.uv))
+    np.testing.assert_array_equal(np.nan_to_num(wide.uv), np.nan_to_num(long.uv))
+
+
+def test_deeplabcut_csv(tmp_path):
+    p = write(
+        tmp_path,
+        "scorer,DLC_resnet50,DLC_resnet50,DLC_resnet50,DLC_resnet50,DLC_resnet50,DLC_resnet50\n"
+        "bodyparts,elbow,elbow,elbow,wrist,wrist,wrist\n"
+        "coords,x,y,likelihood,x,y,likelihood\n"
+        "0,10.0,20.0,0.9,30.0,40.0,0.1\n"
+        "1,11.0,21.0,1.0,31.0,41.0,0.8\n",
+    )
+    t = read_tracks(p)
+    assert t.markers == ("elbow", "wrist")
+    np.testing.assert_array_equal(t.uv[1, 1], [31.0, 41.0])
+    np.testing.assert_array_equal(t.weight[:, 0], [0.9, 1.0])
+    assert t.weight[0, 1] == pytest.approx(0.1)
+
+
+def test_deeplabcut_multi_animal_is_refused(tmp_path):
+    p = write(tmp_path, "scorer,s,s\nindividuals,i1,i1\nbodyparts,a,a\ncoords,x,y\n0,1,2\n")
+    with pytest.raises(InputError, match="multi-animal"):
+        read_tracks(p)
+
+
+def test_tracks_round_trip(tmp_path):
+    t = read_tracks(write(tmp_path, "frame,marker,x,y,time\n0,a,1,2,0\n2,a,3,4,0.5\n2,b,5,6,0.5\n"))
+    out = tmp_path / "o.csv"
+    write_tracks(out, t)
+    back = read_tracks(out)
+    np.testing.assert_array_equal(np.isnan(back.uv), np.isnan(t.uv))
+    np.testing.assert_allclose(np.nan_to_num(back.uv), np.nan_to_num(t.uv))
+    np.testing.assert_allclose(back.time, t.time)
+
+
+def test_poses_round_trip_keeps_empty_cells(tmp_path):
+    xyz = np.array([[[0, 0, 0], [0.1, 0.2, -0.3]], [[0, 0, 0], [np.nan] * 3]])
+    poses = Poses(("r", "c"), np.array([4, 5]), xyz, {"sigma_Z": np.array([[0, 0.01], [0, 0]])})
+    out = tmp_path / "p.csv"
+    write_poses(out, poses)
+    lines = out.read_text().splitlines()
+    assert lines[0] == "frame,marker,X,Y,Z,sigma_Z"
+    assert lines[4] == "5,c,,,,0.0000000"
+    back = read_poses(out)
+    np.testing.assert_array_equal(back.frames, [4, 5])
+    np.testing.assert_allclose(back.xyz[0], xyz[0])
+    assert np.isnan(back.xyz[1, 1]).all()
+
+
+def test_atomic_write_leaves_nothing_on_failure(tmp_path):
+    target = tmp_path / "out.csv"
+    target.write_text("old")
+    with pytest.raises(RuntimeError), atomic_text(target) as fh:
+        fh.write("half a file")
+        raise RuntimeError("solver died")
+    assert target.read_text() == "old"
+    assert [p.name for p in tmp_path.iterdir()] == ["out.csv"]
