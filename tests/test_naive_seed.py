@@ -139,3 +139,13 @@ def test_signs_default_override_and_hints(jump):
     per_segment["naive"] = {"signs": {"right_elbow": "away"}}
     r = posefit.solve(tracks, dataclasses.replace(config, options=per_segment), method="naive")
     assert (r.signs[:, e - 1] == -1).all()
+
+
+def test_scale_setting_segment_is_not_a_failure(jump):
+    tracks, config = jump
+    result = posefit.solve(tracks, config, method="naive")
+    k = config.skeleton.segment_of("left_shoulder")
+    i = int(np.flatnonzero(tracks.frames == 17)[0])
+    assert result.info["cos_alpha"][i, k] == pytest.approx(1.0, abs=1e-12)
+    assert not result.cos_failures.any()  # Table 3's scale keeps every cosine within range
+    assert np.isfinite(result.poses.xyz).all()

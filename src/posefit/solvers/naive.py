@@ -27,6 +27,8 @@ from ..model import TOWARD, Config, Poses, Result, Tracks
 from ..scale import closed_form_scale, projected_lengths
 from ..skeleton import depths
 
+_COS_TOLERANCE = 1e-9
+
 
 @dataclass(frozen=True)
 class NaiveOptions:
@@ -85,13 +87,15 @@ def solve_naive(
     lp = projected_lengths(tracks, skeleton)  # (F, M-1) px
     true_px = s * skeleton.lengths  # (M-1,) px
     cos = lp / true_px
-    failed = cos > 1.0
+    # The segment that sets the scale has cos α = 1 up to rounding: not a failure.
+    failed = cos > 1.0 + _COS_TOLERANCE
     if signs is None:
         signs = default_signs(config, tracks.frames)
     elif signs.shape != (F, M - 1):
         raise ValueError(f"signs: expected shape {(F, M - 1)}, got {signs.shape}")
     with np.errstate(invalid="ignore"):
-        depth_px = np.sqrt(np.maximum(true_px**2 - lp**2, 0.0) if clamp else true_px**2 - lp**2)
+        depth_px = np.sqrt(np.maximum(true_px**2 - lp**2, 0.0))
+    depth_px[failed & (not clamp)] = np.nan
     # OpenCV axes: toward the camera is -Z.
     dz = -signs * depth_px / s
     xyz = np.full((F, M, 3), np.nan)
