@@ -110,3 +110,15 @@ def test_cmu_arm():
     clip = load_clip(clip_path("131_01"), "arm")
     assert clip.pairs == ARM
     assert clip.world.shape == (995, 3, 3)
+
+
+def test_cmu_rigid_mapping_has_rigid_segments():
+    clip = load_clip(clip_path("131_02"), mapping="rigid")
+    stats = length_stats(clip)
+    assert len(stats) == 16
+    assert max(s.variation for s in stats) < 1e-9
+    # thorax = Chest2, so thorax-left_shoulder is the LeftShoulder OFFSET
+    shoulder = next(s for s in stats if s.child == "left_shoulder")
+    assert shoulder.mean == pytest.approx(np.linalg.norm([0.172369, 0.083022, -0.000958]))
+    with pytest.raises(ValueError, match="mapping"):
+        load_clip(clip_path("131_02"), mapping="nope")

@@ -179,3 +179,17 @@ def test_mocap_scene(view):
         assert (scene.truth.xyz[:, head, 1] < -0.3).all()  # the head is up: -Y in the image
         if view == "side":
             assert np.median(scene.root_depth) == pytest.approx(5.0, abs=0.1)
+
+
+def test_mocap_arm_subset_shares_the_body_camera():
+    path = mocap_dir() / "scaled_131_01.bvh"
+    if not path.exists():
+        pytest.skip(f"{path} not present")
+    clip = load_clip(path)
+    body = mocap_scene(clip, "side", sigma=0.0, start=300)
+    arm = mocap_scene(clip, "side", marker_set="arm", sigma=0.0, start=300)
+    assert arm.tracks.markers == ("right_shoulder", "right_elbow", "right_wrist")
+    idx = [body.tracks.markers.index(m) for m in arm.tracks.markers]
+    assert np.array_equal(arm.tracks.uv, body.tracks.uv[:, idx])
+    assert arm.skeleton.lengths == pytest.approx([0.251781, 0.194402], abs=1e-6)
+    assert arm.truth.xyz[:, 0] == pytest.approx(np.zeros((150, 3)))

@@ -42,6 +42,17 @@ CMU_BODY17: dict[str, str] = {
     "right_wrist": "RightWrist",
 }
 
+# The same 17 markers placed so that every segment is exactly one BVH bone, hence rigid: the
+# thorax at the top of the chest (Chest2, the collars' origin) and the head at the base of
+# the skull. Less like Human3.6M, but a fit with the right lengths can then be exact.
+CMU_BODY17_RIGID: dict[str, str] = {
+    **CMU_BODY17,
+    "thorax": "Chest2",
+    "neck": "Neck",
+    "head": "Head",
+}
+MAPPINGS: dict[str, dict[str, str]] = {"h36m": CMU_BODY17, "rigid": CMU_BODY17_RIGID}
+
 # (parent, child) in tree order; the root is the first parent.
 BODY17: tuple[tuple[str, str], ...] = (
     ("pelvis", "left_hip"),
@@ -118,9 +129,16 @@ def clip_from_bvh(
     return Clip(name, markers, pairs, world, bvh.fps)
 
 
-def load_clip(path: str | Path, marker_set: str = "body17") -> Clip:
-    """Read a CMU BVH file (metres, Y up) and keep the markers of ``marker_set``."""
-    return clip_from_bvh(read_bvh(path), marker_set)
+def load_clip(path: str | Path, marker_set: str = "body17", *, mapping: str = "h36m") -> Clip:
+    """Read a CMU BVH file (metres, Y up) and keep the markers of ``marker_set``, placed on
+    the CMU joints by ``mapping`` (``"h36m"``: :data:`CMU_BODY17`, ``"rigid"``:
+    :data:`CMU_BODY17_RIGID`)."""
+    if mapping not in MAPPINGS:
+        raise ValueError(f"unknown mapping {mapping!r}: use one of {sorted(MAPPINGS)}")
+    clip = clip_from_bvh(read_bvh(path), marker_set, mapping=MAPPINGS[mapping])
+    if mapping != "h36m":
+        clip = Clip(f"{clip.name} ({mapping})", clip.markers, clip.pairs, clip.world, clip.fps)
+    return clip
 
 
 def segment_lengths(world: np.ndarray, pairs: tuple[tuple[str, str], ...]) -> np.ndarray:

@@ -21,7 +21,14 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from .camera import project_orthographic, project_pinhole
-from .mocap import Clip, skeleton_with_lengths
+from .mocap import (
+    MARKER_SETS,
+    Clip,
+    marker_order,
+    segment_lengths,
+    skeleton_with_lengths,
+    tree_order,
+)
 from .model import TOWARD, Camera, Config, Hint, Poses, ScaleSpec, Skeleton, Tracks
 
 Model = Literal["pinhole", "orthographic"]
@@ -247,6 +254,7 @@ def mocap_scene(
     clip: Clip,
     view: Literal["side", "side_ortho", "top"] = "side",
     *,
+    marker_set: str | None = None,
     sigma: float = 0.0,
     n_frames: int = 150,
     fps: float = 30.0,
@@ -255,10 +263,12 @@ def mocap_scene(
     distance: float = 5.0,
 ) -> Scene:
     """A motion-capture clip seen from a standard view, subsampled to ``fps``, ``n_frames``
-    frames from BVH frame ``start``; the skeleton's lengths are the clip's means over the
-    whole clip (so non-rigid segments are slightly off in most frames, as on a real body)."""
-    from .mocap import length_stats
+    frames from BVH frame ``start``.
 
+    ``marker_set`` (e.g. ``"arm"``) keeps only those markers of the clip, seen by the camera
+    placed for the whole clip. The skeleton's lengths are the clip's means over all its frames
+    (so non-rigid segments are slightly off in most frames, as on a real body).
+    """
     world = subsample(clip.world, clip.fps, to_fps=fps, start=start, n=n_frames)
     if view == "side":
         v = side_view(world, distance=distance, model="pinhole")
@@ -268,7 +278,15 @@ def mocap_scene(
         v = top_view(world, distance=distance, model="orthographic")
     else:
         raise ValueError(f"unknown view {view!r}: use side, side_ortho or top")
-    skeleton = skeleton_with_lengths(clip.pairs, [s.mean for s in length_stats(clip)])
+    pairs, full = clip.pairs, clip.world
+    if marker_set is not None:
+        pairs = tree_order(MARKER_SETS[marker_set])
+        missing = [m for m in marker_order(pairs) if m not in clip.markers]
+        if missing:
+            raise ValueError(f"the clip has no marker(s) {', '.join(missing)}")
+        idx = [clip.markers.index(m) for m in marker_order(pairs)]
+        world, full = world[:, idx], full[:, idx]
+    skeleton = skeleton_with_lengths(pairs, segment_lengths(full, pairs).mean(axis=0))
     scene = observe(world, skeleton, v, fps=fps, sigma=sigma, rng=np.random.default_rng(seed))
     return replace(scene, view=f"{clip.name} {v.name}")
 

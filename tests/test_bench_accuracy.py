@@ -1,0 +1,29 @@
+"""The accuracy bench runs end to end on a tiny configuration (no mocap needed)."""
+
+from __future__ import annotations
+
+import importlib.util
+import sys
+from pathlib import Path
+
+BENCH = Path(__file__).resolve().parents[1] / "bench" / "accuracy.py"
+
+
+def test_bench_runs_on_the_pendulum(tmp_path, capsys):
+    spec = importlib.util.spec_from_file_location("bench_accuracy", BENCH)
+    bench = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = bench  # dataclasses look their module up there
+    try:
+        spec.loader.exec_module(bench)
+    finally:
+        sys.modules.pop(spec.name, None)
+    out = tmp_path / "results.md"
+    args = ["--clips", "--sigmas", "0", "--frames", "20", "--methods", "naive", "--out", str(out)]
+    assert bench.main(args) == 0
+    text = out.read_text()
+    assert text.strip() == capsys.readouterr().out.strip()
+    rows = [line for line in text.splitlines() if line.startswith("| pendulum")]
+    assert len(rows) == 6  # 4 naive variants and 2 oracle rows
+    # the true signs and the true scale recover the pendulum exactly
+    oracle = next(r for r in rows if "naive+oracle | given" in r)
+    assert "| 0.0 | 0.0 | 0.0 | 0.0 | 1.000 |" in oracle
