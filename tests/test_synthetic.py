@@ -193,3 +193,16 @@ def test_mocap_arm_subset_shares_the_body_camera():
     assert np.array_equal(arm.tracks.uv, body.tracks.uv[:, idx])
     assert arm.skeleton.lengths == pytest.approx([0.251781, 0.194402], abs=1e-6)
     assert arm.truth.xyz[:, 0] == pytest.approx(np.zeros((150, 3)))
+
+
+def test_cmu_rigid_body_is_recovered_exactly_with_true_signs_and_scale():
+    # end to end: BVH forward kinematics, the view, projection, truth and metrics agree
+    path = mocap_dir() / "scaled_131_02.bvh"
+    if not path.exists():
+        pytest.skip(f"{path} not present")
+    clip = load_clip(path, mapping="rigid")
+    for view in ("side_ortho", "top"):
+        scene = mocap_scene(clip, view, sigma=0.0, start=240)
+        result = solve_naive(scene.tracks, scene.config(given=True), signs=scene.true_signs())
+        assert mpjpe_mm(scene.truth.xyz, result.poses.xyz) < 1e-6
+        assert np.isfinite(result.poses.xyz).all()
