@@ -171,7 +171,7 @@ def test_unused_markers_warn_and_missing_frames_written_empty(tmp_path, capsys):
     tracks = TRACKS + "0,hat,5,5\n2,s,100,100\n2,e,100,160\n"
     code, err, out = run(tmp_path, capsys, tracks=tracks)
     assert code == 0
-    assert any("markers not in the config, ignored: hat" in line for line in err)
+    assert sum("markers not in the config, ignored: hat" in line for line in err) == 1
     rows = out.read_text().splitlines()
     assert "2,w,,," in rows  # frame 2 lacks the wrist: written empty, not dropped
     assert not any(",hat," in r for r in rows)

@@ -17,7 +17,7 @@ from .config import load_config
 from .errors import InputError, PosefitError
 from .io import read_tracks, write_poses
 from .io.atomic import atomic_text
-from .pipeline import prepare_tracks, solve
+from .pipeline import prepare_tracks, solve_prepared
 from .report import build_report, format_summary
 
 log = logging.getLogger("posefit")
@@ -61,8 +61,8 @@ def run_solve(args: argparse.Namespace) -> int:
     if args.clamp and args.method != "naive":
         log.warning("--clamp applies to --method naive only: ignored")
         options = {}
-    result = solve(tracks, config, method=args.method, **options)
     prepared = prepare_tracks(tracks, config)
+    result = solve_prepared(prepared, config, method=args.method, **options)
     report = build_report(prepared, config, result)
     for w in result.warnings:
         log.warning("%s", w)

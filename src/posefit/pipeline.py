@@ -44,7 +44,13 @@ def solve(tracks: Tracks, config: Config, method: Method = "optimize", **options
 
     ``options`` override the config's ``[naive]`` or ``[fit]`` table for this call.
     """
-    prepared = prepare_tracks(tracks, config)
+    return solve_prepared(prepare_tracks(tracks, config), config, method, **options)
+
+
+def solve_prepared(
+    prepared: Tracks, config: Config, method: Method = "optimize", **options: Any
+) -> Result:
+    """:func:`solve` on tracks that :func:`prepare_tracks` has already selected and undistorted."""
     start = time.perf_counter()
     if method == "naive":
         from .solvers.naive import solve_naive
