@@ -39,9 +39,13 @@ from posefit.metrics import (
     failed_fraction,
     mpjpe_mm,
     mpjpe_reflected_mm,
+    near_plane_fraction,
+    sign_changes_per_second,
     wrong_sign_fraction,
 )
 from posefit.mocap import load_clip
+from posefit.model import ScaleSpec
+from posefit.scale import closed_form_scale
 from posefit.synthetic import Scene, mocap_scene, pendulum_scene
 
 REPO = Path(__file__).resolve().parents[1]
@@ -243,6 +247,45 @@ def targets(records) -> str:
     return "\n".join(lines)
 
 
+def facts(clips: dict, args) -> str:
+    """The scenes' own difficulty, beside the issue's "measured facts": depth-sign flips per
+    second per segment, segment-frames within ±0.1 L of the image plane, and the plain smallest
+    feasible scale over the true one at σ 0, 1, 2 px (median of 5 noise draws)."""
+    lines = [
+        "| scene | view | sign flips /s/segment | within ±0.1 L % | min-feasible scale / true, "
+        "σ = 0 / 1 / 2 px |",
+        "|---|---|---|---|---|",
+    ]
+    rows = [(name, view) for (name, mapping) in clips if mapping == "h36m" for view in args.views]
+    rows += [("pendulum", "top")] if args.pendulum else []
+    for name, view in rows:
+        ratios = []
+        for sigma in (0.0, 1.0, 2.0):
+            draws = []
+            for seed in range(5 if sigma else 1):
+                spec = (
+                    {"kind": "pendulum", "sigma": sigma}
+                    if name == "pendulum"
+                    else {"kind": "mocap", "clip": name, "markers": "body17", "view": view,
+                          "sigma": sigma}
+                )  # fmt: skip
+                scene = build(spec, clips, seed, args)
+                est = closed_form_scale(
+                    scene.tracks, scene.skeleton, ScaleSpec("min_feasible"), scene.camera
+                )
+                draws.append(est.scale / scene.true_scale)
+            ratios.append(float(np.median(draws)))
+        truth = scene.truth.xyz
+        parents = scene.skeleton.parents
+        label = "top orthographic" if name == "pendulum" else VIEWS[view]
+        lines.append(
+            f"| {name} | {label} | {sign_changes_per_second(truth, parents, args.fps):.2f} "
+            f"| {100 * near_plane_fraction(truth, parents):.0f} "
+            f"| {' / '.join(f'{r:.3f}' for r in ratios)} |"
+        )
+    return "\n".join(lines)
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--quick", action="store_true", help="one clip, σ 0 and 1, fewer rows")
@@ -260,6 +303,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--fps", type=float, default=30.0)
     p.add_argument("--seeds", type=int, default=1, help="noise draws per noisy row (median)")
     p.add_argument("--no-pendulum", dest="pendulum", action="store_false")
+    p.add_argument("--no-facts", dest="facts", action="store_false", help="skip scene stats")
     args = p.parse_args(argv)
     if args.quick:
         args.clips = args.clips[-1:]
@@ -317,6 +361,8 @@ def main(argv: list[str] | None = None) -> int:
     ]
     text += "\n" + "\n".join(f"- {s}" for s in notes) + "\n"
     text += "\n" + targets(records) + "\n"
+    if args.facts:
+        text += "\n" + facts(clips, args) + "\n"
     print(text)
     if args.out:
         with atomic_text(args.out) as fh:

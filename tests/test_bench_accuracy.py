@@ -22,7 +22,7 @@ def test_bench_runs_on_the_pendulum(tmp_path, capsys):
     assert bench.main(args) == 0
     text = out.read_text()
     assert text.strip() == capsys.readouterr().out.strip()
-    rows = [line for line in text.splitlines() if line.startswith("| pendulum")]
+    rows = [line for line in text.splitlines() if line.startswith("| pendulum | anchor+bob")]
     assert len(rows) == 6  # 4 naive variants and 2 oracle rows
     # the true signs and the true scale recover the pendulum exactly
     oracle = next(r for r in rows if "naive+oracle | given" in r)

@@ -12,7 +12,9 @@ from posefit.metrics import (
     mpjpe_mm,
     mpjpe_per_marker_mm,
     mpjpe_reflected_mm,
+    near_plane_fraction,
     score,
+    sign_changes_per_second,
     smoothness,
     wrong_sign_fraction,
 )
@@ -143,3 +145,16 @@ def test_score_and_shape_checks():
     assert s["failed_fraction"] == 0.0
     with pytest.raises(ValueError, match="shape"):
         mpjpe_mm(truth, est[:, :2])
+
+
+def test_sign_changes_and_near_plane_share():
+    # one segment of length 1 whose depth goes 0.5, 0.05, -0.5, -0.5, 0.5: two flips in
+    # 4 frames = 4/30 s at 30 fps -> 15 flips per second; one frame of five within 0.1 L
+    dz = np.array([0.5, 0.05, -0.5, -0.5, 0.5])
+    xyz = np.zeros((5, 2, 3))
+    xyz[:, 1, 2] = dz
+    xyz[:, 1, 0] = np.sqrt(1 - dz**2)
+    assert sign_changes_per_second(xyz, np.array([0]), 30.0) == pytest.approx(15.0)
+    assert near_plane_fraction(xyz, np.array([0])) == pytest.approx(0.2)
+    xyz[1, 1] = [1.0, 0.0, 0.0]  # exactly in the plane between + and -: still one flip
+    assert sign_changes_per_second(xyz, np.array([0]), 30.0) == pytest.approx(15.0)

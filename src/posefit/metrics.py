@@ -136,6 +136,36 @@ def wrong_sign_fraction(
     return SignScore(fraction, wrong, counted, near_plane, missing)
 
 
+def depth_signs(xyz: np.ndarray, parents: np.ndarray) -> np.ndarray:
+    """(F, M-1) sign of child-minus-parent depth ΔZ per segment-frame: +1 away from the
+    camera, -1 toward it, 0 exactly in the image plane, NaN where a marker is missing."""
+    xyz = np.asarray(xyz, dtype=float)
+    return np.sign(xyz[:, 1:, 2] - xyz[:, np.asarray(parents, dtype=int), 2])
+
+
+def sign_changes_per_second(xyz: np.ndarray, parents: np.ndarray, fps: float) -> float:
+    """How often a segment's depth sign flips: flips per second per segment, averaged over
+    segments (a measure of how hard a motion is for sign tracking). ``xyz``: (F, M, 3).
+    Frames where the segment is missing or exactly in the image plane are passed over."""
+    signs = depth_signs(xyz, parents)
+    flips = 0
+    for col in signs.T:
+        col = col[np.isfinite(col) & (col != 0)]
+        flips += int((np.diff(col) != 0).sum())
+    duration = (signs.shape[0] - 1) / fps
+    return flips / signs.shape[1] / duration if duration > 0 else float("nan")
+
+
+def near_plane_fraction(xyz: np.ndarray, parents: np.ndarray, tol: float = 0.1) -> float:
+    """Share of segment-frames with |ΔZ| < ``tol`` · L, L the segment's length in that frame
+    (segments this close to the image plane have an ill-conditioned depth)."""
+    xyz = np.asarray(xyz, dtype=float)
+    seg = xyz[:, 1:] - xyz[:, np.asarray(parents, dtype=int)]
+    length = np.linalg.norm(seg, axis=-1)
+    ok = np.isfinite(length)
+    return float((np.abs(seg[..., 2][ok]) < tol * length[ok]).mean())
+
+
 def failed_fraction(estimate: np.ndarray) -> float:
     """Share of frames (0..1) in which any marker of ``estimate`` (F, M, 3) is NaN."""
     estimate = np.asarray(estimate, dtype=float)
