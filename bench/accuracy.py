@@ -294,7 +294,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--mocap", type=Path, help="folder of scaled_131_0x.bvh")
     p.add_argument("--clips", nargs="*", default=["131_01", "131_02"])
     p.add_argument(
-        "--markers", nargs="+", default=["body17", "arm"], choices=["body17", "body17-rigid", "arm"]
+        "--markers",
+        nargs="+",
+        default=["body17", "body17-rigid", "arm"],
+        choices=["body17", "body17-rigid", "arm"],
     )
     p.add_argument("--views", nargs="+", default=list(VIEWS), choices=list(VIEWS))
     p.add_argument("--sigmas", nargs="+", type=float, default=[0.0, 0.5, 1.0, 2.0])
@@ -308,6 +311,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.quick:
         args.clips = args.clips[-1:]
         args.sigmas = [0.0, 1.0]
+        args.markers = [m for m in args.markers if m != "body17-rigid"] or args.markers
     if args.targets:
         args.sigmas = [0.0, 1.0]
         args.markers = ["body17", "body17-rigid", "arm"]
