@@ -9,7 +9,7 @@ from pathlib import Path
 BENCH = Path(__file__).resolve().parents[1] / "bench" / "accuracy.py"
 
 
-def test_bench_runs_on_the_pendulum(tmp_path, capsys):
+def load_bench():
     spec = importlib.util.spec_from_file_location("bench_accuracy", BENCH)
     bench = importlib.util.module_from_spec(spec)
     sys.modules[spec.name] = bench  # dataclasses look their module up there
@@ -17,6 +17,11 @@ def test_bench_runs_on_the_pendulum(tmp_path, capsys):
         spec.loader.exec_module(bench)
     finally:
         sys.modules.pop(spec.name, None)
+    return bench
+
+
+def test_bench_runs_on_the_pendulum(tmp_path, capsys):
+    bench = load_bench()
     out = tmp_path / "results.md"
     args = ["--clips", "--sigmas", "0", "--frames", "20", "--methods", "naive", "--out", str(out)]
     assert bench.main(args) == 0
@@ -27,3 +32,11 @@ def test_bench_runs_on_the_pendulum(tmp_path, capsys):
     # the true signs and the true scale recover the pendulum exactly
     oracle = next(r for r in rows if "naive+oracle | given" in r)
     assert "| 0.0 | 0.0 | 0.0 | 0.0 | 1.000 |" in oracle
+
+
+def test_bench_reports_a_failing_method_per_row(capsys):
+    bench = load_bench()
+    args = ["--clips", "--sigmas", "0", "--frames", "20", "--methods", "bogus", "--no-facts"]
+    assert bench.main(args) == 0
+    rows = [r for r in capsys.readouterr().out.splitlines() if r.startswith("| pendulum")]
+    assert len(rows) == 4 and all("ValueError: unknown method 'bogus'" in r for r in rows)
