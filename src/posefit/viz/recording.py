@@ -85,7 +85,7 @@ def write_recording(
     skeleton = config.skeleton
     for method, result in results.items():
         check_result(tracks, skeleton, method, result)
-    methods = sorted(results, key=lambda m: (METHOD_ORDER + (m,)).index(m))
+    methods = sorted(results, key=_method_rank)
     classes = {m: i + 1 for i, m in enumerate(methods)}
     path = Path(path)
     with atomic_path(path) as tmp:
@@ -329,6 +329,11 @@ def open_viewer(path: str | Path) -> bool:
         log.warning("cannot start the rerun viewer (%s): open it with: rerun %s", exc, path)
         return False
     return True
+
+
+def _method_rank(method: str) -> tuple[int, str]:
+    rank = METHOD_ORDER.index(method) if method in METHOD_ORDER else len(METHOD_ORDER)
+    return rank, method
 
 
 def _palette(n: int) -> list[tuple[int, int, int]]:
