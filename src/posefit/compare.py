@@ -1,0 +1,266 @@
+"""``posefit compare``: the seed's closed form and the fit on the same input, side by side.
+
+The per-method numbers are :func:`posefit.report.build_report`'s (so they equal what
+``posefit solve --report`` writes for that method), plus smoothness and a summary of the
+depth-sign decisions; with a ground truth, the metrics of :mod:`posefit.metrics`.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .errors import PosefitError
+from .io.atomic import atomic_text
+from .metrics import align, mpjpe_per_marker_mm, score, smoothness
+from .model import Config, Poses, Result, Tracks
+from .pipeline import prepare_tracks, solve_prepared
+from .report import _jsonable, build_report
+from .skeleton import segment_name
+
+log = logging.getLogger("posefit")
+
+METHODS = ("naive", "optimize")
+
+# What compare.json copies from each method's solve report, unchanged.
+REPORT_KEYS = (
+    "frames",
+    "frames_reconstructed",
+    "frames_incomplete",
+    "cos_alpha_gt_1_total",
+    "cos_alpha_gt_1",
+    "scale_px_per_m",
+    "scale_source",
+    "root_depth_m_median",
+    "reprojection_rms_px",
+    "reprojection_rms_px_per_marker",
+    "segment_length_error_max_m",
+    "wall_time_s",
+)
+
+
+class Comparison(dict):
+    """compare.json's content (a plain JSON-able dict), carrying the prepared tracks and the
+    :class:`Result` of each method as attributes for the figures and the recording."""
+
+    tracks: Tracks
+    results: dict[str, Result]
+
+
+def run_methods(
+    prepared: Tracks, config: Config, methods: tuple[str, ...] = METHODS
+) -> tuple[dict[str, Result], dict[str, str]]:
+    """Solve ``prepared`` with each method; returns (results, {method: why it did not run}).
+
+    A method whose solver is not installed, or that cannot solve these data (a
+    :class:`PosefitError`), is left out with the reason, so the other one is still shown.
+    """
+    results: dict[str, Result] = {}
+    skipped: dict[str, str] = {}
+    for m in methods:
+        try:
+            results[m] = solve_prepared(prepared, config, method=m)
+        except ModuleNotFoundError as exc:
+            if not (exc.name or "").startswith("posefit."):
+                raise
+            skipped[m] = f"not available in this posefit ({exc.name})"
+        except PosefitError as exc:
+            skipped[m] = str(exc)
+    for m, why in skipped.items():
+        log.warning("%s: not compared: %s", m, why)
+    return results, skipped
+
+
+def sign_summary(config: Config, result: Result) -> dict[str, Any]:
+    """Counts of segment-frames taken toward (+1) / away (-1) / undecided (0) among the
+    reconstructed ones, and how often each segment's sign flips between consecutive frames."""
+    sk = config.skeleton
+    if result.signs is None:
+        return {"toward": None, "away": None, "undecided": None, "flips": None}
+    signs = np.asarray(result.signs, dtype=int)
+    xyz = result.poses.xyz
+    have = np.isfinite(xyz[:, 1:]).all(axis=-1) & np.isfinite(xyz[:, sk.parents]).all(axis=-1)
+    s = np.where(have, signs, 0)
+    decided = s != 0
+    flips = (s[1:] != s[:-1]) & decided[1:] & decided[:-1]
+    return {
+        "toward": int((s > 0).sum()),
+        "away": int((s < 0).sum()),
+        "undecided": int((~decided).sum()),
+        "flips": int(flips.sum()),
+        "flips_per_segment": {
+            segment_name(seg): int(flips[:, k].sum()) for k, seg in enumerate(sk.segments)
+        },
+    }
+
+
+def _fps(tracks: Tracks) -> float | None:
+    if tracks.time is None or tracks.n_frames < 2:
+        return None
+    dt = np.diff(np.asarray(tracks.time, dtype=float)) / np.diff(tracks.frames)
+    dt = dt[np.isfinite(dt) & (dt > 0)]
+    return float(1.0 / np.median(dt)) if dt.size else None
+
+
+def method_summary(
+    prepared: Tracks, config: Config, result: Result, truth: Poses | None = None
+) -> dict[str, Any]:
+    """One method's column of the comparison (JSON-able)."""
+    report = build_report(prepared, config, result)
+    out: dict[str, Any] = {k: report.get(k) for k in REPORT_KEYS}
+    xyz = result.poses.xyz
+    out["smoothness_m2_per_frame4"] = smoothness(xyz)
+    fps = _fps(prepared)
+    out["smoothness_m2_per_s4"] = smoothness(xyz, fps) if fps else None
+    out["sign_decisions"] = sign_summary(config, result)
+    if truth is not None:
+        out["truth"] = truth_summary(config, result, truth)
+    return _jsonable(out)
+
+
+def truth_summary(config: Config, result: Result, truth: Poses) -> dict[str, Any]:
+    """MPJPE (mm) overall and per marker, wrong-sign percentage, against ``truth``."""
+    try:
+        a = align(truth, result.poses)
+    except ValueError as exc:
+        raise PosefitError(f"the truth file cannot score this result: {exc}") from exc
+    scores = score(a.truth, a.estimate, config.skeleton.parents)
+    per_marker = mpjpe_per_marker_mm(a.truth, a.estimate)
+    fraction = scores["wrong_sign_fraction"]
+    return {
+        "mpjpe_mm": scores["mpjpe_mm"],
+        "mpjpe_reflected_mm": scores["mpjpe_reflected_mm"],
+        "mpjpe_mm_per_marker": {m: per_marker[j] for j, m in enumerate(a.markers) if j > 0},
+        "wrong_sign_percent": 100.0 * fraction if np.isfinite(fraction) else None,
+        "sign_segment_frames": int(scores["sign_segment_frames"]),
+        "failed_fraction": scores["failed_fraction"],
+        "frames_scored": len(a.frames),
+    }
+
+
+def compare(tracks: Tracks, config: Config, truth: Poses | None = None) -> Comparison:
+    """Run naive and optimize on the same ``tracks`` (as read; prepared here once) and
+    summarise both. The returned dict is compare.json; ``.results`` holds the Results and
+    ``.tracks`` the prepared tracks."""
+    prepared = prepare_tracks(tracks, config)
+    results, skipped = run_methods(prepared, config)
+    if not results:
+        raise PosefitError(
+            "no method could run: " + "; ".join(f"{m}: {why}" for m, why in skipped.items()),
+            path=tracks.source,
+        )
+    comparison = Comparison(
+        {
+            "input": tracks.source,
+            "config": config.source,
+            "camera_model": config.camera.model,
+            "frames": prepared.n_frames,
+            "markers": list(config.skeleton.markers),
+            "truth": None if truth is None else "given",
+            "methods": {m: method_summary(prepared, config, r, truth) for m, r in results.items()},
+            "skipped": skipped,
+        }
+    )
+    comparison.results = results
+    comparison.tracks = prepared
+    return comparison
+
+
+def _fmt(value: Any, spec: str) -> str:
+    return "-" if value is None else format(value, spec)
+
+
+def format_table(comparison: dict[str, Any]) -> str:
+    """The side-by-side table the CLI prints: one row per quantity, one column per method."""
+    methods = list(comparison["methods"])
+    cols = [comparison["methods"][m] for m in methods]
+    rows: list[tuple[str, list[str]]] = [
+        ("frames reconstructed", [f"{c['frames_reconstructed']} / {c['frames']}" for c in cols]),
+        ("cos α > 1 (segment-frames)", [str(c["cos_alpha_gt_1_total"]) for c in cols]),
+        ("scale (px/m)", [_fmt(c["scale_px_per_m"], ".2f") for c in cols]),
+    ]
+    if any(c["root_depth_m_median"] is not None for c in cols):
+        rows.append(
+            ("root depth (m, median)", [_fmt(c["root_depth_m_median"], ".3f") for c in cols])
+        )
+    rows += [
+        ("reprojection RMS (px)", [_fmt(c["reprojection_rms_px"], ".3f") for c in cols]),
+        ("max length error (m)", [_fmt(c["segment_length_error_max_m"], ".2e") for c in cols]),
+        ("smoothness (m²/frame⁴)", [_fmt(c["smoothness_m2_per_frame4"], ".3e") for c in cols]),
+        (
+            "signs toward/away/undecided",
+            [
+                "/".join(_fmt(c["sign_decisions"][k], "d") for k in ("toward", "away", "undecided"))
+                for c in cols
+            ],
+        ),
+        ("sign flips", [_fmt(c["sign_decisions"]["flips"], "d") for c in cols]),
+        ("wall time (s)", [_fmt(c["wall_time_s"], ".3f") for c in cols]),
+    ]
+    if all("truth" in c for c in cols) and cols:
+        rows += [
+            ("MPJPE (mm)", [_fmt(c["truth"]["mpjpe_mm"], ".1f") for c in cols]),
+            (
+                "MPJPE, one Z mirror (mm)",
+                [_fmt(c["truth"]["mpjpe_reflected_mm"], ".1f") for c in cols],
+            ),
+            ("wrong sign (%)", [_fmt(c["truth"]["wrong_sign_percent"], ".1f") for c in cols]),
+        ]
+        for marker in cols[0]["truth"]["mpjpe_mm_per_marker"]:
+            rows.append(
+                (
+                    f"  MPJPE {marker} (mm)",
+                    [_fmt(c["truth"]["mpjpe_mm_per_marker"].get(marker), ".1f") for c in cols],
+                )
+            )
+    head = ["", *methods]
+    table = [head] + [[name, *vals] for name, vals in rows]
+    widths = [max(len(r[i]) for r in table) for i in range(len(head))]
+    lines = [
+        "  ".join(
+            cell.ljust(w) if i == 0 else cell.rjust(w)
+            for i, (cell, w) in enumerate(zip(r, widths, strict=True))
+        )
+        for r in table
+    ]
+    lines.insert(1, "  ".join("-" * w for w in widths))
+    for m, why in comparison.get("skipped", {}).items():
+        lines.append(f"{m}: not run: {why}")
+    return "\n".join(lines)
+
+
+def write_compare(
+    outdir: str | Path,
+    tracks: Tracks,
+    config: Config,
+    comparison: dict[str, Any],
+    results: dict[str, Result] | None = None,
+    truth: Poses | None = None,
+) -> list[Path]:
+    """Write ``compare.json``, the figures (PNG) and ``compare.rrd`` (both methods) into
+    ``outdir``; returns the paths written.
+
+    ``tracks``: the tracks as given to :func:`compare` (prepared here); when ``comparison``
+    came from :func:`compare` its already prepared ``comparison.tracks`` are used instead.
+    ``results`` default to ``comparison.results``.
+    """
+    from .viz.plots import save_figures
+    from .viz.recording import write_recording
+
+    outdir = Path(outdir)
+    outdir.mkdir(parents=True, exist_ok=True)
+    results = results if results is not None else comparison.results
+    prepared = getattr(comparison, "tracks", None)
+    tracks = prepared if prepared is not None else prepare_tracks(tracks, config)
+    json_path = outdir / "compare.json"
+    with atomic_text(json_path) as fh:
+        json.dump(dict(comparison), fh, indent=2, ensure_ascii=False)
+        fh.write("\n")
+    paths = [json_path, *save_figures(outdir, tracks, config, results, truth)]
+    rrd = outdir / "compare.rrd"
+    write_recording(rrd, tracks, config, results)
+    return [*paths, rrd]

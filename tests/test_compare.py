@@ -1,0 +1,168 @@
+"""posefit compare: both methods on one input, numbers equal to ``solve --report``."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+
+import numpy as np
+import pytest
+from rerun.chunk import RrdReader
+
+from posefit import cli
+from posefit.compare import compare, format_table, run_methods, write_compare
+from posefit.config import load_config
+from posefit.io import read_tracks, write_tracks
+from posefit.model import Poses, Tracks
+from posefit.pipeline import prepare_tracks
+from posefit.skeleton import forward_kinematics
+
+HAVE_FIT = importlib.util.find_spec("posefit.solvers.fit") is not None
+SCALE = 400.0
+
+ARM_TOML = f"""
+root = "right_shoulder"
+[[segments]]
+parent = "right_shoulder"
+child = "right_elbow"
+length = 0.30
+[[segments]]
+parent = "right_elbow"
+child = "right_wrist"
+length = 0.25
+[camera]
+model = "orthographic"
+scale = {SCALE}
+"""
+
+
+def arm_scene(tmp_path, n_frames=40):
+    """Noise-free arm whose upper arm always tilts toward the camera and forearm away: the
+    naive method's default signs (seed 1.5/1.6), so with the true scale it is exact."""
+    cfg_path = tmp_path / "arm.toml"
+    cfg_path.write_text(ARM_TOML)
+    config = load_config(cfg_path)
+    t = np.linspace(0, 2 * np.pi, n_frames)
+    tilt = np.stack([0.5 + 0.2 * np.sin(t), 0.4 + 0.2 * np.cos(t)], axis=1)  # rad, > 0
+    heading = np.stack([1.2 + 0.3 * np.sin(t), 0.4 + 0.5 * np.cos(t)], axis=1)
+    sign = np.array([-1.0, 1.0])  # upper arm -Z (toward), forearm +Z (away)
+    d = np.stack(
+        [np.cos(tilt) * np.cos(heading), np.cos(tilt) * np.sin(heading), sign * np.sin(tilt)],
+        axis=-1,
+    )
+    xyz = forward_kinematics(config.skeleton, d)
+    root = np.stack([500.0 + t, 300.0 + 0 * t], axis=1)
+    uv = root[:, None, :] + SCALE * xyz[..., :2]
+    frames = np.arange(n_frames)
+    tracks = Tracks(config.skeleton.markers, frames, uv, np.ones(uv.shape[:2]), time=frames / 25)
+    tracks_path = tmp_path / "arm.csv"
+    write_tracks(tracks_path, tracks)
+    truth = Poses(config.skeleton.markers, frames, xyz)
+    return tracks_path, cfg_path, truth
+
+
+METHODS = [
+    "naive",
+    pytest.param(
+        "optimize", marks=pytest.mark.skipif(not HAVE_FIT, reason="fit not on this branch")
+    ),
+]
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_numbers_equal_solve_report(tmp_path, method, capsys):
+    tracks_path, cfg_path, _ = arm_scene(tmp_path)
+    report_path = tmp_path / f"{method}.json"
+    argv = ["solve", str(tracks_path), "-c", str(cfg_path), "--method", method]
+    assert cli.main([*argv, "-o", str(tmp_path / "o.csv"), "--report", str(report_path)]) == 0
+    report = json.loads(report_path.read_text())
+    comparison = compare(read_tracks(tracks_path), load_config(cfg_path))
+    column = json.loads(json.dumps(dict(comparison)))["methods"][method]
+    checked = 0
+    for key, value in column.items():
+        if key in report and key != "wall_time_s":
+            assert value == report[key], key
+            checked += 1
+    assert checked >= 10
+    assert column["wall_time_s"] > 0
+
+
+def test_against_truth(tmp_path):
+    tracks_path, cfg_path, truth = arm_scene(tmp_path)
+    tracks, config = read_tracks(tracks_path), load_config(cfg_path)
+    naive = compare(tracks, config, truth)["methods"]["naive"]
+    assert naive["frames_reconstructed"] == 40
+    assert naive["cos_alpha_gt_1_total"] == 0
+    assert naive["truth"]["mpjpe_mm"] < 0.01  # tracks are written to 2 decimals of a pixel
+    assert naive["truth"]["wrong_sign_percent"] == 0.0
+    assert naive["sign_decisions"] == {
+        "toward": 40,
+        "away": 40,
+        "undecided": 0,
+        "flips": 0,
+        "flips_per_segment": {"right_shoulder-right_elbow": 0, "right_elbow-right_wrist": 0},
+    }
+    # Mirror the wrist's depth about the elbow in the truth: the forearm's sign is then wrong
+    # in every frame and the wrist is off by twice its depth below the elbow.
+    xyz = truth.xyz.copy()
+    dz = xyz[:, 2, 2] - xyz[:, 1, 2]
+    xyz[:, 2, 2] -= 2 * dz
+    mirrored = compare(tracks, config, Poses(truth.markers, truth.frames, xyz))
+    score = mirrored["methods"]["naive"]["truth"]
+    assert score["wrong_sign_percent"] == pytest.approx(50.0)
+    assert score["mpjpe_mm_per_marker"]["right_elbow"] < 0.01
+    expected = 1000 * np.mean(2 * np.abs(dz))
+    assert score["mpjpe_mm_per_marker"]["right_wrist"] == pytest.approx(expected, abs=0.02)
+
+
+def test_write_compare_and_table(tmp_path):
+    tracks_path, cfg_path, truth = arm_scene(tmp_path)
+    tracks, config = read_tracks(tracks_path), load_config(cfg_path)
+    comparison = compare(tracks, config, truth)
+    out = tmp_path / "cmp"
+    paths = write_compare(out, tracks, config, comparison, truth=truth)
+    names = sorted(p.name for p in paths)
+    assert names == sorted(
+        [
+            "compare.json",
+            "compare.rrd",
+            "alpha.png",
+            "reprojection.png",
+            "trajectories.png",
+            "truth_error.png",
+        ]
+    )
+    assert json.loads((out / "compare.json").read_text()) == json.loads(
+        json.dumps(dict(comparison))
+    )
+    entities = {c.entity_path for c in RrdReader(out / "compare.rrd").stream()}
+    for m in comparison.results:
+        assert f"/world/{m}" in entities
+    table = format_table(comparison)
+    lines = table.splitlines()
+    assert lines[0].split() == list(comparison["methods"])
+    assert any(line.startswith("cos α > 1") for line in lines)
+    assert any(line.startswith("  MPJPE right_wrist (mm)") for line in lines)
+    row = next(line for line in lines if line.startswith("frames reconstructed"))
+    assert "40 / 40" in row
+
+
+def test_a_missing_solver_is_skipped_not_fatal(tmp_path, monkeypatch):
+    tracks_path, cfg_path, _ = arm_scene(tmp_path, n_frames=10)
+    config = load_config(cfg_path)
+    prepared = prepare_tracks(read_tracks(tracks_path), config)
+    import posefit.compare as cmp
+
+    real = cmp.solve_prepared
+
+    def fake(tracks, config, method="optimize", **kw):
+        if method == "optimize":
+            raise ModuleNotFoundError("no fit", name="posefit.solvers.fit")
+        return real(tracks, config, method, **kw)
+
+    monkeypatch.setattr(cmp, "solve_prepared", fake)
+    results, skipped = run_methods(prepared, config)
+    assert list(results) == ["naive"]
+    assert "posefit.solvers.fit" in skipped["optimize"]
+    comparison = compare(read_tracks(tracks_path), config)
+    assert "optimize: not run" in format_table(comparison)
