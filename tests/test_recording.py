@@ -173,3 +173,17 @@ def test_spawn_without_display_warns(tmp_path, monkeypatch, caplog):
         write_recording(path, tracks, cfg, results, spawn=True)
     assert path.exists()
     assert f"rerun {path}" in caplog.text
+
+
+def test_spawn_without_a_path_uses_a_temporary_file(monkeypatch, caplog):
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    cfg = vd.config()
+    tracks, _, results = vd.both(cfg, n_frames=8)
+    with caplog.at_level(logging.WARNING, logger="posefit"):
+        write_recording(None, tracks, cfg, results, spawn=True)
+    written = Path(caplog.text.split("rerun ")[-1].strip())
+    assert written.suffix == ".rrd" and "/world/naive" in read(written)
+    written.unlink()
+    with pytest.raises(ValueError, match="spawn"):
+        write_recording(None, tracks, cfg, results)

@@ -35,6 +35,7 @@ import os
 import shutil
 import subprocess
 import sys
+import tempfile
 import uuid
 from pathlib import Path
 
@@ -68,7 +69,7 @@ def image_path(config: Config) -> str:
 
 
 def write_recording(
-    path: str | Path,
+    path: str | Path | None,
     tracks: Tracks,
     config: Config,
     results: dict[str, Result],
@@ -80,8 +81,13 @@ def write_recording(
     ``tracks``: the prepared tracks (``posefit.prepare_tracks``: markers in skeleton order,
     undistorted px), (F, M, 2); ``results``: method name -> :class:`Result` on those tracks.
     ``spawn``: afterwards open the file in a rerun viewer if one can run here; if not, log a
-    warning saying how to open it later (``rerun PATH``).
+    warning saying how to open it later (``rerun PATH``). ``path`` None (only with
+    ``spawn``): a new file in the temporary directory, kept for the viewer to read.
     """
+    if path is None:
+        if not spawn:
+            raise ValueError("write_recording: give a path, or spawn=True")
+        path = Path(tempfile.gettempdir()) / f"posefit-{uuid.uuid4().hex[:8]}.rrd"
     skeleton = config.skeleton
     for method, result in results.items():
         check_result(tracks, skeleton, method, result)
