@@ -166,3 +166,24 @@ def test_a_missing_solver_is_skipped_not_fatal(tmp_path, monkeypatch):
     assert "posefit.solvers.fit" in skipped["optimize"]
     comparison = compare(read_tracks(tracks_path), config)
     assert "optimize: not run" in format_table(comparison)
+
+
+def test_cli_compare(tmp_path, capsys):
+    tracks_path, cfg_path, truth = arm_scene(tmp_path, n_frames=12)
+    from posefit.io import write_poses
+
+    truth_path = tmp_path / "truth.csv"
+    write_poses(truth_path, truth)
+    argv = ["compare", str(tracks_path), "-c", str(cfg_path), "--truth", str(truth_path)]
+    assert cli.main([*argv, "-o", str(tmp_path / "out")]) == 0
+    printed = capsys.readouterr().out
+    assert "MPJPE (mm)" in printed and "naive" in printed.splitlines()[0]
+    written = json.loads((tmp_path / "out" / "compare.json").read_text())
+    assert written["methods"]["naive"]["truth"]["mpjpe_mm"] < 0.01
+    assert (tmp_path / "out" / "truth_error.png").exists()
+    assert cli.main(["compare", str(tracks_path), "-c", str(cfg_path)]) == 0
+    assert (tmp_path / "arm.compare" / "compare.rrd").exists()
+    bad = tmp_path / "bad.csv"
+    bad.write_text("frame,marker,X,Y,Z\n0,nose,0,0,0\n")
+    assert cli.main([*argv[:4], "--truth", str(bad), "-o", str(tmp_path / "x")]) == 2
+    assert "truth" in capsys.readouterr().err

@@ -84,6 +84,24 @@ def run_solve(args: argparse.Namespace) -> int:
     return 0
 
 
+def run_compare(args: argparse.Namespace) -> int:
+    from .compare import compare, format_table, write_compare
+    from .io import read_poses
+
+    tracks_path = Path(args.tracks)
+    outdir = (
+        Path(args.output) if args.output else tracks_path.with_name(f"{tracks_path.stem}.compare")
+    )
+    config = load_config(args.config)
+    tracks = read_tracks(tracks_path)
+    truth = read_poses(args.truth) if args.truth else None
+    comparison = compare(tracks, config, truth)
+    paths = write_compare(outdir, tracks, config, comparison, truth=truth)
+    print(format_table(comparison))
+    print(f"wrote {outdir}/: " + ", ".join(p.name for p in paths))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="posefit",
@@ -103,6 +121,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--spawn", action="store_true", help="open the rerun viewer on the result")
     p.add_argument("--clamp", action="store_true", help="naive: clamp cos α > 1 to 1")
     p.set_defaults(func=run_solve)
+
+    p = sub.add_parser("compare", help="run naive and optimize on the same input, side by side")
+    p.add_argument("tracks", help="tracks CSV")
+    p.add_argument("-c", "--config", required=True, help="skeleton and camera TOML")
+    p.add_argument("--truth", help="ground-truth 3D result CSV to score both methods against")
+    p.add_argument("-o", "--output", help="output folder (default: <TRACKS stem>.compare/)")
+    p.set_defaults(func=run_compare)
     return parser
 
 
