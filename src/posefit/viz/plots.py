@@ -13,6 +13,7 @@ import numpy as np
 from matplotlib import colormaps
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+from matplotlib.ticker import MaxNLocator
 
 from ..io.atomic import atomic_path
 from ..model import Config, Poses, Result, Skeleton, Tracks
@@ -93,13 +94,19 @@ def alpha_figure(
                         label=f"{m}: cos α > 1",
                     )
         ax.axhline(0.0, color="0.7", lw=0.6)
+        if not any(np.isfinite(ln.get_ydata()).any() for ln in ax.get_lines()[:-1]):
+            ax.set_ylim(-90.0, 90.0)  # nothing reconstructed: show the full range of α
         ax.set_title(seg, fontsize=8)
         ax.set_ylabel("α (deg)", fontsize=7)
         ax.tick_params(labelsize=7)
     for ax in axes[S:]:
         ax.set_visible(False)
-    for ax in axes[-ncols:]:
-        ax.set_xlabel("frame", fontsize=7)
+    # The lowest panel of each column carries the frame axis (sharex hides the others').
+    for col in range(ncols):
+        last = axes[:S][col::ncols][-1]
+        last.xaxis.set_tick_params(labelbottom=True)
+        last.xaxis.set_major_locator(MaxNLocator(integer=True))
+        last.set_xlabel("frame", fontsize=7)
     handles, labels = [], []
     for ax in axes[:S]:
         for h, lab in zip(*ax.get_legend_handles_labels(), strict=True):
