@@ -57,7 +57,7 @@ def write(tmp_path, camera, **kw):
 
 @pytest.mark.parametrize("camera", [vd.ORTHO, vd.PINHOLE], ids=["orthographic", "pinhole"])
 def test_entities_columns_and_rows(tmp_path, camera):
-    path, _cfg, _tracks, xyz, _results = write(tmp_path, camera, n_frames=30, time=True)
+    path, cfg, _tracks, xyz, _results = write(tmp_path, camera, n_frames=30, time=True)
     ents = read(path)
     F, _M = xyz.shape[:2]
     image = "/world/camera/image" if camera.model == "pinhole" else "/image"
@@ -80,6 +80,8 @@ def test_entities_columns_and_rows(tmp_path, camera):
     # The 3D pose as logged is the result (float32 in the file).
     logged = np.array(ents["/world/optimize"].rows["Points3D:positions"][10])
     np.testing.assert_allclose(logged, xyz[10], atol=1e-6)
+    labels = ents["/world/naive"].rows["Points3D:labels"]
+    assert labels[10] == list(cfg.skeleton.markers) and labels[4] == []
     if camera.model == "pinhole":
         pin = ents[image].static
         K = np.array(pin["Pinhole:image_from_camera"][0]).reshape(3, 3).T  # column-major

@@ -124,7 +124,7 @@ class _Writer:
         for m in methods:
             r = results[m]
             xyz = np.asarray(r.poses.xyz, dtype=float)
-            self._points(f"world/{m}", xyz, np.isfinite(xyz).all(axis=-1), classes[m])
+            self._points(f"world/{m}", xyz, np.isfinite(xyz).all(axis=-1), classes[m], labels=True)
             uv = np.asarray(r.uv_fit, dtype=float)
             self._points(f"{self.image}/{m}", uv, np.isfinite(uv).all(axis=-1), classes[m])
             self._method_series(m, r)
@@ -163,16 +163,22 @@ class _Writer:
         # OpenCV camera axes: X right, Y down, Z forward (away from the camera).
         self._log_static("world", rr.ViewCoordinates.RDF)
 
-    def _points(self, entity: str, pts: np.ndarray, ok: np.ndarray, class_id: int) -> None:
+    def _points(
+        self, entity: str, pts: np.ndarray, ok: np.ndarray, class_id: int, labels: bool = False
+    ) -> None:
         """One row per frame holding the points where ``ok`` (F, M); a frame with none is an
-        empty row, so the viewer shows a gap there rather than the previous frame."""
+        empty row, so the viewer shows a gap there rather than the previous frame.
+        ``labels``: name each point after its marker (per point, since missing markers shift
+        the instances)."""
         F, M = ok.shape
         keypoints = np.broadcast_to(np.arange(M), (F, M))[ok]
         arch = rr.Points3D if pts.shape[-1] == 3 else rr.Points2D
+        names = np.array(self.skeleton.markers)[keypoints] if labels else None
         columns = arch.columns(
             positions=pts[ok],
             keypoint_ids=keypoints,
             class_ids=np.full(keypoints.shape, class_id),
+            labels=names,
         ).partition(ok.sum(axis=1))
         self._send(entity, np.arange(F), columns)
 
