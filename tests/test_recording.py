@@ -6,6 +6,7 @@ import dataclasses
 import logging
 import os
 import subprocess
+import sys
 from collections import defaultdict
 from pathlib import Path
 
@@ -17,7 +18,8 @@ import _vizdata as vd
 from posefit.model import Tracks
 from posefit.viz.recording import write_recording
 
-RERUN = Path(os.environ.get("VIRTUAL_ENV", "/work/venv")) / "bin" / "rerun"
+# The viewer/CLI that the rerun-sdk wheel installs beside this interpreter.
+RERUN = Path(sys.executable).with_name("rerun")
 
 
 class Entity:
