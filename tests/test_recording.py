@@ -20,6 +20,7 @@ from posefit.viz.recording import write_recording
 
 # The viewer/CLI that the rerun-sdk wheel installs beside this interpreter.
 RERUN = Path(sys.executable).with_name("rerun")
+REPO = Path(__file__).resolve().parents[1]
 
 
 class Entity:
@@ -139,6 +140,31 @@ def test_missing_observation_is_a_gap_in_the_image(tmp_path):
     assert observed["Points2D:keypoint_ids"][7] == [0, 1]
     assert observed["Points2D:keypoint_ids"][6] == [0, 1, 2]
     assert "time" not in read(path)["/image/observed"].timelines
+
+
+def test_real_naive_solve_recorded(tmp_path, seed_dir):
+    """The seed's jump with the first-frame scale (formula 1.2): the paper's Fig. 7 failures
+    reach the recording as flags, cos α > 1 values and gaps."""
+    from posefit import load_config, prepare_tracks, read_tracks
+    from posefit.pipeline import solve_prepared
+
+    config = load_config(REPO / "configs" / "tour_jump_fig7.toml")
+    tracks = prepare_tracks(read_tracks(seed_dir / "tour_jump_tracks.csv"), config)
+    result = solve_prepared(tracks, config, method="naive")
+    path = tmp_path / "seed.rrd"
+    write_recording(path, tracks, config, {"naive": result})
+    ents = read(path)
+    seg = "right_elbow-right_wrist"  # the forearm fails in all 20 frames
+    assert all(
+        v == [1.0]
+        for v in ents[f"/plots/cos_failures/naive/{seg}"].rows["Scalars:scalars"].values()
+    )
+    cos = ents[f"/plots/cos_alpha/naive/{seg}"].rows["Scalars:scalars"]
+    assert len(cos) == 20 and min(v[0] for v in cos.values()) > 1.0
+    assert "Scalars:scalars" not in ents[f"/plots/alpha/naive/{seg}"].rows
+    kp = ents["/world/naive"].rows["Points3D:keypoint_ids"]
+    wrist = config.skeleton.index("right_wrist")
+    assert len(kp) == 20 and all(wrist not in ids for ids in kp.values())  # never zero-filled
 
 
 def test_rrd_verify_and_blueprint(tmp_path):

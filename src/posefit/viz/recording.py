@@ -15,6 +15,7 @@ Entity layout (``<m>`` a method name, ``<seg>`` a ``parent-child`` segment name)
     plots/alpha/<m>/<seg>              Scalars: angle out of the image plane, degrees
     plots/reprojection_rms/<m>         Scalars: per-frame RMS reprojection error, px
     plots/cos_failures/<m>/<seg>       Scalars 0/1: cos α > 1 in the closed form
+    plots/cos_alpha/<m>/<seg>          Scalars: the closed form's cos α (``info["cos_alpha"]``)
     plots/scale/<m>                    Scalars: px per metre (orthographic)
     plots/root_depth/<m>               Scalars: root depth, metres (pinhole)
     plots/uncertainty/<m>/<key>/<mk>   Scalars: ``Poses.extra[key]`` per marker, if any
@@ -210,6 +211,10 @@ class _Writer:
             for k, seg in enumerate(names):
                 self._series(f"plots/cos_failures/{m}/{seg}", flags[:, k], f"{m}: {seg}", colors[k])
         F = self.tracks.n_frames
+        cos = np.asarray(r.info.get("cos_alpha", []), dtype=float)
+        if cos.shape == (F, len(names)):  # the closed form's own cos α, > 1 where it fails
+            for k, seg in enumerate(names):
+                self._series(f"plots/cos_alpha/{m}/{seg}", cos[:, k], f"{m}: {seg}", colors[k])
         if r.scale is not None:
             self._series(f"plots/scale/{m}", np.full(F, float(r.scale)), m, method_color(m))
         if r.root_depth is not None:
@@ -297,6 +302,8 @@ def _blueprint(config: Config, results: dict[str, Result], methods: list[str]) -
     tabs = [rrb.TimeSeriesView(origin="plots/reprojection_rms", name="Reprojection RMS (px)")]
     if any(r.cos_failures is not None for r in results.values()):
         tabs.append(rrb.TimeSeriesView(origin="plots/cos_failures", name="cos α > 1 (naive)"))
+    if any("cos_alpha" in r.info for r in results.values()):
+        tabs.append(rrb.TimeSeriesView(origin="plots/cos_alpha", name="cos α (naive)"))
     if any(r.scale is not None for r in results.values()):
         tabs.append(rrb.TimeSeriesView(origin="plots/scale", name="Scale (px/m)"))
     if any(r.root_depth is not None for r in results.values()):
