@@ -169,7 +169,7 @@ def test_real_naive_solve_recorded(tmp_path, seed_dir):
 
 def test_rrd_verify_and_blueprint(tmp_path):
     path, *_ = write(tmp_path, vd.PINHOLE)
-    env = {**os.environ, "RERUN_ANALYTICS": "false"}
+    env = {**os.environ, "CI": "1"}  # the rerun CLI sends no usage analytics on CI
     done = subprocess.run(
         [str(RERUN), "rrd", "verify", str(path)], capture_output=True, text=True, env=env
     )
