@@ -96,3 +96,15 @@ def test_atomic_write_leaves_nothing_on_failure(tmp_path):
         raise RuntimeError("solver died")
     assert target.read_text() == "old"
     assert [p.name for p in tmp_path.iterdir()] == ["out.csv"]
+
+
+def test_atomic_output_has_ordinary_permissions(tmp_path):
+    import os
+
+    umask = os.umask(0o022)
+    try:
+        with atomic_text(tmp_path / "o.csv") as fh:
+            fh.write("x")
+    finally:
+        os.umask(umask)
+    assert (tmp_path / "o.csv").stat().st_mode & 0o777 == 0o644
