@@ -2,8 +2,10 @@
 
 Scenes: the CMU clips 131_01 and 131_02 (from ``../shared/mocap`` or $POSEFIT_MOCAP), 150
 frames at 30 fps, seen by a side-on pinhole at 5 m, the same view orthographic, and a top-down
-orthographic view; the whole body (body17) and the right arm alone; a spherical pendulum filmed
-from above. Gaussian pixel noise σ ∈ {0, 0.5, 1, 2} px. Every method that imports is run:
+orthographic view; the whole body (body17, thorax at shoulder height as in Human3.6M, so the
+thorax-shoulder segments stretch by up to ±7 % like a real collarbone; body17-rigid, every segment
+one BVH bone, where exact recovery is possible) and the right arm alone; a spherical pendulum
+filmed from above. Gaussian pixel noise σ ∈ {0, 0.5, 1, 2} px. Every method that imports is run:
 the naive closed form (tree-depth sign rule; first-frame hints; the TRUE per-frame signs from
 an oracle) and the optimize fit (when ``posefit.solvers.fit`` exists), each with the scale
 estimated (smallest feasible) and given. A failing row is reported, not fatal.
