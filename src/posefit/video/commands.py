@@ -1,0 +1,170 @@
+"""The video subcommands of the ``posefit`` CLI: ``track``, ``calibrate``, ``synth``.
+
+``register(subparsers)`` adds them to the lead's parser; each ``run_*`` returns an exit status
+and lets a :class:`posefit.errors.PosefitError` propagate for the CLI to print as one line.
+Progress goes to standard error from here, never from the library.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+from ..config import load_config, parse_options
+from ..errors import InputError
+from ..io import read_tracks, write_tracks
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """Add ``track``, ``calibrate`` and ``synth`` to ``subparsers``."""
+    p = subparsers.add_parser(
+        "track",
+        help="find and follow the markers in a video, write a tracks CSV",
+        description="Track round contrasting markers through VIDEO and write the tracks CSV "
+        "(raw pixels; the config's [camera] distortion is removed later, in the solve). "
+        "Detector and association settings come from the config's [track] table.",
+    )
+    p.add_argument("video", help="the video file")
+    p.add_argument("-c", "--config", required=True, help="skeleton TOML naming the markers")
+    p.add_argument("-o", "--output", required=True, help="tracks CSV to write")
+    p.add_argument(
+        "--labels",
+        help="tracks CSV placing every marker (approximately) in one frame, "
+        "to tell the markers apart",
+    )
+    p.add_argument("--rrd", help="also write a rerun recording of the frames and detections")
+    p.add_argument("--quiet", action="store_true", help="no progress line")
+    p.set_defaults(func=run_track)
+
+    p = subparsers.add_parser(
+        "calibrate",
+        help="camera intrinsics and distortion from chessboard images or a video",
+        description="Calibrate a pinhole camera from views of a chessboard: a folder or glob "
+        "of images, or a video (frames sampled evenly). Writes a [camera] table.",
+    )
+    p.add_argument("source", help="folder, glob ('boards/*.png'), image list or video file")
+    p.add_argument(
+        "--board",
+        required=True,
+        help="inner corners COLSxROWS, e.g. 9x6 (a board of 10x7 squares)",
+    )
+    p.add_argument("--square", required=True, type=float, help="square side in metres")
+    p.add_argument("-o", "--output", required=True, help="TOML file to write ([camera] table)")
+    p.add_argument("--max-views", type=int, default=40, help="frames sampled from a video")
+    p.add_argument("--min-views", type=int, default=5, help="boards needed (default 5)")
+    p.set_defaults(func=run_calibrate)
+
+    from .synth import add_synth_arguments
+
+    p = subparsers.add_parser(
+        "synth",
+        help="render a synthetic marker video (and chessboards) with known 3D truth",
+        description="Render round markers moving in 3D through a pinhole camera with "
+        "distortion; write the video, the 3D truth (root-relative CSV), the true 2D tracks "
+        "and a config; --boards N also renders chessboard images through the same camera.",
+    )
+    add_synth_arguments(p)
+
+
+class _Progress:
+    """A progress line on standard error, redrawn at most ten times a second."""
+
+    def __init__(self, label: str, enabled: bool = True):
+        self.label, self.enabled, self.last = label, enabled and sys.stderr.isatty(), 0.0
+
+    def __call__(self, done: int, total: int) -> None:
+        now = time.monotonic()
+        if not self.enabled or (now - self.last < 0.1 and done < total):
+            return
+        self.last = now
+        width = 30
+        fill = int(width * done / max(total, 1))
+        sys.stderr.write(f"\r{self.label} [{'#' * fill}{'.' * (width - fill)}] {done}/{total}")
+        sys.stderr.flush()
+
+    def close(self) -> None:
+        if self.enabled:
+            sys.stderr.write("\n")
+
+
+def run_track(args: argparse.Namespace) -> int:
+    from .track import TrackOptions, track_video
+
+    config = load_config(args.config)
+    options = parse_options(
+        TrackOptions, config.options.get("track"), name="track", source=config.source
+    )
+    labels = read_tracks(args.labels) if args.labels else None
+    progress = _Progress("tracking", not args.quiet)
+    start = time.perf_counter()
+    try:
+        tracks, summary = track_video(args.video, config.skeleton, options, labels, progress)
+    finally:
+        progress.close()
+    elapsed = time.perf_counter() - start
+    write_tracks(args.output, tracks)
+    print(
+        f"tracked {len(tracks.markers)} marker(s) over {tracks.n_frames} frames "
+        f"in {elapsed:.1f} s ({tracks.n_frames / max(elapsed, 1e-9):.0f} frames/s) -> "
+        f"{args.output}"
+    )
+    for line in summary.lines():
+        print("  " + line)
+    if args.rrd:
+        from .recording import record_tracking
+
+        record_tracking(args.rrd, args.video, tracks)
+        print(f"recording -> {args.rrd}")
+    return 0
+
+
+def run_calibrate(args: argparse.Namespace) -> int:
+    from .calibrate import calibrate_camera, write_camera_toml
+    from .reader import read_images
+
+    board = _board(args.board)
+    if not args.square > 0:
+        raise InputError(f"--square must be a positive length in metres, got {args.square}")
+    images, names = read_images(args.source, args.max_views)
+    result = calibrate_camera(images, board, args.square, names=names, min_views=args.min_views)
+    write_camera_toml(args.output, result)
+    cam = result.camera
+    print(
+        f"calibrated from {result.views_used} of {len(images)} views: reprojection RMS "
+        f"{result.rms:.3f} px"
+    )
+    print(
+        f"  fx={cam.fx:.2f} fy={cam.fy:.2f} cx={cam.cx:.2f} cy={cam.cy:.2f} px, "
+        f"distortion={[round(d, 5) for d in cam.distortion]} -> {args.output}"
+    )
+    return 0
+
+
+def _board(text: str) -> tuple[int, int]:
+    try:
+        cols, rows = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise InputError(f"--board: expected COLSxROWS inner corners like 9x6, got {text!r}") from None
+    if cols < 2 or rows < 2:
+        raise InputError(f"--board: need at least 2x2 inner corners, got {text!r}")
+    return cols, rows
+
+
+def main(argv: list[str] | None = None) -> int:
+    """A stand-alone entry for these commands (tests; the real CLI is posefit.cli)."""
+    from ..errors import PosefitError
+
+    parser = argparse.ArgumentParser(prog="posefit")
+    register(parser.add_subparsers(dest="command", required=True))
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except PosefitError as exc:
+        print(f"posefit: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,169 @@
+"""Round contrasting markers in one frame: threshold, connected blobs, subpixel centroids.
+
+A marker is a blob darker (``dark``) or lighter (``light``) than the background by more than
+``threshold`` grey levels. Its centre is the contrast-weighted centroid over the blob grown by
+``grow`` pixels, so that the anti-aliased rim counts by how much of each pixel the marker
+covers: for a uniform disc on a uniform background this is unbiased to a small fraction of a
+pixel, where a binary mask's centroid is off by up to half a pixel.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+import cv2
+import numpy as np
+
+Polarity = Literal["auto", "dark", "light", "both"]
+
+
+@dataclass(frozen=True)
+class DetectorOptions:
+    """Settings of :func:`detect_markers` (also the keys of a config's ``[track]`` table).
+
+    ``polarity``: "dark" markers on a light background, "light" on dark, "both", or "auto"
+    (dark if the background is brighter than mid-grey); ``threshold``: grey levels (0..255)
+    between background and a marker pixel; ``min_area``/``max_area``: blob size in px²;
+    ``min_roundness``: the smallest ratio of the blob's minor to major axis (1 is a disc);
+    ``grow``: px added around the blob for the weighted centroid; ``fill_holes``: treat
+    holes in a blob (a specular highlight on a ball) as marker, weighted at full contrast.
+    """
+
+    polarity: Polarity = "auto"
+    threshold: float = 40.0
+    min_area: float = 8.0
+    max_area: float = 50000.0
+    min_roundness: float = 0.3
+    grow: int = 2
+    fill_holes: bool = True
+
+
+@dataclass(frozen=True)
+class Detections:
+    """Blobs found in one frame. ``xy``: (N, 2) px subpixel centres (x right, y down);
+    ``area``: (N,) px²; ``roundness``: (N,) minor/major axis ratio in 0..1; ``contrast``: (N,)
+    grey levels; ``quality``: (N,) 0..1, roundness times how clearly the blob stands out."""
+
+    xy: np.ndarray
+    area: np.ndarray
+    roundness: np.ndarray
+    contrast: np.ndarray
+    quality: np.ndarray
+
+    def __len__(self) -> int:
+        return int(self.xy.shape[0])
+
+    @staticmethod
+    def empty() -> Detections:
+        z = np.zeros(0)
+        return Detections(np.zeros((0, 2)), z, z, z, z)
+
+
+def background_level(gray: np.ndarray) -> float:
+    """The background's grey level: the median of a sparse sample of the frame (markers are
+    a small part of any frame worth tracking). ``gray``: (H, W) uint8."""
+    return float(np.median(gray[::4, ::4]))
+
+
+def detect_markers(
+    gray: np.ndarray, options: DetectorOptions | None = None, background: float | None = None
+) -> Detections:
+    """Find markers in ``gray`` (H, W) uint8. ``background``: its grey level, else estimated."""
+    opts = options or DetectorOptions()
+    bg = background_level(gray) if background is None else background
+    polarity = opts.polarity
+    if polarity == "auto":
+        polarity = "dark" if bg >= 128 else "light"
+    parts = []
+    if polarity in ("dark", "both"):
+        parts.append(_detect_one(gray, bg, opts, dark=True))
+    if polarity in ("light", "both"):
+        parts.append(_detect_one(gray, bg, opts, dark=False))
+    if len(parts) == 1:
+        return parts[0]
+    return Detections(*(np.concatenate([getattr(p, f) for p in parts]) for f in _FIELDS))
+
+
+_FIELDS = ("xy", "area", "roundness", "contrast", "quality")
+
+
+def _detect_one(gray: np.ndarray, bg: float, opts: DetectorOptions, dark: bool) -> Detections:
+    level = bg - opts.threshold if dark else bg + opts.threshold
+    if not 0 <= level <= 255:
+        return Detections.empty()
+    kind = cv2.THRESH_BINARY_INV if dark else cv2.THRESH_BINARY
+    _, mask = cv2.threshold(gray, level, 1, kind)
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
+    h, w = gray.shape
+    g = opts.grow
+    out: list[tuple[float, ...]] = []
+    for k in range(1, n):
+        x0, y0, bw, bh, area = stats[k]
+        if area < opts.min_area or area > opts.max_area:
+            continue
+        xa, ya = max(x0 - g, 0), max(y0 - g, 0)
+        xb, yb = min(x0 + bw + g, w), min(y0 + bh + g, h)
+        blob = (labels[ya:yb, xa:xb] == k).astype(np.uint8)
+        if opts.fill_holes:
+            blob = _fill_holes(blob)
+        roi = gray[ya:yb, xa:xb].astype(np.float32)
+        contrast = (bg - roi) if dark else (roi - bg)
+        peak = float(np.percentile(contrast[blob > 0], 90))
+        if peak <= 0:
+            continue
+        weight = np.clip(contrast, 0.0, peak)
+        if opts.fill_holes:
+            weight[blob > 0] = np.maximum(weight[blob > 0], _holes_weight(blob, weight, peak))
+        if g > 0:
+            support = cv2.dilate(blob, np.ones((2 * g + 1, 2 * g + 1), np.uint8))
+            weight *= support
+        else:
+            weight *= blob
+        total = float(weight.sum())
+        if total <= 0:
+            continue
+        ys, xs = np.mgrid[ya:yb, xa:xb]
+        cx = float((weight * xs).sum() / total)
+        cy = float((weight * ys).sum() / total)
+        roundness = _roundness(blob)
+        if roundness < opts.min_roundness:
+            continue
+        clarity = min(1.0, peak / (2.0 * opts.threshold))
+        out.append((cx, cy, float(area), roundness, peak, roundness * clarity))
+    if not out:
+        return Detections.empty()
+    a = np.array(out)
+    return Detections(a[:, :2].copy(), a[:, 2], a[:, 3], a[:, 4], a[:, 5])
+
+
+def _fill_holes(blob: np.ndarray) -> np.ndarray:
+    """The blob with enclosed holes filled (flood the outside from a padded border)."""
+    pad = np.pad(blob, 1)
+    flood = pad.copy()
+    cv2.floodFill(flood, None, (0, 0), 1)
+    holes = flood[1:-1, 1:-1] == 0
+    if holes.any():
+        blob = blob.copy()
+        blob[holes] = 1
+    return blob
+
+
+def _holes_weight(blob: np.ndarray, weight: np.ndarray, peak: float) -> np.ndarray:
+    """Weight for the blob's pixels: full contrast inside, so that a highlight does not pull
+    the centroid away from it; the rim keeps its coverage weight."""
+    inner = cv2.erode(blob, np.ones((3, 3), np.uint8))
+    return np.where(inner[blob > 0] > 0, peak, weight[blob > 0])
+
+
+def _roundness(blob: np.ndarray) -> float:
+    """sqrt(λmin/λmax) of the blob's second moments: 1 for a disc, 0 for a line."""
+    m = cv2.moments(blob, binaryImage=True)
+    if m["m00"] <= 0:
+        return 0.0
+    a, b, c = m["mu20"] / m["m00"], m["mu11"] / m["m00"], m["mu02"] / m["m00"]
+    common = np.sqrt(((a - c) / 2) ** 2 + b**2)
+    lmax, lmin = (a + c) / 2 + common, (a + c) / 2 - common
+    if lmax <= 0:
+        return 0.0
+    return float(np.sqrt(max(lmin, 0.0) / lmax))

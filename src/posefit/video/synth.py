@@ -1,0 +1,1 @@
+def add_synth_arguments(p): pass

@@ -1,0 +1,315 @@
+"""Marker identity through a video: predict each marker, assign detections, keep gaps as gaps.
+
+Detection runs once over all frames; association then runs forward from the frame where the
+identities are known (the labels' frame, or the first frame where they are unambiguous) and
+backward from it to frame 0. Each step predicts every marker at constant velocity and solves
+the assignment of detections to markers by total distance (Hungarian method, scipy's
+``linear_sum_assignment``) in two rounds: first the markers seen in the previous frame, within
+``gate`` px of their prediction, then the lost ones, with a gate that widens by half of
+``gate`` per missed frame up to ``reacquire`` px. A marker with no detection inside its gate is
+a missing observation (NaN), never a jump to another blob.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field, fields
+from itertools import permutations
+
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+
+from ..errors import InputError
+from ..model import Skeleton, Tracks
+from .detect import DetectorOptions, Detections, background_level, detect_markers
+from .reader import open_video
+
+log = logging.getLogger("posefit")
+
+Progress = Callable[[int, int], None]
+
+
+@dataclass(frozen=True)
+class TrackOptions(DetectorOptions):
+    """Detector settings plus association: ``gate`` px (how far a marker may be from its
+    prediction), ``reacquire`` px (the widest gate of a lost marker), ``max_coast`` frames of
+    constant-velocity extrapolation while lost (then it waits where it was last predicted)."""
+
+    gate: float = 30.0
+    reacquire: float = 120.0
+    max_coast: int = 5
+
+    def detector(self) -> DetectorOptions:
+        return DetectorOptions(**{f.name: getattr(self, f.name) for f in fields(DetectorOptions)})
+
+
+@dataclass
+class TrackSummary:
+    """What happened: per marker, frames ``seen`` and ``lost`` events (a run of missing
+    frames after a detection), ``reacquired`` events; frames with more blobs than markers."""
+
+    markers: tuple[str, ...]
+    n_frames: int
+    seen: list[int] = field(default_factory=list)
+    lost: list[int] = field(default_factory=list)
+    reacquired: list[int] = field(default_factory=list)
+    longest_gap: list[int] = field(default_factory=list)
+    frames_extra_blobs: int = 0
+    init_frame: int = 0
+    init_how: str = ""
+
+    def lines(self) -> list[str]:
+        out = [f"identities from {self.init_how} at frame {self.init_frame}"]
+        for m, name in enumerate(self.markers):
+            out.append(
+                f"{name}: seen in {self.seen[m]}/{self.n_frames} frames, lost {self.lost[m]} "
+                f"times, found again {self.reacquired[m]} times, longest gap "
+                f"{self.longest_gap[m]} frames"
+            )
+        if self.frames_extra_blobs:
+            out.append(
+                f"{self.frames_extra_blobs} frames had more blobs than markers (extra ignored)"
+            )
+        return out
+
+
+def detect_video(
+    path: str, options: DetectorOptions, progress: Progress | None = None
+) -> tuple[list[Detections], float, tuple[int, int]]:
+    """Detections in every frame of the video at ``path``; also its fps and (width, height)."""
+    reader = open_video(path)
+    total = reader.info.n_frames
+    out: list[Detections] = []
+    bg = None
+    for i, gray in enumerate(reader.frames()):
+        # The background level is re-estimated now and then: lighting drifts slowly.
+        if i % 10 == 0:
+            bg = background_level(gray)
+        out.append(detect_markers(gray, options, bg))
+        if progress is not None:
+            progress(i + 1, max(total, i + 1))
+    return out, reader.info.fps, (reader.info.width, reader.info.height)
+
+
+def track_video(
+    path: str,
+    skeleton: Skeleton,
+    options: TrackOptions | None = None,
+    labels: Tracks | None = None,
+    progress: Progress | None = None,
+) -> tuple[Tracks, TrackSummary]:
+    """Track the skeleton's markers through the video at ``path``.
+
+    Returns :class:`Tracks` in raw pixels (undistortion happens in the solve), ``time`` from
+    the video's frame rate and ``weight`` the detection quality, with a summary.
+    """
+    opts = options or TrackOptions()
+    dets, fps, _ = detect_video(path, opts.detector(), progress)
+    if not any(len(d) for d in dets):
+        raise InputError(
+            "no markers found in any frame: check [track] polarity (dark/light) and threshold "
+            f"(now {opts.polarity}, {opts.threshold:g} grey levels)",
+            path=path,
+        )
+    tracks, summary = associate(dets, skeleton, opts, labels)
+    time = tracks.frames / fps
+    return (
+        Tracks(tracks.markers, tracks.frames, tracks.uv, tracks.weight, time, str(path)),
+        summary,
+    )
+
+
+def associate(
+    dets: Sequence[Detections],
+    skeleton: Skeleton,
+    options: TrackOptions | None = None,
+    labels: Tracks | None = None,
+) -> tuple[Tracks, TrackSummary]:
+    """Give the per-frame detections ``dets`` the skeleton's identities (see module doc)."""
+    opts = options or TrackOptions()
+    markers = skeleton.markers
+    M, F = len(markers), len(dets)
+    if labels is not None:
+        f0, start, how = _init_from_labels(dets, markers, labels, opts)
+    else:
+        f0, start, how = _init_auto(dets, skeleton)
+    uv = np.full((F, M, 2), np.nan)
+    weight = np.zeros((F, M))
+    _run(dets, range(f0, F), start, opts, uv, weight)
+    _run(dets, range(f0, -1, -1), start, opts, uv, weight)
+    summary = _summarise(markers, uv, dets)
+    summary.init_frame, summary.init_how = f0, how
+    return Tracks(markers, np.arange(F), uv, weight), summary
+
+
+def _run(
+    dets: Sequence[Detections],
+    frames: range,
+    start: np.ndarray,
+    opts: TrackOptions,
+    uv: np.ndarray,
+    weight: np.ndarray,
+) -> None:
+    """One pass over ``frames`` from positions ``start`` (M, 2), NaN for a marker not yet
+    placed (it starts lost at no position and is never predicted)."""
+    M = start.shape[0]
+    pos = start.copy()
+    vel = np.zeros((M, 2))
+    missed = np.where(np.isfinite(start[:, 0]), 0, 10**6)
+    for f in frames:
+        d = dets[f]
+        steps = np.minimum(missed + 1, opts.max_coast)
+        pred = pos + vel * steps[:, None]
+        taken = np.zeros(len(d), bool)
+        matched = np.full(M, -1)
+        active = np.flatnonzero(missed == 0)
+        lost = np.flatnonzero((missed > 0) & np.isfinite(pos[:, 0]))
+        gate_lost = np.minimum(opts.gate * (1 + 0.5 * missed[lost]), opts.reacquire)
+        for group, gates in ((active, np.full(len(active), opts.gate)), (lost, gate_lost)):
+            free = np.flatnonzero(~taken)
+            if len(group) == 0 or len(free) == 0:
+                continue
+            cost = np.linalg.norm(pred[group, None, :] - d.xy[None, free, :], axis=-1)
+            big = 1e9
+            cost = np.where(cost <= gates[:, None], cost, big)
+            rows, cols = linear_sum_assignment(cost)
+            for r, c in zip(rows, cols, strict=True):
+                if cost[r, c] < big:
+                    matched[group[r]] = free[c]
+                    taken[free[c]] = True
+        for m in range(M):
+            k = matched[m]
+            if k < 0:
+                missed[m] += 1
+                continue
+            if missed[m] < 10**6 and np.isfinite(pos[m, 0]):
+                vel[m] = (d.xy[k] - pos[m]) / (missed[m] + 1) if missed[m] <= opts.max_coast else 0
+            pos[m] = d.xy[k]
+            missed[m] = 0
+            uv[f, m] = d.xy[k]
+            weight[f, m] = max(float(d.quality[k]), 1e-3)
+
+
+def _init_from_labels(
+    dets: Sequence[Detections], markers: tuple[str, ...], labels: Tracks, opts: TrackOptions
+) -> tuple[int, np.ndarray, str]:
+    absent = [m for m in markers if m not in labels.markers]
+    if absent:
+        raise InputError(
+            f"the labels do not place marker(s) {', '.join(absent)} "
+            f"(they name: {', '.join(labels.markers)})",
+            path=labels.source,
+        )
+    sel = labels.select(markers)
+    seen = sel.observed
+    rows = np.flatnonzero(seen.any(axis=1))
+    if len(rows) == 0:
+        raise InputError("the labels file has no positions", path=labels.source)
+    row = rows[np.argmax(seen[rows].sum(axis=1))]
+    f0 = int(sel.frames[row])
+    if f0 >= len(dets):
+        raise InputError(
+            f"the labels are at frame {f0} but the video has {len(dets)} frames",
+            path=labels.source,
+        )
+    missing = [m for m, ok in zip(markers, seen[row], strict=True) if not ok]
+    if missing:
+        raise InputError(
+            f"frame {f0} of the labels lacks marker(s) {', '.join(missing)}: "
+            "place every marker in one frame",
+            path=labels.source,
+        )
+    # The labelled positions are approximate: snap each to its nearest detection.
+    start = sel.uv[row].copy()
+    d = dets[f0]
+    if len(d):
+        cost = np.linalg.norm(start[:, None] - d.xy[None], axis=-1)
+        r, c = linear_sum_assignment(cost)
+        for m, k in zip(r, c, strict=True):
+            if cost[m, k] <= opts.reacquire:
+                start[m] = d.xy[k]
+    return f0, start, "the labels file"
+
+
+def _init_auto(dets: Sequence[Detections], skeleton: Skeleton) -> tuple[int, np.ndarray, str]:
+    """Identities without labels, where the skeleton makes them unambiguous:
+    - one marker: the largest blob of the first frame that has any;
+    - a chain (no marker with two children) of up to 8 markers: the first frame with exactly
+      M blobs; the blobs are ordered along the shortest path through all of them, and the end
+      that makes the image lengths most nearly proportional to the segment lengths is the root
+      (if the lengths cannot tell, the upper end: smaller y).
+    """
+    M = skeleton.n_markers
+    if M == 1:
+        f0 = next(f for f, d in enumerate(dets) if len(d))
+        d = dets[f0]
+        if len(d) > 1:
+            log.warning("frame %d: %d blobs for one marker: taking the largest", f0, len(d))
+        return f0, d.xy[[int(np.argmax(d.area))]].copy(), "the largest blob (one marker)"
+    parents = skeleton.parents
+    is_chain = all(p == k for k, p in enumerate(parents)) and M <= 8
+    if not is_chain:
+        raise InputError(
+            "cannot tell the markers apart automatically for a branching skeleton: "
+            "give --labels (a tracks CSV placing every marker in one frame)"
+        )
+    frames = [f for f, d in enumerate(dets) if len(d) == M]
+    if not frames:
+        raise InputError(
+            f"no frame shows exactly {M} blobs, so the markers cannot be told apart "
+            "automatically: give --labels"
+        )
+    f0 = frames[0]
+    xy = dets[f0].xy
+    best = min(permutations(range(M)), key=lambda p: _path_length(xy[list(p)]))
+    order = list(best)
+    lengths = skeleton.lengths
+    fwd = _ratio_misfit(xy[order], lengths)
+    back = _ratio_misfit(xy[order[::-1]], lengths)
+    if abs(fwd - back) < 0.05:
+        if xy[order[-1], 1] < xy[order[0], 1]:
+            order = order[::-1]
+        how = "chain order, root at the upper end"
+    else:
+        order = order if fwd < back else order[::-1]
+        how = "chain order, root by segment length ratios"
+    return f0, xy[order].copy(), how
+
+
+def _path_length(pts: np.ndarray) -> float:
+    return float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum())
+
+
+def _ratio_misfit(pts: np.ndarray, lengths: np.ndarray) -> float:
+    """How far the image lengths along the chain are from proportional to ``lengths``."""
+    img = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+    return float(np.abs(img / img.sum() - lengths / lengths.sum()).sum())
+
+
+def _summarise(markers: tuple[str, ...], uv: np.ndarray, dets: Sequence[Detections]):
+    seen = np.isfinite(uv[..., 0])
+    s = TrackSummary(markers, uv.shape[0])
+    for m in range(len(markers)):
+        col = seen[:, m]
+        s.seen.append(int(col.sum()))
+        first = np.flatnonzero(col)
+        lost = found = longest = run = 0
+        if len(first):
+            inner = col[first[0] : first[-1] + 1]
+            for prev, cur in zip(inner[:-1], inner[1:], strict=True):
+                if prev and not cur:
+                    lost += 1
+                if cur and not prev:
+                    found += 1
+            lost += int(first[-1] < len(col) - 1)
+            for v in col:
+                run = 0 if v else run + 1
+                longest = max(longest, run)
+        else:
+            longest = len(col)
+        s.lost.append(lost)
+        s.reacquired.append(found)
+        s.longest_gap.append(longest)
+    s.frames_extra_blobs = int(sum(len(d) > len(markers) for d in dets))
+    return s
