@@ -1,0 +1,154 @@
+"""Pinhole intrinsics and distortion from chessboard views (Zhang's method, OpenCV).
+
+Corners are found with ``cv2.findChessboardCorners`` and refined to subpixel accuracy with
+``cv2.cornerSubPix``; ``cv2.calibrateCamera`` then fits fx, fy, cx, cy and five distortion
+coefficients (k1, k2, p1, p2, k3: OpenCV's order) to all views at once.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from ..errors import InputError
+from ..io.atomic import atomic_text
+from ..model import Camera
+from .render import board_points
+
+log = logging.getLogger("posefit")
+
+_SUBPIX = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, 50, 1e-4)
+
+
+class CalibrationError(InputError):
+    """The views cannot calibrate the camera (too few boards found, all the same size...)."""
+
+
+@dataclass
+class CalibrationResult:
+    """``camera``: pinhole with distortion; ``rms``: reprojection RMS over all corners, px;
+    ``views_used``/``names``: the views whose board was found; ``per_view_rms``: px each;
+    ``image_size``: (width, height) px; ``rvecs``/``tvecs``: each board's pose (board →
+    camera, metres)."""
+
+    camera: Camera
+    rms: float
+    views_used: int
+    image_size: tuple[int, int]
+    names: list[str] = field(default_factory=list)
+    per_view_rms: list[float] = field(default_factory=list)
+    rvecs: list[np.ndarray] = field(default_factory=list)
+    tvecs: list[np.ndarray] = field(default_factory=list)
+
+
+def find_board(gray: np.ndarray, board: tuple[int, int]) -> np.ndarray | None:
+    """Subpixel inner corners (cols*rows, 2) px of a chessboard in ``gray`` (H, W) uint8, in
+    OpenCV's order, or None. ``board``: inner corners (cols, rows)."""
+    flags = cv2.CALIB_CB_ADAPTIVE_THRESH + cv2.CALIB_CB_NORMALIZE_IMAGE + cv2.CALIB_CB_FAST_CHECK
+    ok, corners = cv2.findChessboardCorners(gray, board, flags=flags)
+    if not ok:
+        return None
+    # The refinement window should stay inside one square: a fraction of the corner spacing.
+    spacing = float(np.median(np.linalg.norm(np.diff(corners.reshape(-1, 2), axis=0), axis=1)))
+    half = int(np.clip(spacing / 4, 2, 11))
+    corners = cv2.cornerSubPix(gray, corners, (half, half), (-1, -1), _SUBPIX)
+    return corners.reshape(-1, 2).astype(np.float64)
+
+
+def calibrate_camera(
+    images: Sequence[np.ndarray],
+    board: tuple[int, int],
+    square: float,
+    names: Sequence[str] | None = None,
+    min_views: int = 5,
+) -> CalibrationResult:
+    """Calibrate from grayscale ``images`` (each (H, W) uint8, all one size) of a chessboard
+    with ``board`` = (cols, rows) inner corners and squares ``square`` metres.
+
+    Raises :class:`CalibrationError` if fewer than ``min_views`` boards are found.
+    """
+    names = list(names) if names is not None else [f"image {i}" for i in range(len(images))]
+    if not images:
+        raise CalibrationError("no images to calibrate from")
+    size = (images[0].shape[1], images[0].shape[0])
+    obj = board_points(board, square).astype(np.float32)
+    found_obj, found_img, used = [], [], []
+    for img, name in zip(images, names, strict=True):
+        if (img.shape[1], img.shape[0]) != size:
+            raise CalibrationError(
+                f"{name}: {img.shape[1]}x{img.shape[0]} px, but the first view is "
+                f"{size[0]}x{size[1]}: all views must come from one camera setting"
+            )
+        corners = find_board(img, board)
+        if corners is None:
+            log.info("%s: no %dx%d board found", name, *board)
+            continue
+        found_obj.append(obj)
+        found_img.append(corners.astype(np.float32).reshape(-1, 1, 2))
+        used.append(name)
+    if len(used) < min_views:
+        raise CalibrationError(
+            f"a {board[0]}x{board[1]} chessboard (inner corners) was found in only "
+            f"{len(used)} of {len(images)} views; need at least {min_views}. Check --board "
+            "(count inner corners, not squares) and that the whole board is in view"
+        )
+    rms, K, dist, rvecs, tvecs = cv2.calibrateCamera(found_obj, found_img, size, None, None)
+    per_view = []
+    for o, i, rv, tv in zip(found_obj, found_img, rvecs, tvecs, strict=True):
+        proj, _ = cv2.projectPoints(o, rv, tv, K, dist)
+        per_view.append(float(np.sqrt(np.mean(np.sum((proj - i) ** 2, axis=-1)))))
+    camera = Camera(
+        model="pinhole",
+        fx=float(K[0, 0]),
+        fy=float(K[1, 1]),
+        cx=float(K[0, 2]),
+        cy=float(K[1, 2]),
+        distortion=tuple(float(d) for d in np.ravel(dist)),
+    )
+    return CalibrationResult(
+        camera,
+        float(rms),
+        len(used),
+        size,
+        used,
+        per_view,
+        [np.ravel(r) for r in rvecs],
+        [np.ravel(t) for t in tvecs],
+    )
+
+
+def camera_toml(camera: Camera, comment: str = "") -> str:
+    """The ``[camera]`` table of the contract for a pinhole camera (distortion in OpenCV's
+    order), with an optional leading comment."""
+    lines = [f"# {c}" for c in comment.splitlines()] if comment else []
+    lines += [
+        "[camera]",
+        'model = "pinhole"',
+        f"fx = {camera.fx:.6f}",
+        f"fy = {camera.fy:.6f}",
+        f"cx = {camera.cx:.6f}",
+        f"cy = {camera.cy:.6f}",
+    ]
+    if camera.distortion:
+        lines.append(
+            "distortion = [" + ", ".join(f"{d:.9g}" for d in camera.distortion) + "]"
+            "  # OpenCV order: k1, k2, p1, p2, k3"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def write_camera_toml(path: str | Path, result: CalibrationResult) -> None:
+    """Write the calibration as a TOML ``[camera]`` table, atomically (copy it into a config,
+    or add ``root`` and ``[[segments]]`` to this file)."""
+    w, h = result.image_size
+    comment = (
+        f"posefit calibrate: {result.views_used} views of {w}x{h} px, "
+        f"reprojection RMS {result.rms:.4f} px"
+    )
+    with atomic_text(path) as fh:
+        fh.write(camera_toml(result.camera, comment))
