@@ -34,12 +34,15 @@ class Occluder:
     stop: int = 10**9
     value: float = 235.0
 
-    def covers(self, uv: np.ndarray, frame: int) -> np.ndarray:
-        """(...,) bool: which of the points ``uv`` (..., 2) px it hides at ``frame``."""
+    def covers(self, uv: np.ndarray, frame: int, r: np.ndarray | float = 0.0) -> np.ndarray:
+        """(...,) bool: which discs (centres ``uv`` (..., 2) px, radii ``r`` px) it hides, even
+        in part, at ``frame``."""
         if not self.start <= frame < self.stop:
             return np.zeros(uv.shape[:-1], bool)
         x, y = uv[..., 0], uv[..., 1]
-        return (x >= self.x0) & (x <= self.x1) & (y >= self.y0) & (y <= self.y1)
+        return (
+            (x + r >= self.x0) & (x - r <= self.x1) & (y + r >= self.y0) & (y - r <= self.y1)
+        )
 
 
 def project(points: np.ndarray, camera: Camera) -> np.ndarray:
@@ -72,8 +75,8 @@ def marker_truth(
     ``radius``: marker radius, m; ``hidden``: (F, M) bool markers not drawn.
 
     Returns ``uv`` (F, M, 2) px, the true centres, and ``visible`` (F, M) bool: in front of
-    the camera, wholly inside the image, not hidden, not behind an occluder, and not more than
-    a third covered by a nearer marker's disc.
+    the camera, wholly inside the image, not hidden, not touched by an occluder, and not more
+    than a third covered by a nearer marker's disc.
     """
     F, M, _ = points.shape
     W, H = size
@@ -87,7 +90,7 @@ def marker_truth(
         vis &= ~hidden
     for f in range(F):
         for occ in occluders:
-            vis[f] &= ~occ.covers(uv[f], f)
+            vis[f] &= ~occ.covers(uv[f], f, r[f] + 1.0)
         for m in range(M):
             if not vis[f, m]:
                 continue

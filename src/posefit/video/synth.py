@@ -1,1 +1,141 @@
-def add_synth_arguments(p): pass
+"""``posefit synth``: a rendered marker video with its 3D truth, true 2D tracks and config."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError
+from ..io import write_poses, write_tracks
+from ..io.atomic import atomic_text
+from ..model import Camera, Poses, Skeleton, Tracks
+from .calibrate import camera_toml
+from .render import (
+    Occluder,
+    board_poses,
+    marker_truth,
+    pixel_rays,
+    render_chessboard,
+    render_markers,
+    write_video,
+)
+from .scenes import SCENES
+
+
+def add_synth_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("scene", choices=sorted(SCENES), help="the motion to film")
+    p.add_argument("-o", "--output", required=True, help="video file (.avi lossless, .mp4)")
+    p.add_argument("--frames", type=int, default=120)
+    p.add_argument("--fps", type=float, default=30.0)
+    p.add_argument("--size", default="1280x720", help="WIDTHxHEIGHT pixels")
+    p.add_argument("--focal", type=float, default=1000.0, help="fx = fy, pixels")
+    p.add_argument(
+        "--distortion",
+        default="-0.12,0.05,0.001,-0.0008,0",
+        help="OpenCV coefficients k1,k2,p1,p2[,k3] (0 for none)",
+    )
+    p.add_argument("--radius", type=float, default=0.02, help="marker radius, metres")
+    p.add_argument("--blur", type=float, default=0.0, help="Gaussian blur sigma, pixels")
+    p.add_argument("--noise", type=float, default=0.0, help="pixel noise sigma, grey levels")
+    p.add_argument(
+        "--occlude",
+        action="store_true",
+        help="a bar hides the last marker during the middle fifth of the frames",
+    )
+    p.add_argument("--boards", type=int, default=0, help="also render N chessboard images")
+    p.add_argument("--board", default="9x6", help="chessboard inner corners COLSxROWS")
+    p.add_argument("--square", type=float, default=0.04, help="chessboard square, metres")
+    p.add_argument("--seed", type=int, default=0)
+    p.set_defaults(func=run_synth)
+
+
+def _size(text: str) -> tuple[int, int]:
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise InputError(f"--size: expected WIDTHxHEIGHT like 1280x720, got {text!r}") from None
+    if w < 16 or h < 16:
+        raise InputError(f"--size: too small: {text!r}")
+    return w, h
+
+
+def synth_camera(size: tuple[int, int], focal: float, distortion: tuple[float, ...]) -> Camera:
+    """A pinhole camera with the principal point a little off centre (as real ones are)."""
+    w, h = size
+    return Camera("pinhole", fx=focal, fy=focal, cx=w / 2 + 3.5, cy=h / 2 - 2.5, distortion=distortion)
+
+
+def config_toml(skeleton: Skeleton, camera: Camera, points: np.ndarray) -> str:
+    """A config for the scene: its segments, the camera, and a depth hint per segment at
+    frame 0 taken from the truth (the "known kind of motion")."""
+    lines = [f'root = "{skeleton.root}"', ""]
+    for s in skeleton.segments:
+        lines += ["[[segments]]", f'parent = "{s.parent}"', f'child = "{s.child}"']
+        lines += [f"length = {s.length}", ""]
+    for k, s in enumerate(skeleton.segments):
+        parent = skeleton.parents[k]
+        toward = points[0, k + 1, 2] < points[0, parent, 2]
+        lines += ["[[hints]]", "frame = 0", f'child = "{s.child}"']
+        lines += [f'depth = "{"toward" if toward else "away"}"', ""]
+    return "\n".join(lines) + "\n" + camera_toml(camera)
+
+
+def run_synth(args: argparse.Namespace) -> int:
+    size = _size(args.size)
+    if args.frames < 1 or args.fps <= 0:
+        raise InputError("--frames and --fps must be positive")
+    try:
+        dist = tuple(float(v) for v in args.distortion.split(","))
+    except ValueError:
+        raise InputError(f"--distortion: not numbers: {args.distortion!r}") from None
+    if dist == (0.0,):
+        dist = ()
+    elif len(dist) not in (4, 5, 8, 12, 14):
+        raise InputError("--distortion: OpenCV takes 4, 5, 8, 12 or 14 coefficients")
+    camera = synth_camera(size, args.focal, dist)
+    skeleton, points = SCENES[args.scene](args.frames, args.fps)
+    out = Path(args.output)
+    stem = out.with_suffix("")
+    occluders = []
+    if args.occlude:
+        uv_all, _ = marker_truth(points, camera, size, args.radius)
+        x = float(np.nanmedian(uv_all[:, -1, 0]))
+        half = 3 * args.focal * args.radius / float(np.median(points[:, -1, 2]))
+        F = args.frames
+        occluders.append(Occluder(x - half, 0, x + half, size[1], 2 * F // 5, 3 * F // 5))
+    uv, visible = marker_truth(points, camera, size, args.radius, occluders=occluders)
+    frames = render_markers(
+        points, camera, size, args.radius, blur=args.blur, noise=args.noise,
+        occluders=occluders, seed=args.seed,
+    )
+    n = write_video(out, frames, args.fps)
+    rel = points - points[:, :1]
+    idx = np.arange(args.frames)
+    write_poses(f"{stem}.truth.csv", Poses(skeleton.markers, idx, rel))
+    true_uv = np.where(visible[..., None], uv, np.nan)
+    write_tracks(
+        f"{stem}.true_tracks.csv",
+        Tracks(skeleton.markers, idx, true_uv, visible.astype(float), idx / args.fps),
+    )
+    with atomic_text(f"{stem}.toml") as fh:
+        fh.write(config_toml(skeleton, camera, points))
+    print(f"{args.scene}: {n} frames {size[0]}x{size[1]} -> {out}")
+    print(f"  truth {stem}.truth.csv, true 2D tracks {stem}.true_tracks.csv, config {stem}.toml")
+    if args.boards > 0:
+        from .commands import _board
+
+        board = _board(args.board)
+        folder = Path(f"{stem}_boards")
+        folder.mkdir(parents=True, exist_ok=True)
+        rays = pixel_rays(camera, size, 2)
+        poses = board_poses(args.boards, camera, size, board, args.square, seed=args.seed)
+        import cv2
+
+        for i, (rv, tv) in enumerate(poses):
+            img = render_chessboard(camera, size, board, args.square, rv, tv, rays)
+            if not cv2.imwrite(str(folder / f"board_{i:02d}.png"), img):
+                raise InputError("cannot write an image", path=folder / f"board_{i:02d}.png")
+        print(f"  {len(poses)} chessboards {board[0]}x{board[1]} -> {folder}/")
+    return 0

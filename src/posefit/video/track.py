@@ -34,11 +34,16 @@ Progress = Callable[[int, int], None]
 class TrackOptions(DetectorOptions):
     """Detector settings plus association: ``gate`` px (how far a marker may be from its
     prediction), ``reacquire`` px (the widest gate of a lost marker), ``max_coast`` frames of
-    constant-velocity extrapolation while lost (then it waits where it was last predicted)."""
+    constant-velocity extrapolation while lost (then it waits where it was last predicted);
+    ``merge_ratio``: a blob this many times a marker's usual area, with another marker's
+    prediction inside it, is two markers merged (crossing in the image): its centroid belongs
+    to neither, so both are missing there; a blob under 1/``merge_ratio`` of the usual area
+    is a marker partly hidden (its centroid is off): missing too, but it keeps the identity."""
 
     gate: float = 30.0
     reacquire: float = 120.0
     max_coast: int = 5
+    merge_ratio: float = 1.5
 
     def detector(self) -> DetectorOptions:
         return DetectorOptions(**{f.name: getattr(self, f.name) for f in fields(DetectorOptions)})
@@ -157,6 +162,8 @@ def _run(
     pos = start.copy()
     vel = np.zeros((M, 2))
     missed = np.where(np.isfinite(start[:, 0]), 0, 10**6)
+    area_ref = np.full(M, np.nan)  # each marker's usual blob area, px² (running mean)
+    small_run = np.zeros(M, int)
     for f in frames:
         d = dets[f]
         steps = np.minimum(missed + 1, opts.max_coast)
@@ -178,17 +185,50 @@ def _run(
                 if cost[r, c] < big:
                     matched[group[r]] = free[c]
                     taken[free[c]] = True
+        merged = _merged(d, matched, pred, area_ref, opts)
         for m in range(M):
             k = matched[m]
+            if k >= 0 and merged[k]:
+                # Coast through the crossing as if unseen; the blob's size is no guide.
+                missed[m] += 1
+                continue
             if k < 0:
                 missed[m] += 1
                 continue
+            a = float(d.area[k])
+            # After a gap the marker may have changed depth (and size): start afresh; a
+            # "partial" blob that stays small for half a second is the marker's new size.
+            partial = missed[m] == 0 and a * opts.merge_ratio < area_ref[m]
+            small_run[m] = small_run[m] + 1 if partial else 0
+            if small_run[m] > 15:
+                partial, small_run[m], area_ref[m] = False, 0, a
+            if not partial:
+                fresh = np.isnan(area_ref[m]) or missed[m] > 0
+                area_ref[m] = a if fresh else 0.8 * area_ref[m] + 0.2 * a
             if missed[m] < 10**6 and np.isfinite(pos[m, 0]):
                 vel[m] = (d.xy[k] - pos[m]) / (missed[m] + 1) if missed[m] <= opts.max_coast else 0
             pos[m] = d.xy[k]
             missed[m] = 0
+            if partial:
+                continue
             uv[f, m] = d.xy[k]
             weight[f, m] = max(float(d.quality[k]), 1e-3)
+
+
+def _merged(
+    d: Detections, matched: np.ndarray, pred: np.ndarray, area_ref: np.ndarray, opts: TrackOptions
+) -> np.ndarray:
+    """(N,) bool: detections that are two markers' blobs run together (see ``merge_ratio``)."""
+    out = np.zeros(len(d), bool)
+    for m in np.flatnonzero(matched >= 0):
+        k = matched[m]
+        if not (d.area[k] > opts.merge_ratio * area_ref[m]):
+            continue
+        reach = np.sqrt(d.area[k] / np.pi) + 0.25 * opts.gate
+        others = np.delete(np.arange(len(pred)), m)
+        dist = np.linalg.norm(pred[others] - d.xy[k], axis=-1)
+        out[k] = bool(np.any(dist < reach))
+    return out
 
 
 def _init_from_labels(
