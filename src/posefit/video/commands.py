@@ -115,7 +115,7 @@ def run_track(args: argparse.Namespace) -> int:
     if args.rrd:
         from .recording import record_tracking
 
-        record_tracking(args.rrd, args.video, tracks)
+        record_tracking(args.rrd, args.video, tracks, options.detector())
         print(f"recording -> {args.rrd}")
     return 0
 
