@@ -10,7 +10,6 @@ from __future__ import annotations
 import argparse
 import sys
 import time
-from pathlib import Path
 
 from ..config import load_config, parse_options
 from ..errors import InputError
@@ -146,7 +145,9 @@ def _board(text: str) -> tuple[int, int]:
     try:
         cols, rows = (int(v) for v in text.lower().split("x"))
     except ValueError:
-        raise InputError(f"--board: expected COLSxROWS inner corners like 9x6, got {text!r}") from None
+        raise InputError(
+            f"--board: expected COLSxROWS inner corners like 9x6, got {text!r}"
+        ) from None
     if cols < 2 or rows < 2:
         raise InputError(f"--board: need at least 2x2 inner corners, got {text!r}")
     return cols, rows

@@ -40,9 +40,7 @@ class Occluder:
         if not self.start <= frame < self.stop:
             return np.zeros(uv.shape[:-1], bool)
         x, y = uv[..., 0], uv[..., 1]
-        return (
-            (x + r >= self.x0) & (x - r <= self.x1) & (y + r >= self.y0) & (y - r <= self.y1)
-        )
+        return (x + r >= self.x0) & (x - r <= self.x1) & (y + r >= self.y0) & (y - r <= self.y1)
 
 
 def project(points: np.ndarray, camera: Camera) -> np.ndarray:
@@ -220,9 +218,7 @@ def pixel_rays(camera: Camera, size: tuple[int, int], supersample: int = 3) -> n
         [xs[..., None] + ox.ravel(), ys[..., None] + oy.ravel()], axis=-1
     )  # (H, W, s*s, 2)
     criteria = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 50, 1e-12)
-    und = cv2.undistortPoints(
-        px.reshape(-1, 1, 2), camera.matrix, _dist(camera), criteria=criteria
-    )
+    und = cv2.undistortPoints(px.reshape(-1, 1, 2), camera.matrix, _dist(camera), criteria=criteria)
     return und.reshape(H, W, s * s, 2)
 
 

@@ -64,7 +64,9 @@ def _size(text: str) -> tuple[int, int]:
 def synth_camera(size: tuple[int, int], focal: float, distortion: tuple[float, ...]) -> Camera:
     """A pinhole camera with the principal point a little off centre (as real ones are)."""
     w, h = size
-    return Camera("pinhole", fx=focal, fy=focal, cx=w / 2 + 3.5, cy=h / 2 - 2.5, distortion=distortion)
+    return Camera(
+        "pinhole", fx=focal, fy=focal, cx=w / 2 + 3.5, cy=h / 2 - 2.5, distortion=distortion
+    )
 
 
 def config_toml(skeleton: Skeleton, camera: Camera, points: np.ndarray) -> str:
@@ -107,8 +109,14 @@ def run_synth(args: argparse.Namespace) -> int:
         occluders.append(Occluder(x - half, 0, x + half, size[1], 2 * F // 5, 3 * F // 5))
     uv, visible = marker_truth(points, camera, size, args.radius, occluders=occluders)
     frames = render_markers(
-        points, camera, size, args.radius, blur=args.blur, noise=args.noise,
-        occluders=occluders, seed=args.seed,
+        points,
+        camera,
+        size,
+        args.radius,
+        blur=args.blur,
+        noise=args.noise,
+        occluders=occluders,
+        seed=args.seed,
     )
     n = write_video(out, frames, args.fps)
     rel = points - points[:, :1]

@@ -15,14 +15,14 @@ from __future__ import annotations
 import logging
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, fields
-from itertools import permutations
+from itertools import pairwise, permutations
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
 from ..errors import InputError
 from ..model import Skeleton, Tracks
-from .detect import DetectorOptions, Detections, background_level, detect_markers
+from .detect import Detections, DetectorOptions, background_level, detect_markers
 from .reader import open_video
 
 log = logging.getLogger("posefit")
@@ -337,7 +337,7 @@ def _summarise(markers: tuple[str, ...], uv: np.ndarray, dets: Sequence[Detectio
         lost = found = longest = run = 0
         if len(first):
             inner = col[first[0] : first[-1] + 1]
-            for prev, cur in zip(inner[:-1], inner[1:], strict=True):
+            for prev, cur in pairwise(inner):
                 if prev and not cur:
                     lost += 1
                 if cur and not prev:

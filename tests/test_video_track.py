@@ -1,0 +1,128 @@
+"""Identity keeping: crossings, gaps, extra blobs, labels, automatic identities."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from posefit.errors import InputError
+from posefit.model import Segment, Tracks
+from posefit.skeleton import make_skeleton
+from posefit.video.detect import Detections
+from posefit.video.track import TrackOptions, associate
+
+
+def _dets(points, area=50.0):
+    """Detections from (N, 2) points (NaN rows are not detected), in shuffled order."""
+    pts = np.asarray([p for p in points if np.isfinite(p).all()], float).reshape(-1, 2)
+    order = np.random.default_rng(len(pts) + int(pts.sum()) % 97).permutation(len(pts))
+    pts = pts[order]
+    n = len(pts)
+    a = np.full(n, area)
+    return Detections(pts, a, np.ones(n), np.full(n, 100.0), np.full(n, 0.9))
+
+
+def _chain(*names, lengths=None):
+    lengths = lengths or [1.0] * (len(names) - 1)
+    segs = [Segment(a, b, L) for a, b, L in zip(names[:-1], names[1:], lengths, strict=True)]
+    return make_skeleton(names[0], segs)
+
+
+def test_one_marker_config_is_valid_and_follows_the_blob():
+    skeleton = make_skeleton("ball", [])
+    assert skeleton.markers == ("ball",)
+    path = np.stack([np.linspace(10, 200, 40), 50 + 20 * np.sin(np.linspace(0, 6, 40))], 1)
+    dets = [_dets([p, (300.0, 300.0)]) for p in path]  # plus a fixed spurious blob
+    dets[0] = _dets([path[0]])
+    tracks, summary = associate(dets, skeleton)
+    assert np.allclose(tracks.uv[:, 0], path)
+    assert summary.frames_extra_blobs == 39
+
+
+def test_crossing_markers_keep_identity_and_merge_is_a_gap():
+    # a moves right, b moves left on nearly the same line: they cross at frame 20.
+    t = np.arange(41.0)
+    a = np.stack([100 + 5 * t, 100 + 0.2 * t], 1)
+    b = np.stack([300 - 5 * t, 103 - 0.2 * t], 1)
+    skeleton = _chain("a", "b")
+    dets = []
+    for f in range(41):
+        if abs(f - 20) <= 1:  # one merged blob, twice the area, between them
+            dets.append(_dets([(a[f] + b[f]) / 2], area=100.0))
+        else:
+            dets.append(_dets([a[f], b[f]]))
+    labels = Tracks(("a", "b"), np.array([0]), np.array([[a[0], b[0]]]), np.ones((1, 2)))
+    tracks, summary = associate(dets, skeleton, labels=labels)
+    ok = np.isfinite(tracks.uv[..., 0])
+    assert not ok[19:22].any()  # merged: missing for both, not a jump
+    assert np.allclose(tracks.uv[ok[:, 0], 0], a[ok[:, 0]])
+    assert np.allclose(tracks.uv[ok[:, 1], 1], b[ok[:, 1]])
+    assert ok[22:].all()
+    assert summary.lost == [1, 1] and summary.reacquired == [1, 1]
+
+
+def test_disappearing_marker_is_a_gap_and_is_found_again():
+    t = np.arange(30.0)
+    a = np.stack([50 + 3 * t, 80 + 0 * t], 1)
+    b = np.stack([50 + 3 * t, 160 + 0 * t], 1)
+    dets = [_dets([a[f], b[f]] if not 10 <= f < 18 else [a[f]]) for f in range(30)]
+    tracks, summary = associate(dets, _chain("a", "b"))
+    seen_b = np.isfinite(tracks.uv[:, 1, 0])
+    assert not seen_b[10:18].any() and seen_b[:10].all() and seen_b[18:].all()
+    assert np.allclose(tracks.uv[seen_b, 1], b[seen_b])
+    assert summary.longest_gap == [0, 8]
+
+
+def test_labels_start_mid_video_and_track_both_ways():
+    t = np.arange(20.0)
+    a = np.stack([50 + 2 * t, 50 + t], 1)
+    b = np.stack([150 - 2 * t, 60 + t], 1)
+    c = np.stack([100 + 0 * t, 150 - t], 1)
+    dets = [_dets([a[f], b[f], c[f]]) for f in range(20)]
+    skeleton = make_skeleton("a", [Segment("a", "b", 1.0), Segment("a", "c", 1.0)])
+    rough = np.array([[b[10] + 3, a[10] - 2, c[10] + 4]])  # approximate, any order of names
+    labels = Tracks(("b", "a", "c"), np.array([10]), rough, np.ones((1, 3)))
+    tracks, summary = associate(dets, skeleton, labels=labels)
+    assert summary.init_frame == 10
+    assert np.allclose(tracks.uv, np.stack([a, b, c], 1))
+
+
+def test_branching_skeleton_without_labels_is_refused():
+    skeleton = make_skeleton("a", [Segment("a", "b", 1.0), Segment("a", "c", 1.0)])
+    with pytest.raises(InputError, match="--labels"):
+        associate([_dets([(1, 1), (5, 5), (9, 1)])], skeleton)
+
+
+def test_labels_missing_a_marker_are_refused():
+    labels = Tracks(("a",), np.array([0]), np.array([[[1.0, 1.0]]]), np.ones((1, 1)))
+    with pytest.raises(InputError, match="do not place marker"):
+        associate([_dets([(1, 1), (5, 5)])], _chain("a", "b"), labels=labels)
+
+
+def test_chain_orientation_from_length_ratios():
+    # shoulder-elbow 0.30 m, elbow-wrist 0.15 m: the root is the end of the long segment,
+    # even though it is the lower end in the image.
+    pts = np.array([[100.0, 200.0], [100.0, 110.0], [145.0, 110.0]])
+    skeleton = _chain("shoulder", "elbow", "wrist", lengths=[0.30, 0.15])
+    tracks, summary = associate([_dets(pts)] * 3, skeleton)
+    assert np.allclose(tracks.uv[0], pts)
+    assert "length ratios" in summary.init_how
+
+
+def test_chain_orientation_falls_back_to_the_upper_end():
+    pts = np.array([[100.0, 50.0], [100.0, 100.0], [100.0, 150.0]])  # equal image lengths
+    skeleton = _chain("top", "mid", "bottom", lengths=[0.2, 0.2])
+    tracks, _ = associate([_dets(pts[::-1])], skeleton)
+    assert np.allclose(tracks.uv[0], pts)
+
+
+def test_no_frame_with_the_right_blob_count_is_refused():
+    with pytest.raises(InputError, match="exactly 3 blobs"):
+        associate([_dets([(1, 1), (5, 5)])] * 3, _chain("a", "b", "c"))
+
+
+def test_gate_stops_jumps_to_a_far_blob():
+    a = np.stack([np.full(10, 50.0), np.full(10, 50.0)], 1)
+    dets = [_dets([a[f]]) for f in range(5)] + [_dets([(400.0, 400.0)]) for _ in range(5)]
+    tracks, _ = associate(dets, make_skeleton("a", []), TrackOptions(reacquire=100.0))
+    assert np.isfinite(tracks.uv[:5, 0, 0]).all() and np.isnan(tracks.uv[5:, 0, 0]).all()
