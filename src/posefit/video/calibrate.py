@@ -134,6 +134,8 @@ def camera_toml(camera: Camera, comment: str = "") -> str:
         f"cx = {camera.cx:.6f}",
         f"cy = {camera.cy:.6f}",
     ]
+    if camera.root_depth is not None:
+        lines.append(f"root_depth = {camera.root_depth:.6f}")
     if camera.distortion:
         lines.append(
             "distortion = [" + ", ".join(f"{d:.9g}" for d in camera.distortion) + "]"

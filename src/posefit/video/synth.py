@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -70,8 +71,9 @@ def synth_camera(size: tuple[int, int], focal: float, distortion: tuple[float, .
 
 
 def config_toml(skeleton: Skeleton, camera: Camera, points: np.ndarray) -> str:
-    """A config for the scene: its segments, the camera, and a depth hint per segment at
-    frame 0 taken from the truth (the "known kind of motion")."""
+    """A config for the scene: its segments, the camera with the root's true (median) depth,
+    and a depth hint per segment at frame 0 taken from the truth (the "known kind of
+    motion")."""
     lines = [f'root = "{skeleton.root}"', ""]
     for s in skeleton.segments:
         lines += ["[[segments]]", f'parent = "{s.parent}"', f'child = "{s.child}"']
@@ -81,7 +83,8 @@ def config_toml(skeleton: Skeleton, camera: Camera, points: np.ndarray) -> str:
         toward = points[0, k + 1, 2] < points[0, parent, 2]
         lines += ["[[hints]]", "frame = 0", f'child = "{s.child}"']
         lines += [f'depth = "{"toward" if toward else "away"}"', ""]
-    return "\n".join(lines) + "\n" + camera_toml(camera)
+    depth = float(np.median(points[:, 0, 2]))
+    return "\n".join(lines) + "\n" + camera_toml(dataclasses.replace(camera, root_depth=depth))
 
 
 def run_synth(args: argparse.Namespace) -> int:

@@ -1,0 +1,167 @@
+"""The track / calibrate / synth commands, and synth -> calibrate -> track -> solve."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from posefit.config import load_config
+from posefit.io import read_poses, read_tracks
+from posefit.metrics import mpjpe_mm
+from posefit.video.commands import main
+
+
+def _run(capsys, *argv) -> tuple[int, str, str]:
+    code = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+@pytest.fixture(scope="module")
+def arm_scene(tmp_path_factory) -> Path:
+    """A small synthetic arm video with chessboards, rendered once for this module."""
+    folder = tmp_path_factory.mktemp("arm")
+    video = folder / "arm.avi"
+    code = main(
+        ["synth", "arm", "-o", str(video), "--frames", "60", "--size", "640x480",
+         "--focal", "600", "--noise", "2", "--occlude", "--boards", "12"]
+    )  # fmt: skip
+    assert code == 0
+    return video
+
+
+def test_synth_writes_video_truth_tracks_config_boards(arm_scene):
+    stem = arm_scene.with_suffix("")
+    config = load_config(f"{stem}.toml")
+    assert config.skeleton.markers == ("shoulder", "elbow", "wrist")
+    assert config.camera.model == "pinhole" and len(config.camera.distortion) == 5
+    truth = read_poses(f"{stem}.truth.csv")
+    assert np.allclose(truth.xyz[:, 0], 0.0)  # root-relative
+    lengths = np.linalg.norm(truth.xyz[:, 1] - truth.xyz[:, 0], axis=1)
+    assert np.allclose(lengths, 0.30, atol=1e-6)
+    true_tracks = read_tracks(f"{stem}.true_tracks.csv")
+    assert true_tracks.n_frames == 60
+    assert len(list(Path(f"{stem}_boards").glob("board_*.png"))) == 12
+
+
+def test_track_follows_rendered_markers_and_reports_gaps(arm_scene, tmp_path, capsys):
+    stem = arm_scene.with_suffix("")
+    out = tmp_path / "tracks.csv"
+    code, text, _ = _run(capsys, "track", arm_scene, "-c", f"{stem}.toml", "-o", out, "--quiet")
+    assert code == 0
+    assert "wrist: seen in" in text and "lost 1 times, found again 1 times" in text
+    tracks = read_tracks(out)
+    truth = read_tracks(f"{stem}.true_tracks.csv").select(tracks.markers)
+    assert tracks.time is not None and tracks.time[1] == pytest.approx(1 / 30, abs=1e-6)
+    both = np.isfinite(tracks.uv[..., 0]) & np.isfinite(truth.uv[..., 0])
+    err = np.linalg.norm(tracks.uv - truth.uv, axis=-1)[both]
+    assert both.sum() > 0.8 * np.isfinite(truth.uv[..., 0]).sum()
+    assert np.sqrt(np.mean(err**2)) < 0.3  # no swaps, no jumps: every match is accurate
+    # The occluded wrist is absent, not invented.
+    assert not np.isfinite(tracks.uv[26:34, 2, 0]).any()
+
+
+def test_track_with_labels_and_rrd(arm_scene, tmp_path, capsys):
+    stem = arm_scene.with_suffix("")
+    truth = read_tracks(f"{stem}.true_tracks.csv")
+    labels = tmp_path / "labels.csv"
+    rows = ["frame,marker,x,y"]
+    for m, name in enumerate(truth.markers):
+        x, y = truth.uv[10, m] + 4.0  # approximate clicks
+        rows.append(f"10,{name},{x:.1f},{y:.1f}")
+    labels.write_text("\n".join(rows) + "\n")
+    out, rrd = tmp_path / "t.csv", tmp_path / "t.rrd"
+    code, text, _ = _run(
+        capsys, "track", arm_scene, "-c", f"{stem}.toml", "-o", out, "--labels", labels,
+        "--rrd", rrd, "--quiet",
+    )  # fmt: skip
+    assert code == 0 and "the labels file at frame 10" in text
+    assert rrd.stat().st_size > 10_000
+    tracks = read_tracks(out).select(truth.markers)
+    both = np.isfinite(tracks.uv[..., 0]) & np.isfinite(truth.uv[..., 0])
+    assert np.nanmax(np.linalg.norm(tracks.uv - truth.uv, axis=-1)[both]) < 0.5
+
+
+def test_calibrate_command_writes_a_camera_table(arm_scene, tmp_path, capsys):
+    stem = arm_scene.with_suffix("")
+    out = tmp_path / "camera.toml"
+    code, text, _ = _run(
+        capsys, "calibrate", f"{stem}_boards", "--board", "9x6", "--square", "0.04", "-o", out
+    )
+    assert code == 0 and "from 12 of 12 views" in text and "RMS" in text
+    cam = load_config_with_root(out).camera
+    assert cam.fx == pytest.approx(600.0, rel=0.005)
+
+
+def load_config_with_root(camera_toml: Path):
+    path = camera_toml.with_name("with_root.toml")
+    path.write_text('root = "a"\n' + camera_toml.read_text())
+    return load_config(path)
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["track", "{bad}", "-c", "{cfg}", "-o", "{out}"], "cannot decode as a video"),
+        (["track", "{missing}", "-c", "{cfg}", "-o", "{out}"], "no such video file"),
+        (["track", "{blank}", "-c", "{cfg}", "-o", "{out}"], "no markers found"),
+        (["calibrate", "{blank}", "--board", "9x6", "--square", "0.04", "-o", "{out}"],
+         "found in only 0 of"),
+        (["calibrate", "{tmp}/none/*.png", "--board", "9x6", "--square", "0.04", "-o", "{out}"],
+         "no images found"),
+        (["calibrate", "{blank}", "--board", "9by6", "--square", "0.04", "-o", "{out}"],
+         "COLSxROWS"),
+        (["synth", "arm", "-o", "{tmp}/x.mov"], "must end in .avi"),
+    ],
+)  # fmt: skip
+def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys, argv, message):
+    from posefit.video.render import write_video
+
+    cfg = tmp_path / "one.toml"
+    cfg.write_text('root = "ball"\n')
+    bad = tmp_path / "bad.mp4"
+    bad.write_bytes(b"not a video at all" * 50)
+    blank = tmp_path / "blank.avi"
+    write_video(blank, (np.full((48, 64), 200, np.uint8) for _ in range(5)), 25.0)
+    names = {
+        "bad": bad, "missing": tmp_path / "nope.mp4", "blank": blank, "cfg": cfg,
+        "out": tmp_path / "out.csv", "tmp": tmp_path,
+    }  # fmt: skip
+    code, _, err = _run(capsys, *[a.format(**names) for a in argv])
+    assert code == 2
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("posefit: error: ") and message in lines[0]
+    assert not (tmp_path / "out.csv").exists()
+
+
+def test_end_to_end_video_to_3d_matches_tracks_from_truth(arm_scene, tmp_path, capsys):
+    """synth -> calibrate -> track -> naive solve, against the same solve on the true 2D
+    tracks: the video path must not add more than 10 % (or 2 mm) to the 3D error."""
+    from posefit.pipeline import solve
+
+    stem = arm_scene.with_suffix("")
+    cam_toml, out = tmp_path / "camera.toml", tmp_path / "tracks.csv"
+    assert main(["calibrate", f"{stem}_boards", "--board", "9x6", "--square", "0.04",
+                 "-o", str(cam_toml)]) == 0  # fmt: skip
+    assert main(["track", str(arm_scene), "-c", f"{stem}.toml", "-o", str(out), "--quiet"]) == 0
+    capsys.readouterr()
+    config = load_config(f"{stem}.toml")
+    calibrated = load_config_with_root(cam_toml).camera
+    config = dataclasses.replace(
+        config, camera=dataclasses.replace(calibrated, root_depth=config.camera.root_depth)
+    )
+    truth = read_poses(f"{stem}.truth.csv").xyz
+    from_video = solve(read_tracks(out), config, method="naive").poses.xyz
+    true_tracks = read_tracks(f"{stem}.true_tracks.csv")
+    from_truth = solve(true_tracks, load_config(f"{stem}.toml"), method="naive").poses.xyz
+    both = np.isfinite(from_video).all(axis=-1).all(axis=1) & np.isfinite(from_truth).all(
+        axis=-1
+    ).all(axis=1)
+    assert both.sum() > 30
+    e_video = mpjpe_mm(truth[both], from_video[both])
+    e_truth = mpjpe_mm(truth[both], from_truth[both])
+    print(f"MPJPE video {e_video:.2f} mm, true tracks {e_truth:.2f} mm")
+    assert e_video <= max(1.1 * e_truth, e_truth + 2.0), (e_video, e_truth)
