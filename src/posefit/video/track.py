@@ -38,12 +38,15 @@ class TrackOptions(DetectorOptions):
     ``merge_ratio``: a blob this many times a marker's usual area, with another marker's
     prediction inside it, is two markers merged (crossing in the image): its centroid belongs
     to neither, so both are missing there; a blob under 1/``merge_ratio`` of the usual area
-    is a marker partly hidden (its centroid is off): missing too, but it keeps the identity."""
+    is a marker partly hidden (its centroid is off): missing too, but it keeps the identity;
+    ``length_weight``: the weight, against the distance to the prediction, of the change in
+    the marker's distance to its parent (the skeleton's cue at crossings)."""
 
     gate: float = 30.0
     reacquire: float = 120.0
     max_coast: int = 5
     merge_ratio: float = 1.5
+    length_weight: float = 1.0
 
     def detector(self) -> DetectorOptions:
         return DetectorOptions(**{f.name: getattr(self, f.name) for f in fields(DetectorOptions)})
@@ -141,8 +144,9 @@ def associate(
         f0, start, how = _init_auto(dets, skeleton)
     uv = np.full((F, M, 2), np.nan)
     weight = np.zeros((F, M))
-    _run(dets, range(f0, F), start, opts, uv, weight)
-    _run(dets, range(f0, -1, -1), start, opts, uv, weight)
+    parent = np.concatenate([[-1], skeleton.parents])
+    _run(dets, range(f0, F), start, parent, opts, uv, weight)
+    _run(dets, range(f0, -1, -1), start, parent, opts, uv, weight)
     summary = _summarise(markers, uv, dets)
     summary.init_frame, summary.init_how = f0, how
     return Tracks(markers, np.arange(F), uv, weight), summary
@@ -152,18 +156,21 @@ def _run(
     dets: Sequence[Detections],
     frames: range,
     start: np.ndarray,
+    parent: np.ndarray,
     opts: TrackOptions,
     uv: np.ndarray,
     weight: np.ndarray,
 ) -> None:
     """One pass over ``frames`` from positions ``start`` (M, 2), NaN for a marker not yet
-    placed (it starts lost at no position and is never predicted)."""
+    placed (it starts lost at no position and is never predicted). ``parent``: (M,) each
+    marker's parent index, -1 for the root."""
     M = start.shape[0]
     pos = start.copy()
     vel = np.zeros((M, 2))
     missed = np.where(np.isfinite(start[:, 0]), 0, 10**6)
     area_ref = np.full(M, np.nan)  # each marker's usual blob area, px² (running mean)
     small_run = np.zeros(M, int)
+    seg = np.full(M, np.nan)  # each segment's image length when last seen, px
     for f in frames:
         d = dets[f]
         steps = np.minimum(missed + 1, opts.max_coast)
@@ -177,9 +184,10 @@ def _run(
             free = np.flatnonzero(~taken)
             if len(group) == 0 or len(free) == 0:
                 continue
-            cost = np.linalg.norm(pred[group, None, :] - d.xy[None, free, :], axis=-1)
+            dist = np.linalg.norm(pred[group, None, :] - d.xy[None, free, :], axis=-1)
+            cost = dist + opts.length_weight * _length_change(group, d.xy[free], pred, seg, parent)
             big = 1e9
-            cost = np.where(cost <= gates[:, None], cost, big)
+            cost = np.where(dist <= gates[:, None], cost, big)
             rows, cols = linear_sum_assignment(cost)
             for r, c in zip(rows, cols, strict=True):
                 if cost[r, c] < big:
@@ -213,6 +221,25 @@ def _run(
                 continue
             uv[f, m] = d.xy[k]
             weight[f, m] = max(float(d.quality[k]), 1e-3)
+        has = parent >= 0
+        fresh = has & np.isfinite(uv[f, :, 0]) & np.isfinite(uv[f, np.maximum(parent, 0), 0])
+        seg[fresh] = np.linalg.norm(uv[f, fresh] - uv[f, parent[fresh]], axis=-1)
+
+
+def _length_change(
+    group: np.ndarray, xy: np.ndarray, pred: np.ndarray, seg: np.ndarray, parent: np.ndarray
+) -> np.ndarray:
+    """(len(group), N) px: how much each candidate would change the marker's segment length
+    in the image (distance to its parent's prediction) since last seen; 0 where unknown.
+    Segments turn about their parent much more than they change length in the image, so this
+    tells apart two markers crossing at similar speeds."""
+    out = np.zeros((len(group), len(xy)))
+    for i, m in enumerate(group):
+        p = parent[m]
+        if p < 0 or not np.isfinite(seg[m]) or not np.isfinite(pred[p, 0]):
+            continue
+        out[i] = np.abs(np.linalg.norm(xy - pred[p], axis=-1) - seg[m])
+    return out
 
 
 def _merged(
@@ -260,14 +287,15 @@ def _init_from_labels(
             "place every marker in one frame",
             path=labels.source,
         )
-    # The labelled positions are approximate: snap each to its nearest detection.
+    # The labelled positions are approximate: snap each to its detection, within the gate
+    # (a label left unmatched, e.g. on a merged blob, starts from the clicked position).
     start = sel.uv[row].copy()
     d = dets[f0]
     if len(d):
         cost = np.linalg.norm(start[:, None] - d.xy[None], axis=-1)
-        r, c = linear_sum_assignment(cost)
+        r, c = linear_sum_assignment(np.where(cost <= opts.gate, cost, 1e9))
         for m, k in zip(r, c, strict=True):
-            if cost[m, k] <= opts.reacquire:
+            if cost[m, k] <= opts.gate:
                 start[m] = d.xy[k]
     return f0, start, "the labels file"
 

@@ -1,0 +1,246 @@
+"""Video front end benchmark: tracking speed, centroid accuracy, identity keeping on the CMU
+walk, calibration accuracy, and video -> 3D against tracks from the truth.
+
+Run: PYTHONPATH=src /work/venv/bin/python bench/tracking.py [--quick]
+Prints tables (medians over repeats where timed). Targets (issue 5): >= 100 frames/s at
+1280x720, centroid RMS < 0.3 px, no identity swaps on the walk, fx/fy/cx/cy within 0.5 %,
+reprojection RMS < 0.3 px, video -> 3D MPJPE within 10 % of the tracks-from-truth result.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from posefit.config import parse_config
+from posefit.metrics import mpjpe_mm
+from posefit.model import Camera, Tracks
+from posefit.pipeline import solve
+from posefit.video.calibrate import calibrate_camera
+from posefit.video.detect import DetectorOptions, detect_markers
+from posefit.video.render import (
+    board_poses,
+    marker_truth,
+    pixel_rays,
+    render_chessboard,
+    render_markers,
+    write_video,
+)
+from posefit.video.scenes import arm
+from posefit.video.track import TrackOptions, associate, track_video
+
+SIZE = (1280, 720)
+DEPTH = 3.0  # m, the nearest marker: the walker fills about two thirds of the frame height
+CAMERA = Camera(
+    "pinhole", fx=1000.0, fy=1000.0, cx=643.5, cy=357.5, distortion=(-0.12, 0.05, 0.001, -0.0008, 0.0)
+)
+MOCAP = Path(__file__).resolve().parents[1].parent / "shared" / "mocap" / "scaled_131_01.bvh"
+
+
+def table(title: str, header: list[str], rows: list[list[object]]) -> None:
+    cells = [header] + [[f"{v:.3f}" if isinstance(v, float) else str(v) for v in r] for r in rows]
+    widths = [max(len(r[i]) for r in cells) for i in range(len(header))]
+    print(f"\n{title}")
+    for k, r in enumerate(cells):
+        print("| " + " | ".join(c.rjust(w) for c, w in zip(r, widths, strict=True)) + " |")
+        if k == 0:
+            print("|" + "|".join("-" * (w + 2) for w in widths) + "|")
+
+
+def walk_scene(step: int = 4):
+    """The CMU walk (body17) seen side-on, in camera coordinates (OpenCV axes), 30 fps."""
+    from posefit.mocap import load_clip
+
+    clip = load_clip(MOCAP, "body17")
+    world = clip.world[::step]
+    # BVH world: Y up, walking along +Z. Camera X = world +Z, camera Y = world -Y (down),
+    # camera Z = X x Y = world +X: the camera looks across the walk from x = -3.5 m.
+    cam = np.stack([world[..., 2], -world[..., 1], world[..., 0]], axis=-1)
+    centre = np.array([np.mean(cam[..., 0]), np.mean(cam[..., 1]), 0.0])
+    cam = cam - centre + np.array([0.0, 0.0, DEPTH - np.min(cam[..., 2])])
+    from posefit.skeleton import make_skeleton
+    from posefit.model import Segment
+
+    lengths = np.median(
+        np.linalg.norm(
+            world[:, [clip.markers.index(c) for _, c in clip.pairs]]
+            - world[:, [clip.markers.index(p) for p, _ in clip.pairs]],
+            axis=-1,
+        ),
+        axis=0,
+    )
+    skeleton = make_skeleton(
+        clip.pairs[0][0], [Segment(p, c, float(L)) for (p, c), L in zip(clip.pairs, lengths, strict=True)]
+    )
+    order = [clip.markers.index(m) for m in skeleton.markers]
+    return skeleton, cam[:, order], clip.fps / step
+
+
+def centroid_rms(uv_det: np.ndarray, uv_true: np.ndarray, mask: np.ndarray) -> float:
+    err = np.linalg.norm(uv_det - uv_true, axis=-1)[mask]
+    return float(np.sqrt(np.nanmean(err**2)))
+
+
+def isolated(uv: np.ndarray, r: np.ndarray, visible: np.ndarray, clear: float = 3.0) -> np.ndarray:
+    """(F, M) bool: visible markers whose disc is ``clear`` px from every other disc."""
+    d = np.linalg.norm(uv[:, :, None] - uv[:, None, :], axis=-1)
+    gap = d - r[:, :, None] - r[:, None, :]
+    np.einsum("fmm->fm", gap)[:] = np.inf
+    return visible & (np.nan_to_num(gap, nan=np.inf).min(axis=2) > clear)
+
+
+def bench_speed_and_accuracy(tmp: Path, quick: bool) -> None:
+    skeleton, pts, fps = walk_scene()
+    if quick:
+        pts = pts[:80]
+    F, M = pts.shape[:2]
+    radius = 0.025
+    rows_acc, rows_speed = [], []
+    for noise, blur in ((0.0, 0.0), (2.0, 0.0), (5.0, 1.0)):
+        frames = list(render_markers(pts, CAMERA, SIZE, radius, noise=noise, blur=blur, seed=1))
+        uv, vis = marker_truth(pts, CAMERA, SIZE, radius)
+        r = 0.5 * (CAMERA.fx + CAMERA.fy) * radius / pts[..., 2]
+        iso = isolated(uv, r, vis)
+        t0 = time.perf_counter()
+        dets = [detect_markers(f) for f in frames]
+        t_detect = time.perf_counter() - t0
+        labels = Tracks(skeleton.markers, np.array([0]), uv[:1], np.ones((1, M)))
+        t0 = time.perf_counter()
+        tracks, summary = associate(dets, skeleton, TrackOptions(), labels)
+        t_assoc = time.perf_counter() - t0
+        ok = np.isfinite(tracks.uv[..., 0])
+        rms = centroid_rms(tracks.uv, uv, ok & iso)
+        swaps = count_swaps(tracks.uv, uv, vis)
+        gaps = int((vis & ~ok).sum())
+        invented = int((~vis & ok).sum())
+        rows_acc.append(
+            [noise, blur, f"{F}x{M}", rms, swaps, int((ok & vis).sum()), int(vis.sum()), gaps, invented]
+        )
+        rows_speed.append([noise, blur, F / t_detect, F / t_assoc, F / (t_detect + t_assoc)])
+        if noise == 2.0:
+            video = tmp / "walk.mp4"
+            write_video(video, frames, fps)
+            lossless = tmp / "walk.avi"
+            write_video(lossless, frames, fps)
+    table(
+        "Tracking the CMU walk (body17, side-on, 1280x720): centroid error on isolated markers, "
+        "identity swaps",
+        ["noise", "blur px", "frames x markers", "centroid RMS px", "swaps", "tracked",
+         "visible", "visible not tracked", "tracked not visible"],
+        rows_acc,
+    )  # fmt: skip
+    table(
+        "Speed on decoded frames (frames/s, one core)",
+        ["noise", "blur px", "detect", "associate", "detect + associate"],
+        rows_speed,
+    )
+    rows = []
+    labels_uv, _ = marker_truth(pts[:1], CAMERA, SIZE, radius)
+    labels = Tracks(skeleton.markers, np.array([0]), labels_uv, np.ones((1, M)))
+    for video in (tmp / "walk.mp4", tmp / "walk.avi"):
+        times = []
+        for _ in range(3):
+            t0 = time.perf_counter()
+            tracks, _ = track_video(str(video), skeleton, TrackOptions(), labels)
+            times.append(time.perf_counter() - t0)
+        rows.append([video.suffix, F / float(np.median(times))])
+    table("End to end, decode included (posefit track), median of 3", ["file", "frames/s"], rows)
+
+
+def count_swaps(uv_tr: np.ndarray, uv_true: np.ndarray, vis: np.ndarray, tol: float = 3.0) -> int:
+    """Marker-frames where a track sits on another marker's true position, not its own."""
+    F, M = vis.shape
+    n = 0
+    for f in range(F):
+        for m in range(M):
+            if not np.isfinite(uv_tr[f, m, 0]):
+                continue
+            d = np.linalg.norm(uv_true[f] - uv_tr[f, m], axis=-1)
+            own = d[m] if np.isfinite(d[m]) else np.inf
+            d[m] = np.inf
+            if own > tol and np.nanmin(d) < tol:
+                n += 1
+    return n
+
+
+def bench_calibration(quick: bool) -> None:
+    rows = []
+    rays = pixel_rays(CAMERA, SIZE, 3)
+    for seed in range(2 if quick else 5):
+        poses = board_poses(15, CAMERA, SIZE, (9, 6), 0.04, seed=seed)
+        images = [render_chessboard(CAMERA, SIZE, (9, 6), 0.04, rv, tv, rays) for rv, tv in poses]
+        t0 = time.perf_counter()
+        res = calibrate_camera(images, (9, 6), 0.04)
+        dt = time.perf_counter() - t0
+        c = res.camera
+        errs = [100 * (getattr(c, k) / getattr(CAMERA, k) - 1) for k in ("fx", "fy", "cx", "cy")]
+        rows.append([seed, res.views_used, *errs, res.rms, c.distortion[0], dt])
+    table(
+        "Calibration, 15 rendered 9x6 boards at 1280x720 (true k1 = -0.12); errors in %",
+        ["seed", "views", "fx %", "fy %", "cx %", "cy %", "RMS px", "k1", "time s"],
+        rows,
+    )
+
+
+def bench_video_to_3d(tmp: Path, quick: bool) -> None:
+    skeleton, pts = arm(90 if quick else 240, 30.0)
+    lines = [f'root = "{skeleton.root}"']
+    for s in skeleton.segments:
+        lines += ["[[segments]]", f'parent = "{s.parent}"', f'child = "{s.child}"', f"length = {s.length}"]
+    lines += ["[[hints]]", "frame = 0", 'child = "elbow"', 'depth = "toward"']
+    lines += ["[[hints]]", "frame = 0", 'child = "wrist"', 'depth = "toward"']
+    import tomllib
+
+    data = tomllib.loads("\n".join(lines))
+    data["camera"] = {
+        "model": "pinhole", "fx": CAMERA.fx, "fy": CAMERA.fy, "cx": CAMERA.cx, "cy": CAMERA.cy,
+        "distortion": list(CAMERA.distortion), "root_depth": float(pts[0, 0, 2]),
+    }  # fmt: skip
+    config = parse_config(data)
+    truth = pts - pts[:, :1]
+    uv, vis = marker_truth(pts, CAMERA, SIZE, 0.02)
+    rows = []
+    rng = np.random.default_rng(0)
+    for noise in (0.0, 2.0, 5.0):
+        video = tmp / f"arm_{noise:g}.avi"
+        write_video(video, render_markers(pts, CAMERA, SIZE, 0.02, noise=noise, seed=2), 30.0)
+        tracks, _ = track_video(str(video), skeleton)
+        ok = np.isfinite(tracks.uv[..., 0]) & vis
+        rms = centroid_rms(tracks.uv, uv, ok)
+        sigma = rms / np.sqrt(2)  # per axis, the same pixel noise as the video path had
+        noisy = np.where(vis[..., None], uv + rng.normal(0, sigma, uv.shape), np.nan)
+        from_truth = Tracks(skeleton.markers, np.arange(len(pts)), noisy, vis.astype(float))
+        e_video = solve(tracks, config, method="naive").poses.xyz
+        e_truth = solve(from_truth, config, method="naive").poses.xyz
+        both = np.isfinite(e_video).all(axis=(1, 2)) & np.isfinite(e_truth).all(axis=(1, 2))
+        m_video, m_truth = mpjpe_mm(truth[both], e_video[both]), mpjpe_mm(truth[both], e_truth[both])
+        rows.append([noise, rms, int(both.sum()), m_video, m_truth, 100 * (m_video / m_truth - 1)])
+    table(
+        "Video -> 3D (arm, naive solver, true camera): MPJPE of the video path against true "
+        "tracks with the same pixel noise",
+        ["grey noise", "centroid RMS px", "frames", "MPJPE video mm", "MPJPE true+noise mm", "diff %"],
+        rows,
+    )  # fmt: skip
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="fewer frames and seeds")
+    args = parser.parse_args()
+    with tempfile.TemporaryDirectory() as tmp:
+        if MOCAP.exists():
+            bench_speed_and_accuracy(Path(tmp), args.quick)
+        else:
+            print(f"(CMU clip not found at {MOCAP}: walk benchmarks skipped)", file=sys.stderr)
+        bench_calibration(args.quick)
+        bench_video_to_3d(Path(tmp), args.quick)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
