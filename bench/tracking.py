@@ -22,7 +22,7 @@ from posefit.metrics import mpjpe_mm
 from posefit.model import Camera, Tracks
 from posefit.pipeline import solve
 from posefit.video.calibrate import calibrate_camera
-from posefit.video.detect import DetectorOptions, detect_markers
+from posefit.video.detect import detect_markers
 from posefit.video.render import (
     board_poses,
     marker_truth,
@@ -37,7 +37,12 @@ from posefit.video.track import TrackOptions, associate, track_video
 SIZE = (1280, 720)
 DEPTH = 3.0  # m, the nearest marker: the walker fills about two thirds of the frame height
 CAMERA = Camera(
-    "pinhole", fx=1000.0, fy=1000.0, cx=643.5, cy=357.5, distortion=(-0.12, 0.05, 0.001, -0.0008, 0.0)
+    "pinhole",
+    fx=1000.0,
+    fy=1000.0,
+    cx=643.5,
+    cy=357.5,
+    distortion=(-0.12, 0.05, 0.001, -0.0008, 0.0),
 )
 MOCAP = Path(__file__).resolve().parents[1].parent / "shared" / "mocap" / "scaled_131_01.bvh"
 
@@ -52,8 +57,10 @@ def table(title: str, header: list[str], rows: list[list[object]]) -> None:
             print("|" + "|".join("-" * (w + 2) for w in widths) + "|")
 
 
-def walk_scene(step: int = 4):
-    """The CMU walk (body17) seen side-on, in camera coordinates (OpenCV axes), 30 fps."""
+def walk_scene(step: int = 4, yaw_deg: float = 45.0):
+    """The CMU walk (body17) in camera coordinates (OpenCV axes), 30 fps, seen from
+    ``yaw_deg`` off the side (0: side-on, the hips hide each other all along; 45: front-
+    oblique, arms and legs crossing in the image; 90: from the front)."""
     from posefit.mocap import load_clip
 
     clip = load_clip(MOCAP, "body17")
@@ -63,8 +70,12 @@ def walk_scene(step: int = 4):
     cam = np.stack([world[..., 2], -world[..., 1], world[..., 0]], axis=-1)
     centre = np.array([np.mean(cam[..., 0]), np.mean(cam[..., 1]), 0.0])
     cam = cam - centre + np.array([0.0, 0.0, DEPTH - np.min(cam[..., 2])])
-    from posefit.skeleton import make_skeleton
+    mid = cam.mean(axis=(0, 1))
+    a = np.radians(yaw_deg)
+    turn = np.array([[np.cos(a), 0, np.sin(a)], [0, 1, 0], [-np.sin(a), 0, np.cos(a)]])
+    cam = (cam - mid) @ turn.T + mid
     from posefit.model import Segment
+    from posefit.skeleton import make_skeleton
 
     lengths = np.median(
         np.linalg.norm(
@@ -75,7 +86,8 @@ def walk_scene(step: int = 4):
         axis=0,
     )
     skeleton = make_skeleton(
-        clip.pairs[0][0], [Segment(p, c, float(L)) for (p, c), L in zip(clip.pairs, lengths, strict=True)]
+        clip.pairs[0][0],
+        [Segment(p, c, float(L)) for (p, c), L in zip(clip.pairs, lengths, strict=True)],
     )
     order = [clip.markers.index(m) for m in skeleton.markers]
     return skeleton, cam[:, order], clip.fps / step
@@ -94,14 +106,25 @@ def isolated(uv: np.ndarray, r: np.ndarray, visible: np.ndarray, clear: float = 
     return visible & (np.nan_to_num(gap, nan=np.inf).min(axis=2) > clear)
 
 
+RADIUS = 0.015  # m: 3 cm markers, 3 to 5 px in radius here
+
+
 def bench_speed_and_accuracy(tmp: Path, quick: bool) -> None:
-    skeleton, pts, fps = walk_scene()
-    if quick:
-        pts = pts[:80]
-    F, M = pts.shape[:2]
-    radius = 0.025
     rows_acc, rows_speed = [], []
-    for noise, blur in ((0.0, 0.0), (2.0, 0.0), (5.0, 1.0)):
+    radius = RADIUS
+    for yaw, noise, blur in (
+        (45, 0.0, 0.0),
+        (45, 2.0, 0.0),
+        (45, 5.0, 1.0),
+        (30, 2.0, 0.0),
+        (60, 2.0, 0.0),
+        (90, 2.0, 0.0),
+        (0, 2.0, 0.0),
+    ):
+        skeleton, pts, fps = walk_scene(yaw_deg=yaw)
+        if quick:
+            pts = pts[:80]
+        F, M = pts.shape[:2]
         frames = list(render_markers(pts, CAMERA, SIZE, radius, noise=noise, blur=blur, seed=1))
         uv, vis = marker_truth(pts, CAMERA, SIZE, radius)
         r = 0.5 * (CAMERA.fx + CAMERA.fy) * radius / pts[..., 2]
@@ -111,35 +134,50 @@ def bench_speed_and_accuracy(tmp: Path, quick: bool) -> None:
         t_detect = time.perf_counter() - t0
         labels = Tracks(skeleton.markers, np.array([0]), uv[:1], np.ones((1, M)))
         t0 = time.perf_counter()
-        tracks, summary = associate(dets, skeleton, TrackOptions(), labels)
+        tracks, _summary = associate(dets, skeleton, TrackOptions(), labels)
         t_assoc = time.perf_counter() - t0
         ok = np.isfinite(tracks.uv[..., 0])
         rms = centroid_rms(tracks.uv, uv, ok & iso)
-        swaps = count_swaps(tracks.uv, uv, vis)
+        swaps, episodes = count_swaps(tracks.uv, uv, vis)
         gaps = int((vis & ~ok).sum())
         invented = int((~vis & ok).sum())
         rows_acc.append(
-            [noise, blur, f"{F}x{M}", rms, swaps, int((ok & vis).sum()), int(vis.sum()), gaps, invented]
+            [
+                yaw,
+                noise,
+                blur,
+                f"{F}x{M}",
+                rms,
+                f"{swaps} ({episodes})",
+                int((ok & vis).sum()),
+                int(vis.sum()),
+                gaps,
+                invented,
+            ]
         )
-        rows_speed.append([noise, blur, F / t_detect, F / t_assoc, F / (t_detect + t_assoc)])
-        if noise == 2.0:
+        rows_speed.append([yaw, noise, blur, F / t_detect, F / t_assoc, F / (t_detect + t_assoc)])
+        if noise == 2.0 and yaw == 45:
+            walk = (skeleton, pts)
             video = tmp / "walk.mp4"
             write_video(video, frames, fps)
             lossless = tmp / "walk.avi"
             write_video(lossless, frames, fps)
     table(
-        "Tracking the CMU walk (body17, side-on, 1280x720): centroid error on isolated markers, "
-        "identity swaps",
-        ["noise", "blur px", "frames x markers", "centroid RMS px", "swaps", "tracked",
+        "Tracking the CMU walk 131_01 (body17, 3 cm markers, 1280x720, labels at frame 0): "
+        "centroid error on isolated markers; swaps: marker-frames on another marker's spot "
+        "(episodes)",
+        ["view yaw", "noise", "blur px", "frames x markers", "centroid RMS px", "swaps", "tracked",
          "visible", "visible not tracked", "tracked not visible"],
         rows_acc,
     )  # fmt: skip
     table(
         "Speed on decoded frames (frames/s, one core)",
-        ["noise", "blur px", "detect", "associate", "detect + associate"],
+        ["view yaw", "noise", "blur px", "detect", "associate", "detect + associate"],
         rows_speed,
     )
     rows = []
+    skeleton, pts = walk
+    F, M = pts.shape[:2]
     labels_uv, _ = marker_truth(pts[:1], CAMERA, SIZE, radius)
     labels = Tracks(skeleton.markers, np.array([0]), labels_uv, np.ones((1, M)))
     for video in (tmp / "walk.mp4", tmp / "walk.avi"):
@@ -152,10 +190,13 @@ def bench_speed_and_accuracy(tmp: Path, quick: bool) -> None:
     table("End to end, decode included (posefit track), median of 3", ["file", "frames/s"], rows)
 
 
-def count_swaps(uv_tr: np.ndarray, uv_true: np.ndarray, vis: np.ndarray, tol: float = 3.0) -> int:
-    """Marker-frames where a track sits on another marker's true position, not its own."""
+def count_swaps(
+    uv_tr: np.ndarray, uv_true: np.ndarray, vis: np.ndarray, tol: float = 3.0
+) -> tuple[int, int]:
+    """Marker-frames where a track sits on another marker's true position, not its own, and
+    the number of such episodes (a swap that lasts counts once)."""
     F, M = vis.shape
-    n = 0
+    on = np.zeros((F, M), bool)
     for f in range(F):
         for m in range(M):
             if not np.isfinite(uv_tr[f, m, 0]):
@@ -163,9 +204,9 @@ def count_swaps(uv_tr: np.ndarray, uv_true: np.ndarray, vis: np.ndarray, tol: fl
             d = np.linalg.norm(uv_true[f] - uv_tr[f, m], axis=-1)
             own = d[m] if np.isfinite(d[m]) else np.inf
             d[m] = np.inf
-            if own > tol and np.nanmin(d) < tol:
-                n += 1
-    return n
+            on[f, m] = own > tol and np.nanmin(d) < tol
+    episodes = int(on[0].sum() + (on[1:] & ~on[:-1]).sum())
+    return int(on.sum()), episodes
 
 
 def bench_calibration(quick: bool) -> None:
@@ -191,7 +232,12 @@ def bench_video_to_3d(tmp: Path, quick: bool) -> None:
     skeleton, pts = arm(90 if quick else 240, 30.0)
     lines = [f'root = "{skeleton.root}"']
     for s in skeleton.segments:
-        lines += ["[[segments]]", f'parent = "{s.parent}"', f'child = "{s.child}"', f"length = {s.length}"]
+        lines += [
+            "[[segments]]",
+            f'parent = "{s.parent}"',
+            f'child = "{s.child}"',
+            f"length = {s.length}",
+        ]
     lines += ["[[hints]]", "frame = 0", 'child = "elbow"', 'depth = "toward"']
     lines += ["[[hints]]", "frame = 0", 'child = "wrist"', 'depth = "toward"']
     import tomllib
@@ -203,12 +249,17 @@ def bench_video_to_3d(tmp: Path, quick: bool) -> None:
     }  # fmt: skip
     config = parse_config(data)
     truth = pts - pts[:, :1]
-    uv, vis = marker_truth(pts, CAMERA, SIZE, 0.02)
     rows = []
     rng = np.random.default_rng(0)
-    for noise in (0.0, 2.0, 5.0):
-        video = tmp / f"arm_{noise:g}.avi"
-        write_video(video, render_markers(pts, CAMERA, SIZE, 0.02, noise=noise, seed=2), 30.0)
+    for radius, noise, blur, ext in (
+        (0.02, 2.0, 0.0, ".avi"),
+        (0.006, 8.0, 1.0, ".avi"),
+        (0.006, 8.0, 1.0, ".mp4"),
+    ):
+        uv, vis = marker_truth(pts, CAMERA, SIZE, radius)
+        video = tmp / f"arm_{radius:g}_{noise:g}{ext}"
+        frames = render_markers(pts, CAMERA, SIZE, radius, noise=noise, blur=blur, seed=2)
+        write_video(video, frames, 30.0)
         tracks, _ = track_video(str(video), skeleton)
         ok = np.isfinite(tracks.uv[..., 0]) & vis
         rms = centroid_rms(tracks.uv, uv, ok)
@@ -218,12 +269,15 @@ def bench_video_to_3d(tmp: Path, quick: bool) -> None:
         e_video = solve(tracks, config, method="naive").poses.xyz
         e_truth = solve(from_truth, config, method="naive").poses.xyz
         both = np.isfinite(e_video).all(axis=(1, 2)) & np.isfinite(e_truth).all(axis=(1, 2))
-        m_video, m_truth = mpjpe_mm(truth[both], e_video[both]), mpjpe_mm(truth[both], e_truth[both])
-        rows.append([noise, rms, int(both.sum()), m_video, m_truth, 100 * (m_video / m_truth - 1)])
+        m_video = mpjpe_mm(truth[both], e_video[both])
+        m_truth = mpjpe_mm(truth[both], e_truth[both])
+        label = f"r {1000 * radius:g} mm, noise {noise:g}, blur {blur:g}, {ext}"
+        rows.append([label, rms, int(both.sum()), m_video, m_truth, 100 * (m_video / m_truth - 1)])
     table(
         "Video -> 3D (arm, naive solver, true camera): MPJPE of the video path against true "
         "tracks with the same pixel noise",
-        ["grey noise", "centroid RMS px", "frames", "MPJPE video mm", "MPJPE true+noise mm", "diff %"],
+        ["video", "centroid RMS px", "frames", "MPJPE video mm", "MPJPE true+noise mm",
+         "diff %"],
         rows,
     )  # fmt: skip
 

@@ -43,13 +43,16 @@ class DetectorOptions:
 class Detections:
     """Blobs found in one frame. ``xy``: (N, 2) px subpixel centres (x right, y down);
     ``area``: (N,) px²; ``roundness``: (N,) minor/major axis ratio in 0..1; ``contrast``: (N,)
-    grey levels; ``quality``: (N,) 0..1, roundness times how clearly the blob stands out."""
+    grey levels; ``quality``: (N,) 0..1, roundness times how clearly the blob stands out;
+    ``spread``: (N, 3) px², the blob's second central moments (xx, xy, yy) per pixel, or
+    None (they let the tracker split two markers' blobs run together)."""
 
     xy: np.ndarray
     area: np.ndarray
     roundness: np.ndarray
     contrast: np.ndarray
     quality: np.ndarray
+    spread: np.ndarray | None = None
 
     def __len__(self) -> int:
         return int(self.xy.shape[0])
@@ -57,7 +60,7 @@ class Detections:
     @staticmethod
     def empty() -> Detections:
         z = np.zeros(0)
-        return Detections(np.zeros((0, 2)), z, z, z, z)
+        return Detections(np.zeros((0, 2)), z, z, z, z, np.zeros((0, 3)))
 
 
 def background_level(gray: np.ndarray) -> float:
@@ -85,7 +88,7 @@ def detect_markers(
     return Detections(*(np.concatenate([getattr(p, f) for p in parts]) for f in _FIELDS))
 
 
-_FIELDS = ("xy", "area", "roundness", "contrast", "quality")
+_FIELDS = ("xy", "area", "roundness", "contrast", "quality", "spread")
 
 
 def _detect_one(gray: np.ndarray, bg: float, opts: DetectorOptions, dark: bool) -> Detections:
@@ -94,22 +97,28 @@ def _detect_one(gray: np.ndarray, bg: float, opts: DetectorOptions, dark: bool) 
         return Detections.empty()
     kind = cv2.THRESH_BINARY_INV if dark else cv2.THRESH_BINARY
     _, mask = cv2.threshold(gray, level, 1, kind)
-    n, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
+    # Outer contours are some 20 times faster than labelling every pixel of a 1280x720 frame
+    # (connectedComponentsWithStats), and filling one gives the blob with its holes closed.
+    contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
     h, w = gray.shape
     g = opts.grow
     out: list[tuple[float, ...]] = []
-    for k in range(1, n):
-        x0, y0, bw, bh, area = stats[k]
-        if area < opts.min_area or area > opts.max_area:
+    for contour in contours:
+        x0, y0, bw, bh = cv2.boundingRect(contour)
+        if bw * bh < opts.min_area:
             continue
         xa, ya = max(x0 - g, 0), max(y0 - g, 0)
         xb, yb = min(x0 + bw + g, w), min(y0 + bh + g, h)
-        blob = (labels[ya:yb, xa:xb] == k).astype(np.uint8)
-        if opts.fill_holes:
-            blob = _fill_holes(blob)
+        filled = np.zeros((yb - ya, xb - xa), np.uint8)
+        cv2.drawContours(filled, [contour], -1, 1, thickness=cv2.FILLED, offset=(-xa, -ya))
+        raw = filled & mask[ya:yb, xa:xb]
+        area = int(raw.sum())
+        if area < opts.min_area or area > opts.max_area:
+            continue
+        blob = filled if opts.fill_holes else raw
         roi = gray[ya:yb, xa:xb].astype(np.float32)
         contrast = (bg - roi) if dark else (roi - bg)
-        peak = float(np.percentile(contrast[blob > 0], 90))
+        peak = float(np.percentile(contrast[raw > 0], 90))
         if peak <= 0:
             continue
         weight = np.clip(contrast, 0.0, peak)
@@ -126,27 +135,15 @@ def _detect_one(gray: np.ndarray, bg: float, opts: DetectorOptions, dark: bool) 
         ys, xs = np.mgrid[ya:yb, xa:xb]
         cx = float((weight * xs).sum() / total)
         cy = float((weight * ys).sum() / total)
-        roundness = _roundness(blob)
+        roundness, spread = _shape(blob)
         if roundness < opts.min_roundness:
             continue
         clarity = min(1.0, peak / (2.0 * opts.threshold))
-        out.append((cx, cy, float(area), roundness, peak, roundness * clarity))
+        out.append((cx, cy, float(area), roundness, peak, roundness * clarity, *spread))
     if not out:
         return Detections.empty()
     a = np.array(out)
-    return Detections(a[:, :2].copy(), a[:, 2], a[:, 3], a[:, 4], a[:, 5])
-
-
-def _fill_holes(blob: np.ndarray) -> np.ndarray:
-    """The blob with enclosed holes filled (flood the outside from a padded border)."""
-    pad = np.pad(blob, 1)
-    flood = pad.copy()
-    cv2.floodFill(flood, None, (0, 0), 1)
-    holes = flood[1:-1, 1:-1] == 0
-    if holes.any():
-        blob = blob.copy()
-        blob[holes] = 1
-    return blob
+    return Detections(a[:, :2].copy(), a[:, 2], a[:, 3], a[:, 4], a[:, 5], a[:, 6:9].copy())
 
 
 def _holes_weight(blob: np.ndarray, weight: np.ndarray, peak: float) -> np.ndarray:
@@ -156,14 +153,15 @@ def _holes_weight(blob: np.ndarray, weight: np.ndarray, peak: float) -> np.ndarr
     return np.where(inner[blob > 0] > 0, peak, weight[blob > 0])
 
 
-def _roundness(blob: np.ndarray) -> float:
-    """sqrt(λmin/λmax) of the blob's second moments: 1 for a disc, 0 for a line."""
+def _shape(blob: np.ndarray) -> tuple[float, tuple[float, float, float]]:
+    """Roundness sqrt(λmin/λmax) of the blob's second moments (1 for a disc, 0 for a line)
+    and the moments (xx, xy, yy) px² themselves."""
     m = cv2.moments(blob, binaryImage=True)
     if m["m00"] <= 0:
-        return 0.0
+        return 0.0, (0.0, 0.0, 0.0)
     a, b, c = m["mu20"] / m["m00"], m["mu11"] / m["m00"], m["mu02"] / m["m00"]
     common = np.sqrt(((a - c) / 2) ** 2 + b**2)
     lmax, lmin = (a + c) / 2 + common, (a + c) / 2 - common
     if lmax <= 0:
-        return 0.0
-    return float(np.sqrt(max(lmin, 0.0) / lmax))
+        return 0.0, (a, b, c)
+    return float(np.sqrt(max(lmin, 0.0) / lmax)), (a, b, c)

@@ -24,6 +24,7 @@ from ..errors import InputError
 from ..model import Skeleton, Tracks
 from .detect import Detections, DetectorOptions, background_level, detect_markers
 from .reader import open_video
+from .tracker import Tracker
 
 log = logging.getLogger("posefit")
 
@@ -33,20 +34,26 @@ Progress = Callable[[int, int], None]
 @dataclass(frozen=True)
 class TrackOptions(DetectorOptions):
     """Detector settings plus association: ``gate`` px (how far a marker may be from its
-    prediction), ``reacquire`` px (the widest gate of a lost marker), ``max_coast`` frames of
+    prediction; a marker that moves predictably gets a tighter gate, down to ``min_gate``
+    px: four times its RMS prediction error), ``reacquire`` px (the widest gate of a lost marker), ``max_coast`` frames of
     constant-velocity extrapolation while lost (then it waits where it was last predicted);
     ``merge_ratio``: a blob this many times a marker's usual area, with another marker's
     prediction inside it, is two markers merged (crossing in the image): its centroid belongs
     to neither, so both are missing there; a blob under 1/``merge_ratio`` of the usual area
     is a marker partly hidden (its centroid is off): missing too, but it keeps the identity;
     ``length_weight``: the weight, against the distance to the prediction, of the change in
-    the marker's distance to its parent (the skeleton's cue at crossings)."""
+    the marker's distance to its parent (the skeleton's cue at crossings); ``ambiguity`` px:
+    where swapping two markers costs less extra than this, both ways are followed
+    ``lookahead`` frames on and the one that explains them better is kept."""
 
     gate: float = 30.0
+    min_gate: float = 8.0
     reacquire: float = 120.0
     max_coast: int = 5
     merge_ratio: float = 1.5
     length_weight: float = 1.0
+    ambiguity: float = 10.0
+    lookahead: int = 4
 
     def detector(self) -> DetectorOptions:
         return DetectorOptions(**{f.name: getattr(self, f.name) for f in fields(DetectorOptions)})
@@ -144,118 +151,12 @@ def associate(
         f0, start, how = _init_auto(dets, skeleton)
     uv = np.full((F, M, 2), np.nan)
     weight = np.zeros((F, M))
-    parent = np.concatenate([[-1], skeleton.parents])
-    _run(dets, range(f0, F), start, parent, opts, uv, weight)
-    _run(dets, range(f0, -1, -1), start, parent, opts, uv, weight)
+    tracker = Tracker(dets, np.concatenate([[-1], skeleton.parents]).astype(int), opts)
+    tracker.run(list(range(f0, F)), start, uv, weight)
+    tracker.run(list(range(f0, -1, -1)), start, uv, weight)
     summary = _summarise(markers, uv, dets)
     summary.init_frame, summary.init_how = f0, how
     return Tracks(markers, np.arange(F), uv, weight), summary
-
-
-def _run(
-    dets: Sequence[Detections],
-    frames: range,
-    start: np.ndarray,
-    parent: np.ndarray,
-    opts: TrackOptions,
-    uv: np.ndarray,
-    weight: np.ndarray,
-) -> None:
-    """One pass over ``frames`` from positions ``start`` (M, 2), NaN for a marker not yet
-    placed (it starts lost at no position and is never predicted). ``parent``: (M,) each
-    marker's parent index, -1 for the root."""
-    M = start.shape[0]
-    pos = start.copy()
-    vel = np.zeros((M, 2))
-    missed = np.where(np.isfinite(start[:, 0]), 0, 10**6)
-    area_ref = np.full(M, np.nan)  # each marker's usual blob area, px² (running mean)
-    small_run = np.zeros(M, int)
-    seg = np.full(M, np.nan)  # each segment's image length when last seen, px
-    for f in frames:
-        d = dets[f]
-        steps = np.minimum(missed + 1, opts.max_coast)
-        pred = pos + vel * steps[:, None]
-        taken = np.zeros(len(d), bool)
-        matched = np.full(M, -1)
-        active = np.flatnonzero(missed == 0)
-        lost = np.flatnonzero((missed > 0) & np.isfinite(pos[:, 0]))
-        gate_lost = np.minimum(opts.gate * (1 + 0.5 * missed[lost]), opts.reacquire)
-        for group, gates in ((active, np.full(len(active), opts.gate)), (lost, gate_lost)):
-            free = np.flatnonzero(~taken)
-            if len(group) == 0 or len(free) == 0:
-                continue
-            dist = np.linalg.norm(pred[group, None, :] - d.xy[None, free, :], axis=-1)
-            cost = dist + opts.length_weight * _length_change(group, d.xy[free], pred, seg, parent)
-            big = 1e9
-            cost = np.where(dist <= gates[:, None], cost, big)
-            rows, cols = linear_sum_assignment(cost)
-            for r, c in zip(rows, cols, strict=True):
-                if cost[r, c] < big:
-                    matched[group[r]] = free[c]
-                    taken[free[c]] = True
-        merged = _merged(d, matched, pred, area_ref, opts)
-        for m in range(M):
-            k = matched[m]
-            if k >= 0 and merged[k]:
-                # Coast through the crossing as if unseen; the blob's size is no guide.
-                missed[m] += 1
-                continue
-            if k < 0:
-                missed[m] += 1
-                continue
-            a = float(d.area[k])
-            # After a gap the marker may have changed depth (and size): start afresh; a
-            # "partial" blob that stays small for half a second is the marker's new size.
-            partial = missed[m] == 0 and a * opts.merge_ratio < area_ref[m]
-            small_run[m] = small_run[m] + 1 if partial else 0
-            if small_run[m] > 15:
-                partial, small_run[m], area_ref[m] = False, 0, a
-            if not partial:
-                fresh = np.isnan(area_ref[m]) or missed[m] > 0
-                area_ref[m] = a if fresh else 0.8 * area_ref[m] + 0.2 * a
-            if missed[m] < 10**6 and np.isfinite(pos[m, 0]):
-                vel[m] = (d.xy[k] - pos[m]) / (missed[m] + 1) if missed[m] <= opts.max_coast else 0
-            pos[m] = d.xy[k]
-            missed[m] = 0
-            if partial:
-                continue
-            uv[f, m] = d.xy[k]
-            weight[f, m] = max(float(d.quality[k]), 1e-3)
-        has = parent >= 0
-        fresh = has & np.isfinite(uv[f, :, 0]) & np.isfinite(uv[f, np.maximum(parent, 0), 0])
-        seg[fresh] = np.linalg.norm(uv[f, fresh] - uv[f, parent[fresh]], axis=-1)
-
-
-def _length_change(
-    group: np.ndarray, xy: np.ndarray, pred: np.ndarray, seg: np.ndarray, parent: np.ndarray
-) -> np.ndarray:
-    """(len(group), N) px: how much each candidate would change the marker's segment length
-    in the image (distance to its parent's prediction) since last seen; 0 where unknown.
-    Segments turn about their parent much more than they change length in the image, so this
-    tells apart two markers crossing at similar speeds."""
-    out = np.zeros((len(group), len(xy)))
-    for i, m in enumerate(group):
-        p = parent[m]
-        if p < 0 or not np.isfinite(seg[m]) or not np.isfinite(pred[p, 0]):
-            continue
-        out[i] = np.abs(np.linalg.norm(xy - pred[p], axis=-1) - seg[m])
-    return out
-
-
-def _merged(
-    d: Detections, matched: np.ndarray, pred: np.ndarray, area_ref: np.ndarray, opts: TrackOptions
-) -> np.ndarray:
-    """(N,) bool: detections that are two markers' blobs run together (see ``merge_ratio``)."""
-    out = np.zeros(len(d), bool)
-    for m in np.flatnonzero(matched >= 0):
-        k = matched[m]
-        if not (d.area[k] > opts.merge_ratio * area_ref[m]):
-            continue
-        reach = np.sqrt(d.area[k] / np.pi) + 0.25 * opts.gate
-        others = np.delete(np.arange(len(pred)), m)
-        dist = np.linalg.norm(pred[others] - d.xy[k], axis=-1)
-        out[k] = bool(np.any(dist < reach))
-    return out
 
 
 def _init_from_labels(

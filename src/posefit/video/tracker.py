@@ -1,0 +1,258 @@
+"""The frame-to-frame state machine behind :mod:`posefit.video.track`.
+
+Per frame: predict every marker at constant velocity, assign detections by the Hungarian
+method in two rounds (markers seen in the previous frame, then lost ones with a widening
+gate), then update. The cost of giving detection k to marker m is its distance to m's
+prediction plus ``length_weight`` times the change it would make to m's distance from its
+parent in the image (segments turn about their parent far more than they change length).
+Where two markers could swap detections for little extra cost (they cross at similar
+speeds), both ways are followed ``lookahead`` frames on and the cheaper one is kept.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
+
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+
+from .detect import Detections
+
+NEVER = 10**6  # "missed" count of a marker not yet placed
+BIG = 1e9
+GATE_SIGMAS = 4.0  # a seen marker's gate: this many RMS prediction errors (within limits)
+
+
+@dataclass
+class State:
+    """``pos``/``vel`` (M, 2) px and px/frame; ``missed`` (M,) frames since last seen;
+    ``area_ref`` (M,) px² usual blob area; ``small_run`` (M,) frames in a row seen small;
+    ``seg`` (M,) px image distance to the parent when last seen; ``innov`` (M,) px², the
+    running mean square distance between prediction and detection."""
+
+    pos: np.ndarray
+    vel: np.ndarray
+    missed: np.ndarray
+    area_ref: np.ndarray
+    small_run: np.ndarray
+    seg: np.ndarray
+    innov: np.ndarray
+
+    @staticmethod
+    def start(xy: np.ndarray, gate: float) -> State:
+        M = xy.shape[0]
+        missed = np.where(np.isfinite(xy[:, 0]), 0, NEVER)
+        nan = np.full(M, np.nan)
+        innov = np.full(M, (gate / GATE_SIGMAS) ** 2)
+        return State(
+            xy.copy(), np.zeros((M, 2)), missed, nan.copy(), np.zeros(M, int), nan, innov
+        )
+
+    def copy(self) -> State:
+        return replace(self, **{k: v.copy() for k, v in vars(self).items()})
+
+
+class Tracker:
+    """Runs passes over the detections ``dets`` for a skeleton with ``parent`` (M,) (each
+    marker's parent index, -1 for the root) under ``opts`` (a ``TrackOptions``)."""
+
+    def __init__(self, dets: Sequence[Detections], parent: np.ndarray, opts) -> None:
+        self.dets, self.parent, self.opts = dets, parent, opts
+
+    def run(self, frames: list[int], start: np.ndarray, uv: np.ndarray, weight: np.ndarray):
+        """Track over ``frames`` in order from ``start`` (M, 2) px, writing ``uv`` (F, M, 2)
+        and ``weight`` (F, M) at those frames."""
+        st = State.start(start, self.opts.gate)
+        for i, f in enumerate(frames):
+            pred, cost_fn, matched = self._assign(st, f)
+            matched = self._resolve(st, frames, i, pred, cost_fn, matched)
+            self._update(st, f, matched, pred, uv, weight)
+
+    # -- one frame --------------------------------------------------------------------
+
+    def _assign(self, st: State, f: int):
+        opts, d = self.opts, self.dets[f]
+        M = st.pos.shape[0]
+        steps = np.minimum(st.missed + 1, opts.max_coast)
+        pred = st.pos + st.vel * steps[:, None]
+        # A marker that moves predictably (a pelvis) gets a tight gate, a swinging wrist a
+        # wide one: a tight gate stops a cascade of markers each taking its neighbour's blob.
+        own = np.clip(GATE_SIGMAS * np.sqrt(st.innov), opts.min_gate, opts.gate)
+        gates = np.where(
+            st.missed == 0,
+            own,
+            np.minimum(opts.gate * (1 + 0.5 * st.missed), opts.reacquire),
+        )
+
+        def cost_fn(ms: np.ndarray, ks: np.ndarray) -> np.ndarray:
+            dist = np.linalg.norm(pred[ms, None, :] - d.xy[None, ks, :], axis=-1)
+            cost = dist + opts.length_weight * self._length_change(st, ms, d.xy[ks], pred)
+            return np.where(dist <= gates[ms, None], cost, BIG)
+
+        matched = np.full(M, -1)
+        taken = np.zeros(len(d), bool)
+        active = np.flatnonzero(st.missed == 0)
+        lost = np.flatnonzero((st.missed > 0) & np.isfinite(st.pos[:, 0]))
+        for group in (active, lost):
+            free = np.flatnonzero(~taken)
+            if len(group) == 0 or len(free) == 0:
+                continue
+            cost = cost_fn(group, free)
+            rows, cols = linear_sum_assignment(cost)
+            for r, c in zip(rows, cols, strict=True):
+                if cost[r, c] < BIG:
+                    matched[group[r]] = free[c]
+                    taken[free[c]] = True
+        return pred, cost_fn, matched
+
+    def _length_change(self, st: State, ms: np.ndarray, xy: np.ndarray, pred: np.ndarray):
+        out = np.zeros((len(ms), len(xy)))
+        for i, m in enumerate(ms):
+            p = self.parent[m]
+            if p < 0 or not np.isfinite(st.seg[m]) or not np.isfinite(pred[p, 0]):
+                continue
+            out[i] = np.abs(np.linalg.norm(xy - pred[p], axis=-1) - st.seg[m])
+        return out
+
+    def _frame_cost(self, st: State, matched: np.ndarray, cost_fn) -> float:
+        alive = np.flatnonzero(st.missed < NEVER)
+        total = 0.0
+        for m in alive:
+            k = matched[m]
+            c = cost_fn(np.array([m]), np.array([k]))[0, 0] if k >= 0 else BIG
+            total += c if c < BIG else self.opts.gate  # a miss costs one gate
+        return total
+
+    def _resolve(self, st, frames, i, pred, cost_fn, matched):
+        """Where swapping two markers' detections costs less than ``ambiguity`` px more,
+        keep the way that also explains the next ``lookahead`` frames better."""
+        opts = self.opts
+        if opts.lookahead <= 0 or i + 1 >= len(frames):
+            return matched
+        ms = np.flatnonzero(matched >= 0)
+        if len(ms) < 2:
+            return matched
+        ks = matched[ms]
+        c = cost_fn(ms, ks)  # c[a, b]: marker ms[a] given marker ms[b]'s detection
+        own = np.diag(c)
+        extra = c + c.T - own[:, None] - own[None, :]
+        np.fill_diagonal(extra, np.inf)
+        extra[(c >= BIG) | (c.T >= BIG)] = np.inf
+        a, b = np.unravel_index(np.argmin(extra), extra.shape)
+        if not extra[a, b] < opts.ambiguity:
+            return matched
+        swapped = matched.copy()
+        swapped[ms[a]], swapped[ms[b]] = matched[ms[b]], matched[ms[a]]
+        best, best_cost = matched, np.inf
+        for hyp in (matched, swapped):
+            trial = st.copy()
+            total = self._frame_cost(trial, hyp, cost_fn)
+            self._update(trial, frames[i], hyp, pred, None, None)
+            for g in frames[i + 1 : i + 1 + opts.lookahead]:
+                p2, cf2, m2 = self._assign(trial, g)
+                total += self._frame_cost(trial, m2, cf2)
+                self._update(trial, g, m2, p2, None, None)
+            if total < best_cost:
+                best, best_cost = hyp, total
+        return best
+
+    def _update(self, st, f, matched, pred, uv, weight) -> None:
+        opts, d, parent = self.opts, self.dets[f], self.parent
+        M = st.pos.shape[0]
+        merged = self._merged(st, d, matched, pred)
+        seen = np.full((M, 2), np.nan)
+        split = self._split(st, d, matched, merged, pred)
+        for m in range(M):
+            k = matched[m]
+            if m in split:
+                # Merged with another marker: not an observation (NaN in the output), but
+                # the halves of the blob keep both markers' motion going through the crossing.
+                self._observe(st, m, split[m])
+                continue
+            if k < 0 or merged[k]:
+                st.missed[m] += 1
+                continue
+            a = float(d.area[k])
+            # The usual area is kept through gaps (a merged blob right after one must not
+            # become the reference); a size that stays off for half a second is the new one.
+            partial = a * opts.merge_ratio < st.area_ref[m]
+            off = partial or a > opts.merge_ratio * st.area_ref[m]
+            st.small_run[m] = st.small_run[m] + 1 if off else 0
+            if st.small_run[m] > 15:
+                partial, st.small_run[m], st.area_ref[m] = False, 0, a
+            if not off:
+                fresh = np.isnan(st.area_ref[m])
+                st.area_ref[m] = a if fresh else 0.8 * st.area_ref[m] + 0.2 * a
+            if st.missed[m] == 0:
+                err2 = float(np.sum((d.xy[k] - pred[m]) ** 2))
+                st.innov[m] = 0.8 * st.innov[m] + 0.2 * err2
+            else:  # found again: its velocity is a guess, so its gate opens wide again
+                st.innov[m] = (opts.gate / GATE_SIGMAS) ** 2
+            if st.missed[m] < NEVER and np.isfinite(st.pos[m, 0]):
+                gap = st.missed[m] + 1
+                st.vel[m] = (d.xy[k] - st.pos[m]) / gap if gap <= opts.max_coast + 1 else 0.0
+            st.pos[m] = d.xy[k]
+            st.missed[m] = 0
+            if partial:
+                continue
+            seen[m] = d.xy[k]
+            if uv is not None:
+                uv[f, m] = d.xy[k]
+                weight[f, m] = max(float(d.quality[k]), 1e-3)
+        ok = (parent >= 0) & np.isfinite(seen[:, 0])
+        ok &= np.isfinite(seen[np.maximum(parent, 0), 0])
+        st.seg[ok] = np.linalg.norm(seen[ok] - seen[parent[ok]], axis=-1)
+
+    def _observe(self, st: State, m: int, xy: np.ndarray) -> None:
+        gap = st.missed[m] + 1
+        if gap <= self.opts.max_coast + 1:
+            st.vel[m] = (xy - st.pos[m]) / gap
+        st.pos[m] = xy
+        st.missed[m] = 0
+
+    def _split(self, st, d, matched, merged, pred) -> dict[int, np.ndarray]:
+        """Positions for pairs of markers sharing a merged blob: the blob seen as two discs
+        of the markers' usual size along its major axis, given to the two by prediction."""
+        out: dict[int, np.ndarray] = {}
+        if d.spread is None:
+            return out
+        unmatched = [n for n in np.flatnonzero(matched < 0) if np.isfinite(pred[n, 0])]
+        for m in np.flatnonzero(matched >= 0):
+            k = matched[m]
+            if not merged[k] or not unmatched or not np.isfinite(st.area_ref[m]):
+                continue
+            dist = [float(np.linalg.norm(pred[n] - d.xy[k])) for n in unmatched]
+            n = unmatched[int(np.argmin(dist))]
+            xx, xy, yy = d.spread[k]
+            common = np.sqrt(((xx - yy) / 2) ** 2 + xy**2)
+            lmax = (xx + yy) / 2 + common
+            axis = np.array([xy, lmax - xx]) if abs(xy) > 1e-12 else np.array([1.0, 0.0])
+            if xx < yy and abs(xy) <= 1e-12:
+                axis = np.array([0.0, 1.0])
+            axis /= np.linalg.norm(axis)
+            # Two discs of area A: variance along the axis r²/4 + (s/2)², r² = A/π.
+            r2 = st.area_ref[m] / np.pi
+            half = np.sqrt(max(lmax - r2 / 4, 0.0))
+            p1, p2 = d.xy[k] + half * axis, d.xy[k] - half * axis
+            keep = np.linalg.norm(pred[m] - p1) + np.linalg.norm(pred[n] - p2)
+            flip = np.linalg.norm(pred[m] - p2) + np.linalg.norm(pred[n] - p1)
+            out[m], out[n] = (p1, p2) if keep <= flip else (p2, p1)
+            unmatched.remove(n)
+        return out
+
+    def _merged(self, st: State, d: Detections, matched: np.ndarray, pred: np.ndarray):
+        """(N,) bool: detections that are two markers' blobs run together: ``merge_ratio``
+        times the usual area with the prediction of a marker not found elsewhere nearby."""
+        out = np.zeros(len(d), bool)
+        unmatched = np.flatnonzero((matched < 0) & np.isfinite(pred[:, 0]))
+        for m in np.flatnonzero(matched >= 0):
+            k = matched[m]
+            if not (d.area[k] > self.opts.merge_ratio * st.area_ref[m]):
+                continue
+            # Some marker not found elsewhere could be inside: the prediction of a marker
+            # coasting through a crossing is rough, hence the full gate.
+            reach = np.sqrt(d.area[k] / np.pi) + self.opts.gate
+            dist = np.linalg.norm(pred[unmatched] - d.xy[k], axis=-1)
+            out[k] = bool(np.any(dist < reach))
+        return out
