@@ -7,7 +7,9 @@ the assignment of detections to markers by total distance (Hungarian method, sci
 ``linear_sum_assignment``) in two rounds: first the markers seen in the previous frame, within
 ``gate`` px of their prediction, then the lost ones, with a gate that widens by half of
 ``gate`` per missed frame up to ``reacquire`` px. A marker with no detection inside its gate is
-a missing observation (NaN), never a jump to another blob.
+a missing observation (NaN), never a jump to another blob. The per-frame step, with the
+skeleton's length cue, the lookahead at near-ties and the splitting of merged blobs, is in
+:mod:`posefit.video.tracker`.
 """
 
 from __future__ import annotations
@@ -33,18 +35,21 @@ Progress = Callable[[int, int], None]
 
 @dataclass(frozen=True)
 class TrackOptions(DetectorOptions):
-    """Detector settings plus association: ``gate`` px (how far a marker may be from its
-    prediction; a marker that moves predictably gets a tighter gate, down to ``min_gate``
-    px: four times its RMS prediction error), ``reacquire`` px (the widest gate of a lost marker), ``max_coast`` frames of
-    constant-velocity extrapolation while lost (then it waits where it was last predicted);
-    ``merge_ratio``: a blob this many times a marker's usual area, with another marker's
-    prediction inside it, is two markers merged (crossing in the image): its centroid belongs
-    to neither, so both are missing there; a blob under 1/``merge_ratio`` of the usual area
-    is a marker partly hidden (its centroid is off): missing too, but it keeps the identity;
-    ``length_weight``: the weight, against the distance to the prediction, of the change in
-    the marker's distance to its parent (the skeleton's cue at crossings); ``ambiguity`` px:
-    where swapping two markers costs less extra than this, both ways are followed
-    ``lookahead`` frames on and the one that explains them better is kept."""
+    """Detector settings plus association, in px unless said otherwise:
+
+    - ``gate``: how far a seen marker may be from its prediction; one that moves predictably
+      gets a tighter gate (four times its RMS prediction error), down to ``min_gate``;
+    - ``reacquire``: the widest gate of a lost marker (it widens by half a gate a frame);
+    - ``max_coast``: frames of constant-velocity extrapolation while lost (then it waits);
+    - ``merge_ratio``: a blob this many times a marker's usual area, with a marker not found
+      elsewhere predicted nearby, is two markers run together (crossing in the image): not
+      an observation of either, though its halves keep both moving; a blob under
+      1/``merge_ratio`` of the usual area is the marker partly hidden: missing too;
+    - ``length_weight``: the weight, against the distance to the prediction, of the change
+      in the marker's image distance to its parent (the skeleton's cue at crossings);
+    - ``ambiguity``: where swapping two markers costs less extra than this, both ways are
+      followed ``lookahead`` frames on and the one that explains them better is kept.
+    """
 
     gate: float = 30.0
     min_gate: float = 8.0

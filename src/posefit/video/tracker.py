@@ -45,9 +45,7 @@ class State:
         missed = np.where(np.isfinite(xy[:, 0]), 0, NEVER)
         nan = np.full(M, np.nan)
         innov = np.full(M, (gate / GATE_SIGMAS) ** 2)
-        return State(
-            xy.copy(), np.zeros((M, 2)), missed, nan.copy(), np.zeros(M, int), nan, innov
-        )
+        return State(xy.copy(), np.zeros((M, 2)), missed, nan.copy(), np.zeros(M, int), nan, innov)
 
     def copy(self) -> State:
         return replace(self, **{k: v.copy() for k, v in vars(self).items()})
