@@ -165,3 +165,15 @@ def test_end_to_end_video_to_3d_matches_tracks_from_truth(arm_scene, tmp_path, c
     e_truth = mpjpe_mm(truth[both], from_truth[both])
     print(f"MPJPE video {e_video:.2f} mm, true tracks {e_truth:.2f} mm")
     assert e_video <= max(1.1 * e_truth, e_truth + 2.0), (e_video, e_truth)
+
+
+def test_bad_track_table_and_overwrite_are_refused(tmp_path, capsys):
+    cfg = tmp_path / "one.toml"
+    cfg.write_text('root = "ball"\n[track]\npolarity = "darkish"\n')
+    code, _, err = _run(capsys, "track", cfg, "-c", cfg, "-o", tmp_path / "o.csv")
+    assert code == 2 and "track.polarity" in err
+    cfg.write_text('root = "ball"\n[track]\ngate = "wide"\n')
+    code, _, err = _run(capsys, "track", cfg, "-c", cfg, "-o", tmp_path / "o.csv")
+    assert code == 2 and "track.gate" in err
+    code, _, err = _run(capsys, "track", tmp_path / "v.mp4", "-c", cfg, "-o", cfg)
+    assert code == 2 and "refusing to overwrite" in err

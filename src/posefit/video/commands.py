@@ -10,9 +10,10 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from pathlib import Path
 
 from ..config import load_config, parse_options
-from ..errors import InputError
+from ..errors import ConfigError, InputError
 from ..io import read_tracks, write_tracks
 
 
@@ -91,10 +92,17 @@ class _Progress:
 def run_track(args: argparse.Namespace) -> int:
     from .track import TrackOptions, track_video
 
+    _refuse_overwrite([args.video, args.config, args.labels], [args.output, args.rrd])
     config = load_config(args.config)
     options = parse_options(
         TrackOptions, config.options.get("track"), name="track", source=config.source
     )
+    if options.polarity not in ("auto", "dark", "light", "both"):
+        raise ConfigError(
+            f'must be "auto", "dark", "light" or "both", got {options.polarity!r}',
+            path=config.source,
+            where="track.polarity",
+        )
     labels = read_tracks(args.labels) if args.labels else None
     progress = _Progress("tracking", not args.quiet)
     start = time.perf_counter()
@@ -139,6 +147,13 @@ def run_calibrate(args: argparse.Namespace) -> int:
         f"distortion={[round(d, 5) for d in cam.distortion]} -> {args.output}"
     )
     return 0
+
+
+def _refuse_overwrite(inputs: list[str | None], outputs: list[str | None]) -> None:
+    ins = {Path(p).resolve() for p in inputs if p}
+    for out in outputs:
+        if out and Path(out).resolve() in ins:
+            raise InputError("refusing to overwrite an input file", path=out)
 
 
 def _board(text: str) -> tuple[int, int]:
