@@ -98,6 +98,18 @@ def centroid_rms(uv_det: np.ndarray, uv_true: np.ndarray, mask: np.ndarray) -> f
     return float(np.sqrt(np.nanmean(err**2)))
 
 
+def detection_rms(dets, uv_true: np.ndarray, mask: np.ndarray, tol: float = 3.0) -> float:
+    """RMS px from each true centre in ``mask`` (F, M) to the nearest detection within
+    ``tol`` px: the detector's accuracy, whatever the identities."""
+    err = []
+    for f, m in zip(*np.nonzero(mask), strict=True):
+        if len(dets[f]):
+            e = float(np.min(np.linalg.norm(dets[f].xy - uv_true[f, m], axis=1)))
+            if e < tol:
+                err.append(e)
+    return float(np.sqrt(np.mean(np.square(err)))) if err else float("nan")
+
+
 def isolated(uv: np.ndarray, r: np.ndarray, visible: np.ndarray, clear: float = 3.0) -> np.ndarray:
     """(F, M) bool: visible markers whose disc is ``clear`` px from every other disc."""
     d = np.linalg.norm(uv[:, :, None] - uv[:, None, :], axis=-1)
@@ -137,7 +149,7 @@ def bench_speed_and_accuracy(tmp: Path, quick: bool) -> None:
         tracks, _summary = associate(dets, skeleton, TrackOptions(), labels)
         t_assoc = time.perf_counter() - t0
         ok = np.isfinite(tracks.uv[..., 0])
-        rms = centroid_rms(tracks.uv, uv, ok & iso)
+        rms = detection_rms(dets, uv, iso)
         swaps, episodes = count_swaps(tracks.uv, uv, vis)
         gaps = int((vis & ~ok).sum())
         invented = int((~vis & ok).sum())
@@ -164,7 +176,8 @@ def bench_speed_and_accuracy(tmp: Path, quick: bool) -> None:
             write_video(lossless, frames, fps)
     table(
         "Tracking the CMU walk 131_01 (body17, 3 cm markers, 1280x720, labels at frame 0): "
-        "centroid error on isolated markers; swaps: marker-frames on another marker's spot "
+        "centroid error of the detections of isolated markers; swaps: marker-frames on "
+        "another marker's spot "
         "(episodes)",
         ["view yaw", "noise", "blur px", "frames x markers", "centroid RMS px", "swaps", "tracked",
          "visible", "visible not tracked", "tracked not visible"],
