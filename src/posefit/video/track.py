@@ -55,7 +55,7 @@ class TrackOptions(DetectorOptions):
     min_gate: float = 8.0
     reacquire: float = 120.0
     max_coast: int = 5
-    merge_ratio: float = 1.5
+    merge_ratio: float = 1.3
     length_weight: float = 1.0
     ambiguity: float = 10.0
     lookahead: int = 4
