@@ -128,6 +128,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--truth", help="ground-truth 3D result CSV to score both methods against")
     p.add_argument("-o", "--output", help="output folder (default: <TRACKS stem>.compare/)")
     p.set_defaults(func=run_compare)
+    from .video.commands import register as register_video
+
+    register_video(sub)
     return parser
 
 
