@@ -11,7 +11,7 @@ import numpy as np
 from ..errors import InputError
 from ..model import Poses
 from .atomic import atomic_text
-from .tracks import _float, _frame, _read_rows
+from .tracks import _data_rows, _float, _frame, _read_rows
 
 
 def write_poses(path: str | Path, poses: Poses) -> None:
@@ -48,15 +48,7 @@ def read_poses(path: str | Path) -> Poses:
     i_f, i_m, i_x, i_y, i_z = (header.index(c) for c in ("frame", "marker", "X", "Y", "Z"))
     markers: list[str] = []
     values: dict[tuple[int, str], tuple[float, float, float]] = {}
-    for n, row in enumerate(rows[1:], start=2):
-        if not any(cell.strip() for cell in row):
-            continue
-        if len(row) < len(header):
-            raise InputError(
-                f"{len(row)} fields where the header has {len(header)}",
-                path=path,
-                where=str(n),
-            )
+    for n, row in _data_rows(path, rows[1:], len(header), start=2):
         f = _frame(row[i_f], path, n)
         name = row[i_m].strip()
         if name not in markers:

@@ -9,6 +9,7 @@ import csv
 import io
 import logging
 import math
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -62,6 +63,20 @@ def _read_rows(path: Path) -> list[list[str]]:
         return [row for row in csv.reader(io.StringIO(text))]
     except csv.Error as exc:
         raise InputError(f"not a CSV file: {exc}", path=path) from None
+
+
+def _data_rows(
+    path: Path, rows: list[list[str]], n_fields: int, *, start: int
+) -> Iterator[tuple[int, list[str]]]:
+    """(line number, row) for each non-blank row, checking it has ``n_fields`` fields."""
+    for n, row in enumerate(rows, start=start):
+        if not any(cell.strip() for cell in row):
+            continue
+        if len(row) < n_fields:
+            raise InputError(
+                f"{len(row)} fields where the header has {n_fields}", path=path, where=str(n)
+            )
+        yield n, row
 
 
 def _float(cell: str, path: Path, line: int, column: str) -> float:
@@ -147,15 +162,7 @@ def _read_long(path: Path, header: list[str], body: list[list[str]]) -> Tracks:
     index: dict[str, int] = {}
     obs: dict[tuple[int, int], tuple[float, float, float]] = {}
     times: dict[int, float] = {}
-    for n, row in enumerate(body, start=2):
-        if not any(cell.strip() for cell in row):
-            continue
-        if len(row) < len(header):
-            raise InputError(
-                f"{len(row)} fields where the header has {len(header)}",
-                path=path,
-                where=str(n),
-            )
+    for n, row in _data_rows(path, body, len(header), start=2):
         frame = _frame(row[i_f], path, n)
         name = row[i_m].strip()
         if not name:
@@ -214,15 +221,7 @@ def _read_wide(path: Path, header: list[str], body: list[list[str]]) -> Tracks:
     obs: dict[tuple[int, int], tuple[float, float, float]] = {}
     times: dict[int, float] = {}
     seen: set[int] = set()
-    for n, row in enumerate(body, start=2):
-        if not any(cell.strip() for cell in row):
-            continue
-        if len(row) < len(header):
-            raise InputError(
-                f"{len(row)} fields where the header has {len(header)}",
-                path=path,
-                where=str(n),
-            )
+    for n, row in _data_rows(path, body, len(header), start=2):
         frame = _frame(row[i_f], path, n)
         if frame in seen:
             raise InputError(f"frame {frame} appears twice", path=path, where=str(n))
@@ -270,15 +269,7 @@ def _read_dlc(path: Path, rows: list[list[str]]) -> Tracks:
         if not {"x", "y"} <= set(cols[name]):
             raise InputError(f"bodypart {name!r} lacks an x or y column", path=path, where="3")
     obs: dict[tuple[int, int], tuple[float, float, float]] = {}
-    for n, row in enumerate(rows[3:], start=4):
-        if not any(cell.strip() for cell in row):
-            continue
-        if len(row) < len(parts):
-            raise InputError(
-                f"{len(row)} fields where the header has {len(parts)}",
-                path=path,
-                where=str(n),
-            )
+    for n, row in _data_rows(path, rows[3:], len(parts), start=4):
         label = row[0].strip()
         # DeepLabCut indexes rows by frame number, or by image path for labelled frames.
         frame = int(label) if label.isdigit() else n - 4
