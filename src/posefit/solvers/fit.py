@@ -1,0 +1,361 @@
+"""posefit's main solver: exact segment lengths, an explicit scale, depth signs chosen over
+the whole sequence, then one casadi/Ipopt refinement of all frames.
+
+Stages (each in its own module):
+
+1. the scale (:func:`posefit.solvers.init.estimate_scale`): orthographic px/m fixed for the
+   sequence by ``config.scale``; for a pinhole camera the same rule gives the initial root
+   depth f / s, which stays free per frame (smooth in time) unless the rule pins it;
+2. per frame and segment, the two mirror directions the image allows
+   (:func:`~posefit.solvers.init.candidate_directions`; a segment that looks too long lies in
+   the image plane instead of failing);
+3. the depth signs over the sequence (:mod:`posefit.solvers.branches`): a dynamic programme
+   on accelerations, hints, joint limits;
+4. the refinement (:mod:`posefit.solvers.nlp`): windows of ``window`` frames overlapping by
+   ``overlap``, each a sparse Ipopt problem started on the chosen branch; a window Ipopt fails
+   on is retried (monotone barrier, more iterations) and otherwise keeps its start, and the
+   frames say so in ``Result.status``.
+
+Subjects that move in depth: use the pinhole model (the root depth is free per frame and
+smooth, so the weak-perspective scale f / Z varies); the orthographic scale is one number for
+the sequence.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ..camera import backproject_pinhole, project_orthographic, project_pinhole
+from ..config import parse_options
+from ..errors import ConfigError, PosefitError, SolveError
+from ..model import Config, Poses, Result, Tracks
+from ..scale import focal_px
+from ..skeleton import forward_kinematics, segment_name
+from . import nlp
+from .branches import accel_coefficients, choose_branches
+from .init import (
+    candidate_directions,
+    estimate_scale,
+    fill_tracks,
+    perspective_chain,
+    segment_image_vectors,
+)
+from .limits import parse_limits
+
+log = logging.getLogger("posefit")
+
+PIN = 1e4  # depth-prior weight where a rule fixes the pinhole root depth (px² per px²)
+PRIOR = 1e-6  # weight of the pull toward the start (keeps unobserved unknowns well posed)
+
+
+@dataclass(frozen=True)
+class FitOptions:
+    """Settings of ``[fit]`` (all optional).
+
+    - ``smoothness``: λ, weight of the squared second differences of every marker's position
+      (px-equivalent per frame²) against the squared reprojection error (px²). 0.05 keeps
+      fast human motion at 30 fps (wrists ~ 5 px/frame²) while tying depth across frames.
+    - ``loss``: ``"l2"`` or ``"huber"`` (pseudo-Huber, for outlier detections);
+      ``huber_px``: where it turns linear.
+    - ``window``, ``overlap``: frames per Ipopt problem and shared by neighbours.
+    - ``max_iter``, ``tol``: Ipopt's; ``retry_max_iter``: the second attempt's limit.
+    - ``scale_smoothing``: half-window (frames) of the temporal smoothing used by the
+      ``min_feasible`` scale (0: the plain max of l'/L).
+    - ``depth_prior``: pinhole with a free root depth: pull toward the initial depth
+      (weight per frame, px² per px² of weak-perspective shift); 0 leaves it free.
+    - ``refine``: False returns the branch solution without Ipopt (for comparisons).
+    """
+
+    smoothness: float = 0.05
+    loss: str = "l2"
+    huber_px: float = 5.0
+    window: int = 100
+    overlap: int = 10
+    max_iter: int = 50
+    tol: float = 1e-8
+    retry_max_iter: int = 500
+    scale_smoothing: int = 4
+    depth_prior: float = 0.0
+    refine: bool = True
+
+    def check(self, source: str | None) -> None:
+        def fail(key: str, msg: str) -> ConfigError:
+            return ConfigError(msg, path=source, where=f"fit.{key}")
+
+        if self.loss not in ("l2", "huber"):
+            raise fail("loss", f'must be "l2" or "huber", got {self.loss!r}')
+        for key in ("smoothness", "depth_prior"):
+            if not getattr(self, key) >= 0:
+                raise fail(key, "must be >= 0")
+        for key in ("huber_px", "tol"):
+            if not getattr(self, key) > 0:
+                raise fail(key, "must be > 0")
+        for key in ("max_iter", "retry_max_iter", "window"):
+            if getattr(self, key) < 1:
+                raise fail(key, "must be >= 1")
+        if self.window < 3:
+            raise fail("window", "must be >= 3 frames")
+        if not 0 <= self.overlap < self.window // 2:
+            raise fail("overlap", "must be >= 0 and less than half the window")
+        if self.scale_smoothing < 0:
+            raise fail("scale_smoothing", "must be >= 0")
+
+
+def fit_options(config: Config, **overrides: Any) -> FitOptions:
+    """``[fit]`` of ``config`` with ``overrides`` (same names) applied and checked."""
+    opts = parse_options(FitOptions, config.options.get("fit"), name="fit", source=config.source)
+    names = {f.name for f in dataclasses.fields(FitOptions)}
+    unknown = sorted(set(overrides) - names)
+    if unknown:
+        raise ConfigError(
+            f"unknown fit option {unknown[0]!r}; expected one of {', '.join(sorted(names))}"
+        )
+    opts = dataclasses.replace(opts, **overrides)
+    opts.check(config.source)
+    return opts
+
+
+def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
+    """Fit root-relative 3D poses to prepared ``tracks`` (see ``pipeline.prepare_tracks``).
+
+    ``tracks.uv``: (F, M, 2) px in skeleton order, NaN where missing. Returns a Result with
+    poses (F, M, 3) m (NaN in frames that show no marker, status ``"failed"``), ``uv_fit``
+    (F, M, 2) px, ``scale`` px/m (orthographic; None for pinhole, whose per-frame root depth
+    is ``root_depth`` (F,) m), ``signs`` (F, M-1) of the fitted poses (0 in failed frames) and
+    ``info`` with the scale, sign decisions, Ipopt facts per window and the settings used.
+    """
+    opts = fit_options(config, **overrides)
+    skeleton, camera = config.skeleton, config.camera
+    if tuple(tracks.markers) != skeleton.markers:
+        raise SolveError("tracks are not in skeleton order: call pipeline.prepare_tracks first")
+    if skeleton.n_markers < 2:
+        raise SolveError("the skeleton has no segment: nothing to fit")
+    F, M = tracks.n_frames, skeleton.n_markers
+    if F == 0:
+        raise SolveError("the tracks hold no frame", path=tracks.source)
+    hinges = parse_limits(config.options.get("limits"), skeleton, source=config.source)
+    seen_all = tracks.observed
+    alive = seen_all.any(axis=1)
+    if not alive.any():
+        raise SolveError("no marker is seen in any frame: nothing to fit", path=tracks.source)
+    sub = Tracks(
+        tracks.markers,
+        tracks.frames[alive],
+        tracks.uv[alive],
+        tracks.weight[alive],
+        None if tracks.time is None else tracks.time[alive],
+        tracks.source,
+    )
+    try:
+        est, warnings, scale_info = estimate_scale(sub, config, opts.scale_smoothing)
+    except PosefitError:
+        raise
+    if not (np.isfinite(est.scale) and est.scale > 0):
+        raise SolveError(f"the scale rule gave {est.scale!r} px/m: {est.detail}")
+    n = sub.n_frames
+    parents = skeleton.parents
+    lengths = skeleton.lengths
+    pinhole = camera.model == "pinhole"
+    uv_f = fill_tracks(sub, parents)
+    seen = sub.observed
+    s_t = np.full(n, est.scale)
+    planar = segment_image_vectors(uv_f, parents, camera, s_t)
+    D = candidate_directions(planar, lengths)
+
+    hints, hint_warn = _hints(config, sub.frames, skeleton)
+    warnings += hint_warn
+    branches = choose_branches(D, sub.frames, skeleton, hints, hinges)
+    branch_idx = np.where(branches.signs > 0, 0, 1)
+    d0 = np.take_along_axis(D, branch_idx[:, :, None, None], axis=2)[:, :, 0]
+
+    zp = wp = None
+    if pinhole:
+        f = focal_px(camera)
+        z0 = np.full(n, f / est.scale)
+        wp = np.full(n, opts.depth_prior)
+        if config.scale.source in ("given", "reference_distance"):
+            wp[:] = PIN
+        elif config.scale.source in ("segment_in_plane", "widest_segment"):
+            wp[sub.frames == est.frame] = PIN
+        zp = z0
+        root0 = backproject_pinhole(uv_f[:, 0], z0, camera)
+        d0 = perspective_chain(uv_f, seen, root0, parents, lengths, camera, branches.signs, d0)
+    else:
+        root0 = uv_f[:, 0].copy()
+
+    windows_info: list[dict] = []
+    status = np.array(["ok"] * n, dtype=object)
+    if opts.refine:
+        root, d, status, windows_info = _refine(
+            sub, seen, root0, d0, est.scale, lengths, parents, camera, opts, zp, wp
+        )
+    else:
+        root, d = root0, d0
+    bad = [w for w in windows_info if w["attempt"] != "first"]
+    for w in bad:
+        if w["attempt"] == "fallback":
+            warnings.append(
+                f"Ipopt failed on frames {w['frames'][0]}..{w['frames'][1]} "
+                f"({w['ipopt'][-1]['status']}): kept the branch solution there"
+            )
+
+    rel = forward_kinematics(skeleton, d)
+    xyz = np.full((F, M, 3), np.nan)
+    xyz[alive] = rel
+    uv_fit = np.full((F, M, 2), np.nan)
+    root_depth = None
+    if pinhole:
+        uv_fit[alive] = project_pinhole(rel + root[:, None, :], camera)
+        root_depth = np.full(F, np.nan)
+        root_depth[alive] = root[:, 2]
+    else:
+        uv_fit[alive] = project_orthographic(rel, root, est.scale)
+    signs = np.zeros((F, M - 1), dtype=int)
+    signs[alive] = np.where(d[..., 2] < 0, 1, -1)
+    status_all = ["failed"] * F
+    for j, i in enumerate(np.flatnonzero(alive)):
+        status_all[i] = str(status[j])
+    if (~alive).any():
+        warnings.append(f"{int((~alive).sum())} frame(s) show no marker: left empty (failed)")
+
+    info = {
+        "scale": {**scale_info, "px_per_m": None if pinhole else est.scale},
+        "signs": _sign_report(branches, skeleton, sub.frames),
+        "branch_costs": branches.cost,
+        "windows": windows_info,
+        "options": dataclasses.asdict(opts),
+        "limits": [h.name for h in hinges],
+        "smoothness_weight": opts.smoothness,
+    }
+    if pinhole:
+        info["scale"]["initial_root_depth_m"] = float(zp[0])
+        info["scale"]["depth"] = "pinned" if (wp >= PIN).all() else "free per frame (smooth)"
+    return Result(
+        method="optimize",
+        poses=Poses(skeleton.markers, tracks.frames.copy(), xyz),
+        uv_fit=uv_fit,
+        scale=None if pinhole else float(est.scale),
+        scale_source=est.source,
+        root_depth=root_depth,
+        signs=signs,
+        status=status_all,
+        warnings=warnings,
+        info=info,
+    )
+
+
+def _hints(config: Config, frames: np.ndarray, skeleton) -> tuple[list, list[str]]:
+    index = {int(f): i for i, f in enumerate(frames)}
+    out, warnings = [], []
+    for h in config.hints:
+        if h.frame not in index:
+            warnings.append(f"hint at frame {h.frame} ({h.child}): no such frame with data")
+            continue
+        out.append((index[h.frame], skeleton.segment_of(h.child), 1 if h.depth == "toward" else -1))
+    return out, warnings
+
+
+def _sign_report(branches, skeleton, frames: np.ndarray) -> dict:
+    out = {}
+    for k, seg in enumerate(skeleton.segments):
+        out[segment_name(seg)] = {
+            "decided_by": branches.decided_by[k],
+            "runs": [
+                {
+                    "first": int(frames[a]),
+                    "last": int(frames[b]),
+                    "sign": "toward" if s > 0 else "away",
+                    "by": by,
+                }
+                for a, b, s, by in branches.runs[k]
+            ],
+        }
+    return out
+
+
+def _windows(n: int, W: int, overlap: int) -> list[tuple[int, int, int, int]]:
+    """(start, stop, keep_from, keep_to) per window: solve frames start..stop-1, keep
+    keep_from..keep_to-1 (overlaps split at their middle)."""
+    if n <= W:
+        return [(0, n, 0, n)]
+    stride = W - overlap
+    starts = list(range(0, n - W, stride)) + [n - W]
+    out = []
+    for j, a in enumerate(starts):
+        b = a + W
+        keep_from = 0 if j == 0 else (a + out[-1][1]) // 2
+        out.append((a, b, keep_from, b))
+        if j:
+            prev = out[j - 1]
+            out[j - 1] = (prev[0], prev[1], prev[2], keep_from)
+    return out
+
+
+def _refine(sub, seen, root0, d0, scale, lengths, parents, camera, opts, zp, wp):
+    n, K = d0.shape[:2]
+    pinhole = camera.model == "pinhole"
+    root = root0.copy()
+    d = d0.copy()
+    status = np.array(["ok"] * n, dtype=object)
+    info = []
+    w_all = np.where(seen, sub.weight, 0.0)
+    uv_all = np.where(seen[..., None], sub.uv, 0.0)
+    cam = (
+        [camera.fx, camera.fy, camera.cx, camera.cy] if pinhole else [1.0, 1.0, 0.0, 0.0]
+    )
+    s_smooth = scale  # px per metre: orthographic scale, or weak-perspective f / Z
+    for a, b, keep_from, keep_to in _windows(n, opts.window, opts.overlap):
+        W = b - a
+        layout = nlp.Layout(W, tuple(int(p) for p in parents), pinhole, opts.loss == "huber")
+        prob = nlp.get_problem(layout, opts.max_iter, opts.tol)
+        x0 = nlp.pack_x(root0[a:b], d0[a:b])
+        coef = accel_coefficients(sub.frames[a:b])
+        pw = np.concatenate(
+            [
+                np.full(W * layout.R, PRIOR * (s_smooth**2 if pinhole else 1.0)),
+                np.repeat(PRIOR * (s_smooth * lengths) ** 2, 3)[None].repeat(W, 0).ravel(),
+            ]
+        )
+        p = nlp.pack_p(
+            layout,
+            uv=uv_all[a:b],
+            w=w_all[a:b],
+            L=lengths,
+            s=s_smooth,
+            cam=cam,
+            lam=opts.smoothness,
+            coef=coef,
+            ws=np.ones(max(W - 2, 0)),
+            zp=zp[a:b] if pinhole else np.zeros(W),
+            wp=wp[a:b] if pinhole else np.zeros(W),
+            xref=x0,
+            pw=pw,
+            delta=opts.huber_px,
+        )
+        attempts = []
+        x, facts = nlp.run(prob.solver, x0, p)
+        attempts.append(facts)
+        attempt = "first"
+        if x is None:
+            x, facts = nlp.run(prob.retry_solver(opts.retry_max_iter), x0, p)
+            attempts.append(facts)
+            attempt = "retry" if x is not None else "fallback"
+        frames = (int(sub.frames[a]), int(sub.frames[b - 1]))
+        info.append({"frames": frames, "attempt": attempt, "ipopt": attempts})
+        log.debug("window %s: %s %s", frames, attempt, attempts)
+        if x is None:
+            status[keep_from:keep_to] = "fallback"
+            continue
+        r, v = nlp.unpack_x(x, layout)
+        v = v / np.linalg.norm(v, axis=-1, keepdims=True)
+        root[keep_from:keep_to] = r[keep_from - a : keep_to - a]
+        d[keep_from:keep_to] = v[keep_from - a : keep_to - a]
+        if attempt == "retry":
+            status[keep_from:keep_to] = "recovered"
+    log.info("fit: %d frames in %d window(s)", n, len(info))
+    return root, d, status, info

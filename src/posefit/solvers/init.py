@@ -1,0 +1,232 @@
+"""Everything the fit starts from: the scale, filled-in image tracks, and the two candidate
+3D directions of every segment in every frame (its two depth-sign branches).
+
+Shapes: F frames, M markers, K = M - 1 segments; pixels and metres as in :mod:`posefit.model`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..camera import backproject_pinhole
+from ..model import Camera, Config, Tracks
+from ..scale import ScaleEstimate, closed_form_scale, focal_px, projected_lengths
+from ..skeleton import segment_vectors
+
+# Branch index 0 is sign +1 ("toward": the child nearer the camera, smaller Z), 1 is sign -1.
+SIGNS = np.array([1, -1])
+
+
+def fill_tracks(tracks: Tracks, parents: np.ndarray) -> np.ndarray:
+    """(F, M, 2) px: ``tracks.uv`` (markers in skeleton order, ``parents`` (M-1,)) with every gap filled by linear interpolation in frame
+    number (constant beyond the ends). A marker never seen takes its parent's track (the root:
+    the mean of the seen markers), so every candidate pose is finite; the fit then moves it."""
+    uv = tracks.uv.copy()
+    seen = tracks.observed
+    t = tracks.frames.astype(float)
+    F, M, _ = uv.shape
+    never = []
+    for m in range(M):
+        ok = seen[:, m]
+        if ok.all():
+            continue
+        if not ok.any():
+            never.append(m)
+            continue
+        for c in range(2):
+            uv[:, m, c] = np.interp(t, t[ok], tracks.uv[ok, m, c])
+    if never:
+        with np.errstate(invalid="ignore"):
+            mean = np.nanmean(np.where(seen[..., None], tracks.uv, np.nan), axis=1)
+        mean = _fill_rows(mean, t)
+        for m in sorted(never):
+            uv[:, m] = mean if m == 0 else uv[:, parents[m - 1]]
+    return uv
+
+
+def _fill_rows(values: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Interpolate NaN rows of ``values`` (F, D) over ``t``; all-NaN becomes zeros."""
+    ok = np.isfinite(values).all(axis=1)
+    if not ok.any():
+        return np.zeros_like(values)
+    return np.stack([np.interp(t, t[ok], values[ok, c]) for c in range(values.shape[1])], axis=1)
+
+
+def smoothed_segment_vectors(tracks: Tracks, parents: np.ndarray, half: int) -> np.ndarray:
+    """(F, K, 2) px: each segment's image vector fitted by a local quadratic in time over
+    frames within ``half`` frame numbers (a Savitzky-Golay filter that respects gaps and
+    missing points); NaN where fewer than 5 points are available.
+
+    A quadratic through a smooth peak keeps the peak's height (to fourth order), so the
+    projected length of a segment passing the image plane is kept while the pixel noise of a
+    single frame is averaged down (by about 2x for ``half = 4``).
+    """
+    a = tracks.uv[:, 1:, :] - tracks.uv[:, parents, :]
+    F = a.shape[0]
+    t = tracks.frames.astype(float)
+    S = np.zeros((F, a.shape[1], 5))
+    T = np.zeros((F, a.shape[1], 2, 3))
+    for j in range(-half, half + 1):
+        idx = np.arange(F) + j
+        inside = (idx >= 0) & (idx < F)
+        src = np.clip(idx, 0, F - 1)
+        tau = np.where(inside, t[src] - t, np.inf)
+        near = inside & (np.abs(tau) <= half)
+        val = a[src]
+        ok = near[:, None] & np.isfinite(val).all(axis=-1)
+        tau = np.where(near, tau, 0.0)[:, None]
+        w = ok.astype(float)
+        for p in range(5):
+            S[..., p] += w * tau**p
+        y = np.where(ok[..., None], val, 0.0)
+        for p in range(3):
+            T[..., p] += y * (w * tau**p)[..., None]
+    A = np.stack(
+        [np.stack([S[..., i + j] for j in range(3)], axis=-1) for i in range(3)], axis=-2
+    )
+    enough = S[..., 0] >= 5
+    A = np.where(enough[..., None, None], A, np.eye(3))
+    with np.errstate(invalid="ignore"):
+        coef = np.linalg.solve(A[:, :, None], T[..., None])[..., 0]  # (F, K, 2, 3)
+    out = coef[..., 0]
+    out[~enough] = np.nan
+    return out
+
+
+def estimate_scale(
+    tracks: Tracks, config: Config, half: int
+) -> tuple[ScaleEstimate, list[str], dict]:
+    """The orthographic scale (px/m), or for a pinhole camera the weak-perspective f / Z_root
+    that sets the initial root depth, as ``config.scale`` states.
+
+    ``min_feasible`` is made robust: the plain max of l'/L over all segment-frames is biased
+    up by noise (it picks the noisiest short segment); here each segment's image vector is
+    first smoothed in time (:func:`smoothed_segment_vectors`, ``half`` frames either side; 0
+    keeps the plain max). Returns the estimate, warnings and report facts.
+    """
+    skeleton = config.skeleton
+    spec = config.scale
+    est = closed_form_scale(tracks, skeleton, spec, config.camera)
+    warnings: list[str] = []
+    facts: dict = {"rule": spec.source, "closed_form": est.scale, "detail": est.detail}
+    if spec.source == "min_feasible":
+        plain = est.scale
+        if half > 0 and tracks.n_frames >= 5:
+            sm = smoothed_segment_vectors(tracks, skeleton.parents, half)
+            ratio = np.linalg.norm(sm, axis=-1) / skeleton.lengths
+            if np.isfinite(ratio).any():
+                flat = int(np.nanargmax(ratio))
+                i, k = np.unravel_index(flat, ratio.shape)
+                seg = skeleton.segments[k]
+                est = ScaleEstimate(
+                    float(ratio[i, k]),
+                    "min_feasible",
+                    f"smallest feasible after temporal smoothing (±{half} frames), set by "
+                    f"{seg.parent}-{seg.child} at frame {tracks.frames[i]} (a lower bound)",
+                    int(tracks.frames[i]),
+                )
+        facts.update(plain_max=plain, smoothing_half_window=half, detail=est.detail)
+        if config.camera.model == "orthographic":
+            warnings.append(
+                "scale is a lower bound (smallest feasible): no segment was known to lie in "
+                "the image plane; give [camera] scale or a [scale] rule if you know better"
+            )
+    facts["scale"] = est.scale
+    return est, warnings, facts
+
+
+def segment_image_vectors(
+    uv_filled: np.ndarray, parents: np.ndarray, camera: Camera, scale: np.ndarray
+) -> np.ndarray:
+    """(F, K, 2) m: each segment's in-plane extent, from filled pixel tracks.
+
+    Orthographic: pixel vector / ``scale`` (px/m, (F,)). Pinhole: both ends back-projected to
+    the root's depth f / ``scale`` (weak perspective; the fit then uses the full model).
+    """
+    if camera.model == "pinhole":
+        z = focal_px(camera) / scale
+        pts = backproject_pinhole(uv_filled, z[:, None], camera)[..., :2]
+        return segment_vectors_of(pts, parents)
+    return segment_vectors_of(uv_filled, parents) / scale[:, None, None]
+
+
+def segment_vectors_of(points: np.ndarray, parents: np.ndarray) -> np.ndarray:
+    return points[:, 1:, :] - points[:, parents, :]
+
+
+def candidate_directions(planar: np.ndarray, lengths: np.ndarray) -> np.ndarray:
+    """(F, K, 2, 3) unit directions of both depth branches from in-plane extents.
+
+    ``planar``: (F, K, 2) m. Where a segment looks longer than it is (noise, slip, a scale
+    too small), it is put in the image plane (depth 0) at its image direction: the closed
+    form's cos α > 1 becomes the nearest consistent direction, not a hole.
+    """
+    c = planar / lengths[None, :, None]
+    n = np.linalg.norm(c, axis=-1, keepdims=True)
+    c = np.where(n > 1.0, c / np.where(n > 0, n, 1.0), c)
+    dz = np.sqrt(np.clip(1.0 - (c**2).sum(-1), 0.0, None))
+    out = np.empty(c.shape[:2] + (2, 3))
+    out[..., :2] = c[:, :, None, :]
+    out[..., 0, 2] = -dz  # toward the camera: the child has the smaller Z
+    out[..., 1, 2] = dz
+    return out
+
+
+def perspective_chain(
+    uv_filled: np.ndarray,
+    seen: np.ndarray,
+    root_xyz: np.ndarray,
+    parents: np.ndarray,
+    lengths: np.ndarray,
+    camera: Camera,
+    signs: np.ndarray,
+    fallback: np.ndarray,
+) -> np.ndarray:
+    """(F, K, 3) unit directions for a pinhole camera: each child on its pixel's ray at its
+    segment's length from its parent, on the side ``signs`` (F, K) asks for (+1: the nearer
+    intersection). Where the ray misses the sphere, the point of the ray nearest the parent;
+    where the child is unseen, ``fallback`` (F, K, 3) unit directions."""
+    F, K = signs.shape
+    pos = np.zeros((F, K + 1, 3))
+    pos[:, 0] = root_xyz
+    out = np.empty((F, K, 3))
+    for k in range(K):
+        P = pos[:, parents[k]]
+        q = np.stack(
+            [
+                (uv_filled[:, k + 1, 0] - camera.cx) / camera.fx,
+                (uv_filled[:, k + 1, 1] - camera.cy) / camera.fy,
+                np.ones(F),
+            ],
+            axis=-1,
+        )
+        qq = (q * q).sum(-1)
+        qp = (q * P).sum(-1)
+        disc = qp**2 - qq * ((P * P).sum(-1) - lengths[k] ** 2)
+        root = np.sqrt(np.clip(disc, 0.0, None))
+        lam = (qp - signs[:, k] * root) / qq
+        d = lam[:, None] * q - P
+        n = np.linalg.norm(d, axis=-1, keepdims=True)
+        d = np.where(n > 1e-12, d / np.where(n > 0, n, 1.0), fallback[:, k])
+        d = np.where(seen[:, k + 1, None], d, fallback[:, k])
+        out[:, k] = d
+        pos[:, k + 1] = P + lengths[k] * d
+    return out
+
+
+def projected_ratio(tracks: Tracks, config: Config) -> np.ndarray:
+    """(F, K) l'/L in px per metre (NaN if unseen), the closed form's per-segment scales."""
+    return projected_lengths(tracks, config.skeleton) / config.skeleton.lengths
+
+
+__all__ = [
+    "SIGNS",
+    "candidate_directions",
+    "estimate_scale",
+    "fill_tracks",
+    "perspective_chain",
+    "projected_ratio",
+    "segment_image_vectors",
+    "segment_vectors",
+    "smoothed_segment_vectors",
+]

@@ -1,0 +1,235 @@
+"""The casadi problem over a window of W frames, built once and solved by Ipopt (MUMPS).
+
+Unknowns per frame: the root (orthographic: its image position, px, 2 values; pinhole: its
+3D position in camera axes, m, 3 values) and one 3-vector ``v`` per segment, whose direction
+``v / |v|`` is the segment's (so every segment is exactly its length by construction and
+cos α > 1 cannot occur; a small penalty ``(|v|² - 1)²`` fixes the free length of ``v``).
+
+Objective, in px²:
+
+- data: ``Σ w ρ(|π(X) - uv|²)`` over the observed markers, ``ρ`` the identity or the
+  pseudo-Huber ``2δ²(sqrt(1 + r²/δ²) - 1)`` (quadratic below δ px, linear above);
+- smoothness: ``λ Σ ws (s |X''|)²`` over every marker's root-relative position and the root
+  (second differences per frame², gaps handled by three-point weights; ``s`` px/m makes the
+  metres pixels), which ties frames together so that pixel noise does not all go into depth;
+- pinhole depth prior: ``Σ wp (s (Z_root - z_p))²`` (pins the root depth where it is known);
+- a prior toward the start ``Σ pw (x - x_ref)²`` with tiny weights, so that a frame or
+  segment that nothing observes stays put instead of making the Hessian singular.
+
+Every quantity that varies between calls (observations, weights, lengths, scale, camera,
+weights of the terms, the start) is a parameter, so one problem per window length and
+skeleton topology serves every window of every call (cached in :func:`get_problem`).
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+from functools import lru_cache
+
+import casadi as ca
+import numpy as np
+
+log = logging.getLogger("posefit")
+
+GAUGE = 0.1  # weight of (|v|² - 1)², relative to (s L)²: any value > 0 gives the same fit
+
+
+@dataclass(frozen=True)
+class Layout:
+    """Sizes of one window problem; ``R`` = 2 (orthographic) or 3 (pinhole) root values."""
+
+    W: int
+    parents: tuple[int, ...]
+    pinhole: bool
+    robust: bool
+
+    @property
+    def K(self) -> int:
+        return len(self.parents)
+
+    @property
+    def M(self) -> int:
+        return self.K + 1
+
+    @property
+    def R(self) -> int:
+        return 3 if self.pinhole else 2
+
+    @property
+    def nx(self) -> int:
+        return self.W * (self.R + 3 * self.K)
+
+    @property
+    def param_sizes(self) -> dict[str, int]:
+        W, M, K = self.W, self.M, self.K
+        n = max(W - 2, 0)
+        return {
+            "uv": 2 * M * W,
+            "w": M * W,
+            "L": K,
+            "s": 1,
+            "cam": 4,
+            "lam": 1,
+            "coef": 3 * n,
+            "ws": n,
+            "zp": W,
+            "wp": W,
+            "xref": self.nx,
+            "pw": self.nx,
+            "delta": 1,
+        }
+
+
+def pack_x(root: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Unknowns of a window, ``root`` (W, R), ``v`` (W, K, 3) -> (nx,); row-major here is
+    casadi's column-major (R, W) and (3, K W) matrices."""
+    return np.concatenate([root.ravel(), v.ravel()])
+
+
+def unpack_x(x: np.ndarray, layout: Layout) -> tuple[np.ndarray, np.ndarray]:
+    """Inverse of :func:`pack_x`: (nx,) -> root (W, R), v (W, K, 3)."""
+    W, R, K = layout.W, layout.R, layout.K
+    root = x[: R * W].reshape(W, R)
+    v = x[R * W :].reshape(W, K, 3)
+    return root, v
+
+
+def pack_p(layout: Layout, **values: np.ndarray) -> np.ndarray:
+    """Parameters in the problem's order; arrays are flattened row-major except ``uv``
+    (W, M, 2) and ``w`` (W, M), which are laid out like the unknowns (marker-major)."""
+    parts = []
+    for name, size in layout.param_sizes.items():
+        a = np.asarray(values[name], dtype=float)
+        if name == "uv":
+            a = a.transpose(1, 2, 0)
+        elif name == "w":
+            a = a.T
+        a = a.ravel()
+        if a.size != size:
+            raise ValueError(f"parameter {name}: expected {size} values, got {a.size}")
+        parts.append(a)
+    return np.concatenate(parts)
+
+
+def _objective(layout: Layout):
+    W, M, K, R = layout.W, layout.M, layout.K, layout.R
+    x = ca.SX.sym("x", layout.nx)
+    p = ca.SX.sym("p", sum(layout.param_sizes.values()))
+    P = {}
+    at = 0
+    for name, size in layout.param_sizes.items():
+        P[name] = p[at : at + size]
+        at += size
+    root = ca.reshape(x[: R * W], R, W)
+    V = ca.reshape(x[R * W :], 3, K * W)
+    uv = ca.reshape(P["uv"], W, 2 * M)  # column 2m is u of marker m, 2m+1 its v
+    w = ca.reshape(P["w"], W, M)
+    s = P["s"]
+    fx, fy, cx, cy = P["cam"][0], P["cam"][1], P["cam"][2], P["cam"][3]
+    delta = P["delta"]
+    n = max(W - 2, 0)
+    coef = ca.reshape(P["coef"], 3, n) if n else None
+    ws = P["ws"].T if n else None
+
+    pos = [ca.SX.zeros(3, W)]
+    gauge = 0
+    for k in range(K):
+        Vk = V[:, k::K]  # (3, W): segment k in every frame
+        sq = ca.sum1(Vk**2)
+        unit = Vk / ca.repmat(ca.sqrt(sq), 3, 1)
+        pos.append(pos[layout.parents[k]] + P["L"][k] * unit)
+        gauge += GAUGE * (s * P["L"][k]) ** 2 * ca.sumsqr(sq - 1)
+
+    data = 0
+    for m in range(M):
+        if layout.pinhole:
+            X = root + pos[m]
+            pu = fx * X[0, :] / X[2, :] + cx
+            pv = fy * X[1, :] / X[2, :] + cy
+        else:
+            pu = root[0, :] + s * pos[m][0, :]
+            pv = root[1, :] + s * pos[m][1, :]
+        r2 = (pu - uv[:, 2 * m].T) ** 2 + (pv - uv[:, 2 * m + 1].T) ** 2
+        if layout.robust:
+            r2 = 2 * delta**2 * (ca.sqrt(1 + r2 / delta**2) - 1)
+        data += ca.dot(w[:, m], r2.T)
+
+    smooth = 0
+    if n:
+
+        def accel(A):
+            return (
+                A[:, 0 : W - 2] * ca.repmat(coef[0, :], A.shape[0], 1)
+                + A[:, 1 : W - 1] * ca.repmat(coef[1, :], A.shape[0], 1)
+                + A[:, 2:W] * ca.repmat(coef[2, :], A.shape[0], 1)
+            )
+
+        root_units = s**2 if layout.pinhole else 1
+        smooth += root_units * ca.dot(ws, ca.sum1(accel(root) ** 2))
+        for m in range(1, M):
+            smooth += s**2 * ca.dot(ws, ca.sum1(accel(pos[m]) ** 2))
+        smooth *= P["lam"]
+
+    prior = ca.dot(P["pw"], (x - P["xref"]) ** 2)
+    if layout.pinhole:
+        prior += s**2 * ca.dot(P["wp"], (root[2, :].T - P["zp"]) ** 2)
+    f = data + smooth + gauge + prior
+    return x, p, f, ca.vertcat(data, smooth)
+
+
+class WindowProblem:
+    """One Ipopt solver for windows of ``layout.W`` frames, plus a more patient second one
+    (built on first need) for windows the first fails on."""
+
+    def __init__(self, layout: Layout, max_iter: int, tol: float):
+        self.layout = layout
+        x, p, f, terms = _objective(layout)
+        self._nlp = {"x": x, "p": p, "f": f}
+        self.terms = ca.Function("terms", [x, p], [terms])
+        self.solver = self._make(max_iter, tol, "adaptive")
+        self._tol = tol
+        self._retry: dict[int, ca.Function] = {}
+
+    def _make(self, max_iter: int, tol: float, mu: str) -> ca.Function:
+        opts = {
+            "print_time": False,
+            "ipopt": {
+                "print_level": 0,
+                "sb": "yes",
+                "max_iter": int(max_iter),
+                "tol": tol,
+                "acceptable_tol": max(tol * 100, 1e-6),
+                "linear_solver": "mumps",
+                "mu_strategy": mu,
+            },
+        }
+        return ca.nlpsol("fit", "ipopt", self._nlp, opts)
+
+    def retry_solver(self, max_iter: int) -> ca.Function:
+        if max_iter not in self._retry:
+            self._retry[max_iter] = self._make(max_iter, self._tol, "monotone")
+        return self._retry[max_iter]
+
+
+def run(solver: ca.Function, x0: np.ndarray, p: np.ndarray) -> tuple[np.ndarray | None, dict]:
+    """One Ipopt call; returns (x or None when it failed, facts). Never raises for a
+    numerical failure: casadi's errors (e.g. NaN in an evaluation) become a failed status."""
+    try:
+        sol = solver(x0=x0, p=p)
+    except RuntimeError as exc:  # casadi raises on evaluation errors
+        return None, {"status": f"error: {str(exc).splitlines()[0][:120]}", "iterations": 0}
+    stats = solver.stats()
+    x = np.asarray(sol["x"]).ravel()
+    status = str(stats.get("return_status", "unknown"))
+    facts = {"status": status, "iterations": int(stats.get("iter_count", -1))}
+    ok = status in ("Solve_Succeeded", "Solved_To_Acceptable_Level") and np.isfinite(x).all()
+    return (x if ok else None), facts
+
+
+@lru_cache(maxsize=16)
+def get_problem(layout: Layout, max_iter: int, tol: float) -> WindowProblem:
+    """The problem for ``layout``, built once per process (building costs far more than a
+    solve: casadi derives the sparse Hessian symbolically)."""
+    log.debug("building the casadi problem for %s", layout)
+    return WindowProblem(layout, max_iter, tol)
