@@ -71,7 +71,11 @@ def scene(
         extra = {"root_uv": root_uv, "scale": scale}
     else:
         root = np.stack(
-            [0.1 * np.sin(0.03 * t), 0.05 * np.cos(0.02 * t), 3.0 + depth_motion * np.sin(0.01 * t)],
+            [
+                0.1 * np.sin(0.03 * t),
+                0.05 * np.cos(0.02 * t),
+                3.0 + depth_motion * np.sin(0.01 * t),
+            ],
             axis=1,
         )
         uv = project_pinhole(xyz + root[:, None, :], camera)
@@ -92,13 +96,15 @@ def signs_of(xyz: np.ndarray, sk) -> np.ndarray:
 def first_frame_hints(xyz: np.ndarray, sk, frame: int = 0) -> tuple[Hint, ...]:
     s = signs_of(xyz, sk)[frame]
     return tuple(
-        Hint(frame, seg.child, "toward" if s[k] > 0 else "away") for k, seg in enumerate(sk.segments)
+        Hint(frame, seg.child, "toward" if s[k] > 0 else "away")
+        for k, seg in enumerate(sk.segments)
     )
 
 
 def mpjpe(a: np.ndarray, b: np.ndarray) -> float:
     """Mean per-joint position error (m) over non-root markers."""
     return float(np.nanmean(np.linalg.norm(a[:, 1:] - b[:, 1:], axis=-1)))
+
 
 BODY17 = [
     ("pelvis", "hip_r", 0.12),

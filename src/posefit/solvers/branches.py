@@ -1,22 +1,26 @@
-"""Depth-sign branches over time: a dynamic programme per segment, hints, joint limits.
+"""Depth-sign branches over time: runs, plane-passing events, hints, joint limits.
 
 Under orthography (and weak perspective) each segment's direction in a frame is one of two
-mirror images, ``(x, y, ±z)``. A real segment moves smoothly, so its sign can change only
-where it passes the image plane (z near 0): there the two branches meet and a change costs
-nothing; elsewhere a change is a jump. A first-difference cost cannot tell a crossing
-(z: +a, 0, -a) from a bounce (+a, 0, +a): both move as far. The acceleration can: a crossing
-is straight, a bounce has a kink. So the state of the programme is the pair of signs of two
-consecutive frames, and the transition cost is the squared second difference of the unit
-direction (per frame², with unequal frame gaps handled by the three-point formula). The
-optimum is exact (Viterbi over 4 states per segment) and costs O(F) per segment.
+mirror images ``(x, y, ±z)``. A real segment moves smoothly, so its sign can change only
+where it passes near the image plane (``|z|`` small). The programme here therefore works on
+*runs*: stretches of frames where the segment is clearly out of the plane (``|z| >= tau``,
+sign constant), separated by *events* (near-plane stretches) where it either crosses
+(sign changes) or touches and turns back (sign kept).
 
-Per segment the programme is blind to a global reflection (all signs flipped cost the same),
-so each segment's sign sequence is decided up to one global sign, which comes from:
-``hint`` (a ``[[hints]]`` entry forces the state at a frame), ``joint_limit`` (hinges in
-``[[limits]]``: the flips that violate them least, then a few sweeps of the programme with
-the hinge costs as unary terms so a limit can also move a crossing), or ``unresolved`` (the
-branch with the child farther from the camera in the frame where the segment is most tilted
-is kept, and the report says so).
+Why not a per-frame dynamic programme on accelerations: near the plane the depth from one
+frame is dominated by noise (``d|z|/dl'`` is infinite at ``|z| = 0``), and a three-frame
+second difference cannot tell a crossing from a bounce under 1 px of noise. An event is
+judged instead on ``n_context`` frames either side, where the depth is well measured: a
+quadratic in time is fitted to the signed ``|z|`` under both hypotheses, and each
+hypothesis costs its residual over the noise variance. A crossing is a line through zero, a
+genuine touch a parabola, a false hypothesis a V or a step that a quadratic cannot follow.
+
+The choice of run signs per segment is then an exact chain programme (2 states per run).
+Per segment it is blind to a global reflection, which is decided by, in order: ``hint``
+(``[[hints]]`` fix the sign of the run holding the hinted frame), ``joint_limit`` (hinges in
+``[[limits]]``: all global flips of the limited segments are tried, then a few sweeps of the
+chain programme with the hinge costs as unary terms, so a limit can also overturn a weak
+event), or ``unresolved`` (a convention: the most tilted frame keeps the child farther away).
 """
 
 from __future__ import annotations
@@ -29,19 +33,52 @@ import numpy as np
 from ..model import Skeleton
 from .limits import Hinge, hinge_cost, involved_segments
 
-BIG = 1e12  # unary cost of a branch a hint forbids
-EXHAUSTIVE_MAX = 12  # free segments up to which all global flips are tried
+MIN_RUN = 3
+ITER = 10  # Gauss-Newton steps of an event's spline
+BIG = 1e12  # cost of a run sign a hint forbids
+EXHAUSTIVE_MAX = 12  # free limited segments up to which all global flips are tried
+
+
+@dataclass
+class Runs:
+    """One segment's runs: ``owner`` (F,) run index of every frame; ``events`` (R-1, 2)
+    cost of (keep, flip) between run r and r+1; ``spans`` (R, 2) first/last index."""
+
+    owner: np.ndarray
+    events: np.ndarray
+    spans: np.ndarray
+    side: np.ndarray  # (F, 2) sign of a near-plane frame relative to the run before it
+    in_band: np.ndarray  # (F,) event index of a near-plane frame, -1 in a run
+
+    def frame_signs(self, g: np.ndarray) -> np.ndarray:
+        """(F,) sign of every frame given the run signs ``g`` (R,)."""
+        out = g[self.owner].astype(float)
+        e = self.in_band
+        band = e >= 0
+        if band.any():
+            left = g[e[band]]
+            hyp = (g[e[band] + 1] != left).astype(int)
+            out[band] = left * self.side[np.flatnonzero(band), hyp]
+        return out.astype(int)
+
+    def hint_run(self, i: int, sign: int) -> tuple[int, int]:
+        """The run and its sign that a hint (frame index ``i``, ``sign``) implies."""
+        e = self.in_band[i]
+        if e < 0:
+            return int(self.owner[i]), sign
+        hyp = int(np.argmin(self.events[e]))
+        return int(e), int(sign * self.side[i, hyp])
 
 
 @dataclass
 class Branches:
     """``signs`` (F, K) int ±1 (+1: child nearer the camera); ``decided_by`` (K,) str;
-    ``runs``: per segment, the sign runs ``(first_index, last_index, sign, by)``;
-    ``cost``: smoothness and limit costs for the report."""
+    ``runs``: per segment, ``(first_index, last_index, sign, by, evidence)`` with
+    ``evidence`` the cost margin of the event that starts the run; ``cost`` for reports."""
 
     signs: np.ndarray
     decided_by: list[str]
-    runs: list[list[tuple[int, int, int, str]]]
+    runs: list[list[tuple[int, int, int, str, float]]]
     cost: dict = field(default_factory=dict)
 
 
@@ -57,178 +94,336 @@ def accel_coefficients(frames: np.ndarray) -> np.ndarray:
     return np.stack([s / h1, -s * (1 / h1 + 1 / h2), s / h2], axis=1)
 
 
-def _transition_costs(D: np.ndarray, coef: np.ndarray) -> np.ndarray:
-    """(F-2, K, 2, 2, 2) cost of branches (a, b, c) at frames (i-1, i, i+1)."""
-    a = coef[:, None, None, None, None, 0, None] * D[:-2, :, :, None, None, :]
-    b = coef[:, None, None, None, None, 1, None] * D[1:-1, :, None, :, None, :]
-    c = coef[:, None, None, None, None, 2, None] * D[2:, :, None, None, :, :]
-    return ((a + b + c) ** 2).sum(-1)
+def find_runs(
+    mag: np.ndarray,
+    t: np.ndarray,
+    tau: float,
+    cos_obs: np.ndarray,
+    w: np.ndarray,
+    n_context: int,
+) -> Runs:
+    """Runs and events of one segment from its depth magnitude ``mag`` (F,) (``|z|`` of the
+    unit direction, 0..1, smoothed), frame numbers ``t`` (F,), the plane band ``tau``, the
+    observed cosines ``cos_obs`` (F,) (in-plane length over true length, unsmoothed) and their
+    weights ``w`` (F,) (1 / variance, 0 where unobserved); see :func:`event_costs`.
 
-
-def viterbi(D: np.ndarray, coef: np.ndarray, unary: np.ndarray) -> np.ndarray:
-    """Best branch index (F, K) in {0, 1} per segment, independently for each segment.
-
-    ``D``: (F, K, 2, 3) candidate unit directions; ``coef``: (F-2, 3) from
-    :func:`accel_coefficients`; ``unary``: (F, K, 2) extra cost per branch.
+    The acceleration prior of the events is measured on the segment itself: the robust RMS
+    second difference of ``mag`` at a lag of ``ACC_LAG`` frames (which divides the noise's
+    share by ACC_LAG²) where the frames are out of the band (there ``|z''| = |mag''|``),
+    floored at 1e-3 per frame².
     """
-    F, K = D.shape[:2]
-    if F == 1:
-        return np.argmin(unary, axis=-1)
-    C = _transition_costs(D, coef) if F > 2 else np.zeros((0, K, 2, 2, 2))
-    V = unary[0][:, :, None] + unary[1][:, None, :]  # (K, a, b)
-    back = np.empty((max(F - 2, 0), K, 2, 2), dtype=np.int8)
-    for i in range(F - 2):
-        total = V[:, :, :, None] + C[i]  # (K, a, b, c)
-        arg = np.argmin(total, axis=1)  # (K, b, c)
-        back[i] = arg
-        V = np.take_along_axis(total, arg[:, None], axis=1)[:, 0] + unary[i + 2][:, None, :]
-    out = np.empty((F, K), dtype=int)
-    flat = V.reshape(K, 4).argmin(axis=1)
-    out[F - 2], out[F - 1] = flat // 2, flat % 2
-    ks = np.arange(K)
-    for i in range(F - 3, -1, -1):
-        out[i] = back[i, ks, out[i + 1], out[i + 2]]
-    return out
+    F = mag.size
+    far = mag >= tau
+    # a stretch out of the band shorter than MIN_RUN frames is noise, not a run
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], far.astype(int), [0]])))
+    for a, b in zip(edges[::2], edges[1::2], strict=True):
+        if b - a < MIN_RUN:
+            far[a:b] = False
+    idx = np.flatnonzero(far)
+    if idx.size == 0:
+        return Runs(
+            np.zeros(F, dtype=int),
+            np.zeros((0, 2)),
+            np.array([[0, F - 1]]),
+            np.ones((F, 2)),
+            np.full(F, -1),
+        )
+    breaks = np.flatnonzero(np.diff(idx) > 1)
+    starts = np.concatenate([[idx[0]], idx[breaks + 1]])
+    ends = np.concatenate([idx[breaks], [idx[-1]]])
+    # a sequence that starts (ends) near the plane may cross it there: an empty run before
+    # (after) lets the event decide, so a hint in that stretch holds its own side
+    if starts[0] > 0:
+        starts, ends = np.concatenate([[0], starts]), np.concatenate([[-1], ends])
+    if ends[-1] < F - 1:
+        starts, ends = np.concatenate([starts, [F]]), np.concatenate([ends, [F - 1]])
+    R = starts.size
+    owner = np.zeros(F, dtype=int)
+    spans = np.stack([starts, ends], axis=1)
+    spans[0, 0], spans[-1, 1] = 0, F - 1
+    acc_var = _acc_scale(mag, t, far) ** 2
+    for r in range(R):
+        owner[starts[r] : ends[r] + 1] = r
+    owner[: starts[0]] = 0
+    owner[ends[-1] + 1 :] = R - 1
+    windows = []
+    for r in range(R - 1):
+        i0, i1 = ends[r] + 1, starts[r + 1] - 1  # the near-plane stretch
+        split = i0 + int(np.argmin(mag[i0 : i1 + 1])) if i1 >= i0 else ends[r]
+        owner[ends[r] + 1 : split + 1] = r
+        owner[split + 1 : starts[r + 1]] = r + 1
+        spans[r, 1], spans[r + 1, 0] = split, split + 1
+        a = max(starts[r], ends[r] - n_context + 1)
+        b = min(ends[r + 1], starts[r + 1] + n_context - 1)
+        windows.append((np.arange(a, b + 1), split + 1 - a))
+    events, zs = event_costs(t, cos_obs, w, mag, windows, acc_var)
+    # inside a near-plane stretch, which side each frame is on, per hypothesis, relative to
+    # the run before: from the event's spline (the split rule where it says exactly 0)
+    side = np.ones((F, 2))
+    for r, (idx, split) in enumerate(windows):
+        i0, i1 = ends[r] + 1, starts[r + 1] - 1
+        for col in (0, 1):
+            z = zs[r, col, : idx.size]
+            rule = np.where(np.arange(idx.size) < split, 1.0, 1.0 if col == 0 else -1.0)
+            sg = np.where(np.abs(z) > 1e-9, np.sign(z), rule)
+            band = (idx >= i0) & (idx <= i1)
+            side[idx[band], col] = sg[band]
+    in_band = np.zeros(F, dtype=int) - 1  # event index of a near-plane frame, else -1
+    for r in range(R - 1):
+        in_band[ends[r] + 1 : starts[r + 1]] = r
+    return Runs(owner, events, spans, side, in_band)
 
 
-def smooth_cost(D: np.ndarray, coef: np.ndarray, branch: np.ndarray) -> np.ndarray:
-    """(K,) the programme's smoothness cost of branch indices ``branch`` (F, K)."""
-    d = np.take_along_axis(D, branch[:, :, None, None], axis=2)[:, :, 0]
-    if d.shape[0] < 3:
-        return np.zeros(d.shape[1])
-    acc = coef[:, 0, None, None] * d[:-2] + coef[:, 1, None, None] * d[1:-1]
-    acc = acc + coef[:, 2, None, None] * d[2:]
-    return (acc**2).sum(axis=(0, 2))
+def event_costs(
+    t: np.ndarray,
+    cos_obs: np.ndarray,
+    w: np.ndarray,
+    mag: np.ndarray,
+    windows: list[tuple[np.ndarray, int]],
+    acc_var: float,
+    iterations: int = ITER,
+) -> tuple[np.ndarray, np.ndarray]:
+    """(E, 2) cost of (keep, flip) for each event, batched.
+
+    For each event, ``windows[e] = (idx, split)``: the frames it spans and the index (into
+    ``idx``) of its first frame after the sign would change. Each hypothesis is the smoothest
+    signed depth ``z`` explaining the observed cosines (in-plane length / true length):
+    ``min_z Σ w (cos_obs - sqrt(1 - z²))² + Σ (z'')² / acc_var`` by Gauss-Newton from the
+    magnitudes signed as the hypothesis says. The model is even in ``z``, so near the plane
+    the data rightly say nothing of the sign and the acceleration prior decides: a crossing
+    is a smooth line through zero, a false one a V; a genuine touch a parabola, a false
+    crossing a fold. ``w``: (F,) 1 / noise variance of the cosine (0 where unobserved).
+    Also returns the solutions (E, 2, N) (relative to the left side's sign +1), whose signs
+    tell on which side of the plane the frames of the near-plane stretch are.
+    """
+    E = len(windows)
+    if E == 0:
+        return np.zeros((0, 2)), np.zeros((0, 2, 0))
+    N = max(3, *(idx.size for idx, _ in windows))
+    tt = np.zeros((E, N))
+    cc = np.zeros((E, N))
+    ww = np.zeros((E, N))
+    mm = np.zeros((E, N))
+    right = np.zeros((E, N), dtype=bool)
+    for e, (idx, split) in enumerate(windows):
+        n = idx.size
+        tt[e, :n] = t[idx]
+        tt[e, n:] = t[idx[-1]] + np.arange(1, N - n + 1)  # padding: unobserved, free
+        cc[e, :n], ww[e, :n], mm[e, :n] = cos_obs[idx], w[idx], mag[idx]
+        mm[e, n:] = mag[idx[-1]]
+        right[e, split:] = True
+    h1 = tt[:, 1:-1] - tt[:, :-2]
+    h2 = tt[:, 2:] - tt[:, 1:-1]
+    sc = 2.0 / (h1 + h2)
+    D2 = np.zeros((E, N - 2, N))
+    r = np.arange(N - 2)
+    D2[:, r, r], D2[:, r, r + 1], D2[:, r, r + 2] = sc / h1, -sc * (1 / h1 + 1 / h2), sc / h2
+    S = np.einsum("eki,ekj->eij", D2, D2) / acc_var
+    out = np.zeros((E, 2))
+    zs = np.zeros((E, 2, N))
+    for col, sign in ((0, 1.0), (1, -1.0)):
+        side = np.where(right, sign, 1.0)
+        z = side * np.clip(mm, 0, 0.99)
+        for _ in range(iterations):
+            root = np.sqrt(np.clip(1 - z**2, 1e-6, None))
+            res = cc - root
+            J = z / root
+            A = S + np.eye(N) * 1e-9
+            A = A + np.einsum("ei,ij->eij", ww * J * J, np.eye(N))
+            g = -ww * J * res - np.einsum("eij,ej->ei", S, z)
+            step = np.linalg.solve(A, g[..., None])[..., 0]
+            z = np.clip(z + np.clip(step, -0.2, 0.2), -0.99, 0.99)
+        root = np.sqrt(np.clip(1 - z**2, 1e-6, None))
+        acc = np.einsum("eki,ei->ek", D2, z)
+        out[:, col] = (ww * (cc - root) ** 2).sum(1) + (acc**2).sum(1) / acc_var
+        zs[:, col] = z
+    return out, zs
+
+
+ACC_LAG = 4
+
+
+def _acc_scale(mag: np.ndarray, t: np.ndarray, far: np.ndarray) -> float:
+    h = ACC_LAG
+    if mag.size < 2 * h + 1:
+        return 1e-2
+    t = t.astype(float)
+    h1 = t[h:-h] - t[: -2 * h]
+    h2 = t[2 * h :] - t[h:-h]
+    acc = 2 / (h1 + h2) * ((mag[2 * h :] - mag[h:-h]) / h2 - (mag[h:-h] - mag[: -2 * h]) / h1)
+    ok = far[: -2 * h] & far[h:-h] & far[2 * h :]
+    if ok.sum() < 5:
+        return 1e-2
+    return max(1.4826 * float(np.median(np.abs(acc[ok]))), 1e-3)
+
+
+def chain(runs: Runs, unary: np.ndarray) -> np.ndarray:
+    """Best run signs (R,) in {+1, -1} by the exact chain programme; ``unary`` (R, 2) cost
+    of sign +1 / -1 per run."""
+    R = unary.shape[0]
+    V = unary[0].copy()
+    back = np.zeros((R, 2), dtype=int)
+    for r in range(1, R):
+        keep, flip = runs.events[r - 1]
+        # to state j from state i: keep if i == j else flip
+        trans = np.array([[keep, flip], [flip, keep]])
+        tot = V[:, None] + trans
+        back[r] = tot.argmin(axis=0)
+        V = tot.min(axis=0) + unary[r]
+    out = np.empty(R, dtype=int)
+    out[-1] = int(V.argmin())
+    for r in range(R - 1, 0, -1):
+        out[r - 1] = back[r, out[r]]
+    return np.where(out == 0, 1, -1)
+
+
+def _chain_cost(runs: Runs, g: np.ndarray) -> float:
+    if g.size < 2:
+        return 0.0
+    same = g[1:] == g[:-1]
+    return float(np.where(same, runs.events[:, 0], runs.events[:, 1]).sum())
 
 
 def choose_branches(
     D: np.ndarray,
+    mag: np.ndarray,
     frames: np.ndarray,
     skeleton: Skeleton,
     hints: list[tuple[int, int, int]],
     hinges: list[Hinge],
+    tau: np.ndarray,
+    cos_obs: np.ndarray,
+    cos_w: np.ndarray,
+    n_context: int = 15,
 ) -> Branches:
     """Pick every segment's sign in every frame.
 
-    ``D``: (F, K, 2, 3) candidate unit directions, branch 0 = sign +1; ``frames``: (F,);
-    ``hints``: (frame index, segment, sign ±1); ``hinges``: parsed ``[[limits]]``.
+    ``D``: (F, K, 2, 3) candidate unit directions, branch 0 = sign +1; ``mag``: (F, K)
+    smoothed depth magnitude of the unit directions; ``frames``: (F,); ``hints``: (frame
+    index, segment, sign ±1); ``hinges``: parsed ``[[limits]]``; ``tau``: (K,) plane band;
+    ``cos_obs``, ``cos_w``: (F, K) observed cosines and their weights (:func:`find_runs`).
     """
     F, K = D.shape[:2]
-    coef = accel_coefficients(frames)
-    unary = np.zeros((F, K, 2))
+    runs = [
+        find_runs(mag[:, k], frames, tau[k], cos_obs[:, k], cos_w[:, k], n_context)
+        for k in range(K)
+    ]
+    base_unary = []
     hinted = np.zeros(K, dtype=bool)
-    for i, k, sign in hints:
-        unary[i, k, 1 if sign > 0 else 0] = BIG
-        hinted[k] = True
-    branch = viterbi(D, coef, unary)
-    # Fix the free global reflection of unhinted segments by a convention (reported as such).
-    for k in np.flatnonzero(~hinted):
-        i = int(np.argmax(np.abs(D[:, k, 0, 2])))
-        if branch[i, k] == 0:
-            branch[:, k] = 1 - branch[:, k]
+    for k in range(K):
+        u = np.zeros((runs[k].spans.shape[0], 2))
+        for i, kk, sign in hints:
+            if kk == k:
+                r, sg = runs[k].hint_run(i, sign)
+                u[r, 1 if sg > 0 else 0] += BIG
+                hinted[k] = True
+        base_unary.append(u)
+    g = [chain(runs[k], base_unary[k]) for k in range(K)]
+    for k in np.flatnonzero(~hinted):  # the convention for a free reflection
+        i = int(np.argmax(mag[:, k]))
+        if g[k][runs[k].owner[i]] > 0:
+            g[k] = -g[k]
 
-    def limits_total(br: np.ndarray) -> float:
-        d = np.take_along_axis(D, br[:, :, None, None], axis=2)[:, :, 0]
-        return float(sum(hinge_cost(h, skeleton, d).sum() for h in hinges))
+    def signs_of(gs) -> np.ndarray:
+        return np.stack([runs[k].frame_signs(gs[k]) for k in range(K)], axis=1)
+
+    def limits_cost(s: np.ndarray, per_frame: bool = False):
+        d = np.where((s > 0)[:, :, None], D[:, :, 0], D[:, :, 1])
+        c = sum((hinge_cost(h, skeleton, d) for h in hinges), np.zeros(F))
+        return c if per_frame else float(c.sum())
 
     decided = ["hint" if hinted[k] else "unresolved" for k in range(K)]
-    by_limit = np.zeros(K, dtype=bool)
     cost: dict = {}
     if hinges:
         touched = sorted({k for h in hinges for k in involved_segments(h, skeleton)})
         free = [k for k in touched if not hinted[k]]
-        branch = _global_flips(branch, free, limits_total)
-        branch = _limit_sweeps(D, coef, unary, branch, touched, hinges, skeleton)
-        base = limits_total(branch)
+        g = _global_flips(g, free, lambda gs: limits_cost(signs_of(gs)))
+        g = _sweeps(g, runs, base_unary, touched, signs_of, limits_cost)
+        base = limits_cost(signs_of(g))
         for k in free:
-            flipped = branch.copy()
-            flipped[:, k] = 1 - flipped[:, k]
-            if limits_total(flipped) > base + 1e-9:
-                by_limit[k] = True
+            trial = list(g)
+            trial[k] = -trial[k]
+            if limits_cost(signs_of(trial)) > base + 1e-9:
                 decided[k] = "joint_limit"
         cost["limits"] = base
-    cost["smoothness"] = float(smooth_cost(D, coef, branch).sum())
-    signs = np.where(branch == 0, 1, -1)
-    runs = [_runs(signs[:, k], k, decided[k], hints) for k in range(K)]
-    return Branches(signs, decided, runs, cost)
+    cost["events"] = float(sum(_chain_cost(runs[k], g[k]) for k in range(K)))
+    signs = signs_of(g)
+    out_runs = []
+    for k in range(K):
+        hint_frames = [i for i, kk, _ in hints if kk == k]
+        change = np.flatnonzero(np.diff(signs[:, k]) != 0) + 1
+        starts = np.concatenate([[0], change])
+        ends = np.concatenate([change - 1, [F - 1]])
+        items = []
+        for a, b in zip(starts, ends, strict=True):
+            by = decided[k]
+            if by == "hint":
+                by = "hint" if any(a <= i <= b for i in hint_frames) else "continuity"
+            e = runs[k].in_band[a] if a > 0 else -1
+            if e < 0 and a > 0:
+                e = runs[k].owner[a] - 1
+            margin = float(abs(np.diff(runs[k].events[e])[0])) if e >= 0 else 0.0
+            items.append((int(a), int(b), int(signs[a, k]), by, margin))
+        out_runs.append(items)
+    return Branches(signs, decided, out_runs, cost)
 
 
-def _global_flips(branch: np.ndarray, free: list[int], total) -> np.ndarray:
+def _global_flips(g: list[np.ndarray], free: list[int], total) -> list[np.ndarray]:
     """Flip whole sign sequences of ``free`` segments to minimise the limits' cost."""
     if not free:
-        return branch
+        return g
+    best, best_cost = g, total(g)
     if len(free) <= EXHAUSTIVE_MAX:
-        best, best_cost = branch, total(branch)
-        for bits in itertools.product((0, 1), repeat=len(free)):
+        for bits in itertools.product((False, True), repeat=len(free)):
             if not any(bits):
                 continue
-            trial = branch.copy()
+            trial = list(g)
             for k, b in zip(free, bits, strict=True):
                 if b:
-                    trial[:, k] = 1 - trial[:, k]
+                    trial[k] = -trial[k]
             c = total(trial)
             if c < best_cost - 1e-12:
                 best, best_cost = trial, c
         return best
-    current = total(branch)
     improved = True
     while improved:
         improved = False
         for k in free:
-            trial = branch.copy()
-            trial[:, k] = 1 - trial[:, k]
+            trial = list(best)
+            trial[k] = -trial[k]
             c = total(trial)
-            if c < current - 1e-12:
-                branch, current, improved = trial, c, True
-    return branch
+            if c < best_cost - 1e-12:
+                best, best_cost, improved = trial, c, True
+    return best
 
 
-def _limit_sweeps(D, coef, unary, branch, touched, hinges, skeleton, sweeps: int = 2):
-    """Re-solve each limited segment's programme with the hinges as unary costs, the other
-    segments held; keep a change only if smoothness + limits go down."""
-    F = D.shape[0]
+def _sweeps(g, runs, base_unary, touched, signs_of, limits_cost, n_sweeps: int = 2):
+    """Re-solve each limited segment's chain with the hinges as unary terms (others held);
+    keep a change only if events + limits go down."""
 
-    def total(br):
-        d = np.take_along_axis(D, br[:, :, None, None], axis=2)[:, :, 0]
-        lim = sum(hinge_cost(h, skeleton, d).sum() for h in hinges)
-        return float(smooth_cost(D, coef, br).sum() + lim)
+    def total(gs):
+        ev = sum(_chain_cost(runs[k], gs[k]) for k in range(len(gs)))
+        return ev + limits_cost(signs_of(gs))
 
-    current = total(branch)
-    for _ in range(sweeps):
+    current = total(g)
+    for _ in range(n_sweeps):
         changed = False
         for k in touched:
-            u = unary[:, k : k + 1].copy()
-            for b in (0, 1):
-                trial = branch.copy()
-                trial[:, k] = b
-                d = np.take_along_axis(D, trial[:, :, None, None], axis=2)[:, :, 0]
-                u[:, 0, b] += sum(
-                    hinge_cost(h, skeleton, d) for h in hinges if k in involved_segments(h, skeleton)
-                ) if hinges else np.zeros(F)
-            new_k = viterbi(D[:, k : k + 1], coef, u)[:, 0]
-            if np.array_equal(new_k, branch[:, k]):
+            R = runs[k].spans.shape[0]
+            u = base_unary[k].copy()
+            for col, sign in ((0, 1), (1, -1)):
+                trial = list(g)
+                trial[k] = np.full(R, sign)
+                per = limits_cost(signs_of(trial), per_frame=True)
+                u[:, col] += np.bincount(runs[k].owner, weights=per, minlength=R)
+            new = chain(runs[k], u)
+            if np.array_equal(new, g[k]):
                 continue
-            trial = branch.copy()
-            trial[:, k] = new_k
+            trial = list(g)
+            trial[k] = new
             c = total(trial)
             if c < current - 1e-12:
-                branch, current, changed = trial, c, True
+                g, current, changed = trial, c, True
         if not changed:
             break
-    return branch
-
-
-def _runs(signs: np.ndarray, k: int, decided: str, hints) -> list[tuple[int, int, int, str]]:
-    """Constant-sign runs of one segment with what decided each."""
-    change = np.flatnonzero(np.diff(signs) != 0) + 1
-    starts = np.concatenate([[0], change])
-    ends = np.concatenate([change - 1, [signs.size - 1]])
-    hint_frames = {i for i, kk, _ in hints if kk == k}
-    out = []
-    for a, b in zip(starts, ends, strict=True):
-        if decided == "hint":
-            by = "hint" if any(a <= i <= b for i in hint_frames) else "continuity"
-        else:
-            by = decided
-        out.append((int(a), int(b), int(signs[a]), by))
-    return out
+    return g

@@ -40,6 +40,7 @@ from . import nlp
 from .branches import accel_coefficients, choose_branches
 from .init import (
     candidate_directions,
+    depth_evidence,
     estimate_scale,
     fill_tracks,
     perspective_chain,
@@ -68,6 +69,8 @@ class FitOptions:
       ``min_feasible`` scale (0: the plain max of l'/L).
     - ``depth_prior``: pinhole with a free root depth: pull toward the initial depth
       (weight per frame, px² per px² of weak-perspective shift); 0 leaves it free.
+    - ``event_context``: frames either side of a near-plane stretch that judge whether the
+      segment crossed the image plane there (:mod:`posefit.solvers.branches`).
     - ``refine``: False returns the branch solution without Ipopt (for comparisons).
     """
 
@@ -81,6 +84,7 @@ class FitOptions:
     retry_max_iter: int = 500
     scale_smoothing: int = 4
     depth_prior: float = 0.0
+    event_context: int = 15
     refine: bool = True
 
     def check(self, source: str | None) -> None:
@@ -169,7 +173,15 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
 
     hints, hint_warn = _hints(config, sub.frames, skeleton)
     warnings += hint_warn
-    branches = choose_branches(D, sub.frames, skeleton, hints, hinges)
+    if pinhole:
+        z_init = focal_px(camera) / est.scale
+        sx, sy = np.full(n, camera.fx / z_init), np.full(n, camera.fy / z_init)
+    else:
+        sx = sy = s_t
+    mag, tau, cos_obs, cos_w, sigma_px = depth_evidence(sub, uv_f, parents, lengths, sx, sy)
+    branches = choose_branches(
+        D, mag, sub.frames, skeleton, hints, hinges, tau, cos_obs, cos_w, opts.event_context
+    )
     branch_idx = np.where(branches.signs > 0, 0, 1)
     d0 = np.take_along_axis(D, branch_idx[:, :, None, None], axis=2)[:, :, 0]
 
@@ -227,6 +239,8 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
         "scale": {**scale_info, "px_per_m": None if pinhole else est.scale},
         "signs": _sign_report(branches, skeleton, sub.frames),
         "branch_costs": branches.cost,
+        "plane_band": {segment_name(sg): float(tau[k]) for k, sg in enumerate(skeleton.segments)},
+        "noise_px_estimate": sigma_px,
         "windows": windows_info,
         "options": dataclasses.asdict(opts),
         "limits": [h.name for h in hinges],
@@ -271,8 +285,9 @@ def _sign_report(branches, skeleton, frames: np.ndarray) -> dict:
                     "last": int(frames[b]),
                     "sign": "toward" if s > 0 else "away",
                     "by": by,
+                    "evidence": round(ev, 3),
                 }
-                for a, b, s, by in branches.runs[k]
+                for a, b, s, by, ev in branches.runs[k]
             ],
         }
     return out
@@ -305,9 +320,7 @@ def _refine(sub, seen, root0, d0, scale, lengths, parents, camera, opts, zp, wp)
     info = []
     w_all = np.where(seen, sub.weight, 0.0)
     uv_all = np.where(seen[..., None], sub.uv, 0.0)
-    cam = (
-        [camera.fx, camera.fy, camera.cx, camera.cy] if pinhole else [1.0, 1.0, 0.0, 0.0]
-    )
+    cam = [camera.fx, camera.fy, camera.cx, camera.cy] if pinhole else [1.0, 1.0, 0.0, 0.0]
     s_smooth = scale  # px per metre: orthographic scale, or weak-perspective f / Z
     for a, b, keep_from, keep_to in _windows(n, opts.window, opts.overlap):
         W = b - a

@@ -81,9 +81,7 @@ def smoothed_segment_vectors(tracks: Tracks, parents: np.ndarray, half: int) -> 
         y = np.where(ok[..., None], val, 0.0)
         for p in range(3):
             T[..., p] += y * (w * tau**p)[..., None]
-    A = np.stack(
-        [np.stack([S[..., i + j] for j in range(3)], axis=-1) for i in range(3)], axis=-2
-    )
+    A = np.stack([np.stack([S[..., i + j] for j in range(3)], axis=-1) for i in range(3)], axis=-2)
     enough = S[..., 0] >= 5
     A = np.where(enough[..., None, None], A, np.eye(3))
     with np.errstate(invalid="ignore"):
@@ -230,3 +228,48 @@ __all__ = [
     "segment_vectors",
     "smoothed_segment_vectors",
 ]
+
+
+TAU_FACTOR = 2.0  # plane band in units of the |z| noise gives an in-plane segment
+SG_HALF = 3  # half-window of the smoothing that measures depth evidence and noise
+SG_CENTRE = 1 / 3  # hat value at the centre of a 7-point quadratic fit (weights -2..7../21)
+
+
+def depth_evidence(
+    tracks: Tracks,
+    uv_filled: np.ndarray,
+    parents: np.ndarray,
+    lengths: np.ndarray,
+    sx: np.ndarray,
+    sy: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float]:
+    """How far out of the image plane each segment is, and how well that is known.
+
+    ``sx``, ``sy``: (F,) px per metre in x and y at the root (orthographic: the scale; pinhole:
+    fx / Z, fy / Z). Returns ``mag`` (F, K) ``|z|`` of the unit direction from the temporally
+    smoothed image vectors, ``tau`` (K,) the band around the plane where the sign cannot be
+    read (twice the ``|z|`` that noise alone gives an in-plane segment, sqrt(2 noise)),
+    ``cos_obs`` (F, K) the unsmoothed in-plane length over true length and ``cos_w`` (F, K)
+    its weight (1 / noise variance, 0 where unobserved), and the pixel noise ``sigma_px`` estimated from the
+    residuals of the smoothing (robust: median absolute deviation).
+    """
+    raw = segment_vectors_of(uv_filled, parents)
+    sm = smoothed_segment_vectors(tracks, parents, SG_HALF)
+    ok = np.isfinite(sm).all(axis=-1)
+    resid = (raw - sm)[ok & tracks.observed[:, 1:] & tracks.observed[:, parents]]
+    if resid.size >= 8:
+        mad = np.median(np.abs(resid - np.median(resid, axis=0)))
+        sigma_seg = 1.4826 * mad / np.sqrt(1 - SG_CENTRE)  # px, per component of a segment
+    else:
+        sigma_seg = 0.0
+    sm = np.where(ok[..., None], sm, raw)
+    planar = sm / np.stack([sx, sy], axis=-1)[:, None, :]
+    mag = np.abs(candidate_directions(planar, lengths)[:, :, 0, 2])
+    s_mean = float(np.mean(np.sqrt(sx * sy)))
+    dc = sigma_seg * np.sqrt(SG_CENTRE) / (s_mean * lengths)  # noise of cos α, smoothed
+    tau = np.clip(TAU_FACTOR * np.sqrt(2 * dc), 0.15, 0.7)
+    cos_obs = np.linalg.norm(raw / np.stack([sx, sy], axis=-1)[:, None, :], axis=-1) / lengths
+    dc_raw = np.maximum(sigma_seg / (s_mean * lengths), 1e-3)
+    seen = tracks.observed[:, 1:] & tracks.observed[:, parents]
+    cos_w = np.where(seen, 1.0 / dc_raw**2, 0.0)
+    return mag, tau, cos_obs, cos_w, float(sigma_seg / np.sqrt(2))
