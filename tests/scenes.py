@@ -28,13 +28,17 @@ def skeleton_of(segments):
     return make_skeleton(segments[0][0], [Segment(*s) for s in segments])
 
 
-def directions(F: int, K: int, seed: int = 0, tilt: float = 0.9, speed: float = 1.0):
-    """(F, K, 3) smooth unit directions; elevations cross zero about every 40 / speed frames."""
+def directions(
+    F: int, K: int, seed: int = 0, tilt: float = 0.9, speed: float = 1.0, in_plane_at_0=False
+):
+    """(F, K, 3) smooth unit directions; elevations cross zero about every 40 / speed frames
+    (and at frame 0 for every segment if ``in_plane_at_0``)."""
     rng = np.random.default_rng(seed)
     t = np.arange(F)[:, None]
     w1 = speed * rng.uniform(0.05, 0.09, K)
     w2 = speed * rng.uniform(0.02, 0.05, K)
-    e = tilt * np.sin(w1 * t + rng.uniform(0, 2 * np.pi, K))
+    phase = np.zeros(K) if in_plane_at_0 else rng.uniform(0, 2 * np.pi, K)
+    e = tilt * np.sin(w1 * t + phase)
     psi = rng.uniform(0, 2 * np.pi, K) + 0.8 * np.sin(w2 * t + rng.uniform(0, 2 * np.pi, K))
     return np.stack([np.cos(e) * np.cos(psi), np.cos(e) * np.sin(psi), np.sin(e)], axis=-1)
 

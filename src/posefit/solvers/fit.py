@@ -58,12 +58,15 @@ PRIOR = 1e-6  # weight of the pull toward the start (keeps unobserved unknowns w
 class FitOptions:
     """Settings of ``[fit]`` (all optional).
 
-    - ``smoothness``: λ, weight of the squared second differences of every marker's position
-      (px-equivalent per frame²) against the squared reprojection error (px²). 0.05 keeps
-      fast human motion at 30 fps (wrists ~ 5 px/frame²) while tying depth across frames.
+    - ``smoothness``: λ, weight of the squared second differences of every segment's
+      direction (times its length in px, per frame²) and of the root's image position,
+      against the squared reprojection error (px²). 0.05 keeps fast human motion at 30 fps
+      (wrists ~ 5 px/frame²) while tying depth across frames.
     - ``loss``: ``"l2"`` or ``"huber"`` (pseudo-Huber, for outlier detections);
       ``huber_px``: where it turns linear.
-    - ``window``, ``overlap``: frames per Ipopt problem and shared by neighbours.
+    - ``window``, ``overlap``: frames per Ipopt problem and shared by neighbours (the
+      branch is chosen over the whole sequence first, so windows only refine; 40 frames
+      was the fastest per frame for body17, where MUMPS' cost grows faster than W).
     - ``max_iter``, ``tol``: Ipopt's; ``retry_max_iter``: the second attempt's limit.
     - ``scale_smoothing``: half-window (frames) of the temporal smoothing used by the
       ``min_feasible`` scale (0: the plain max of l'/L).
@@ -77,8 +80,8 @@ class FitOptions:
     smoothness: float = 0.05
     loss: str = "l2"
     huber_px: float = 5.0
-    window: int = 100
-    overlap: int = 10
+    window: int = 40
+    overlap: int = 6
     max_iter: int = 50
     tol: float = 1e-8
     retry_max_iter: int = 500
@@ -299,7 +302,7 @@ def _windows(n: int, W: int, overlap: int) -> list[tuple[int, int, int, int]]:
     if n <= W:
         return [(0, n, 0, n)]
     stride = W - overlap
-    starts = list(range(0, n - W, stride)) + [n - W]
+    starts = [*range(0, n - W, stride), n - W]
     out = []
     for j, a in enumerate(starts):
         b = a + W
@@ -312,7 +315,7 @@ def _windows(n: int, W: int, overlap: int) -> list[tuple[int, int, int, int]]:
 
 
 def _refine(sub, seen, root0, d0, scale, lengths, parents, camera, opts, zp, wp):
-    n, K = d0.shape[:2]
+    n = d0.shape[0]
     pinhole = camera.model == "pinhole"
     root = root0.copy()
     d = d0.copy()

@@ -18,13 +18,14 @@ SIGNS = np.array([1, -1])
 
 
 def fill_tracks(tracks: Tracks, parents: np.ndarray) -> np.ndarray:
-    """(F, M, 2) px: ``tracks.uv`` (markers in skeleton order, ``parents`` (M-1,)) with every gap filled by linear interpolation in frame
-    number (constant beyond the ends). A marker never seen takes its parent's track (the root:
-    the mean of the seen markers), so every candidate pose is finite; the fit then moves it."""
+    """(F, M, 2) px: ``tracks.uv`` (markers in skeleton order, ``parents`` (M-1,)) with
+    every gap filled by linear interpolation in frame number (constant beyond the ends).
+    A marker never seen takes its parent's track (the root: the mean of the seen markers),
+    so every candidate pose is finite; the fit then moves it."""
     uv = tracks.uv.copy()
     seen = tracks.observed
     t = tracks.frames.astype(float)
-    F, M, _ = uv.shape
+    M = uv.shape[1]
     never = []
     for m in range(M):
         ok = seen[:, m]
@@ -163,7 +164,7 @@ def candidate_directions(planar: np.ndarray, lengths: np.ndarray) -> np.ndarray:
     n = np.linalg.norm(c, axis=-1, keepdims=True)
     c = np.where(n > 1.0, c / np.where(n > 0, n, 1.0), c)
     dz = np.sqrt(np.clip(1.0 - (c**2).sum(-1), 0.0, None))
-    out = np.empty(c.shape[:2] + (2, 3))
+    out = np.empty((*c.shape[:2], 2, 3))
     out[..., :2] = c[:, :, None, :]
     out[..., 0, 2] = -dz  # toward the camera: the child has the smaller Z
     out[..., 1, 2] = dz
@@ -250,8 +251,8 @@ def depth_evidence(
     smoothed image vectors, ``tau`` (K,) the band around the plane where the sign cannot be
     read (twice the ``|z|`` that noise alone gives an in-plane segment, sqrt(2 noise)),
     ``cos_obs`` (F, K) the unsmoothed in-plane length over true length and ``cos_w`` (F, K)
-    its weight (1 / noise variance, 0 where unobserved), and the pixel noise ``sigma_px`` estimated from the
-    residuals of the smoothing (robust: median absolute deviation).
+    its weight (1 / noise variance, 0 where unobserved), and the pixel noise ``sigma_px``
+    estimated from the residuals of the smoothing (robust: median absolute deviation).
     """
     raw = segment_vectors_of(uv_filled, parents)
     sm = smoothed_segment_vectors(tracks, parents, SG_HALF)

@@ -171,7 +171,7 @@ def hinge_cost(hinge: Hinge, skeleton: Skeleton, directions: np.ndarray) -> np.n
 
 def _marker(skeleton: Skeleton, directions: np.ndarray, lengths: np.ndarray, m: int) -> np.ndarray:
     parents = skeleton.parents
-    pos = np.zeros(directions.shape[:-2] + (3,))
+    pos = np.zeros((*directions.shape[:-2], 3))
     while m != 0:
         pos = pos + lengths[m - 1] * directions[..., m - 1, :]
         m = int(parents[m - 1])

@@ -1,17 +1,25 @@
 """The casadi problem over a window of W frames, built once and solved by Ipopt (MUMPS).
 
 Unknowns per frame: the root (orthographic: its image position, px, 2 values; pinhole: its
-3D position in camera axes, m, 3 values) and one 3-vector ``v`` per segment, whose direction
-``v / |v|`` is the segment's (so every segment is exactly its length by construction and
-cos α > 1 cannot occur; a small penalty ``(|v|² - 1)²`` fixes the free length of ``v``).
+3D position in camera axes, m, 3 values) and one unit 3-vector ``d`` per segment, its
+direction, held to ``|d|² = 1`` by an equality constraint (so every segment is exactly its
+length and cos α > 1 cannot occur). Why a constraint rather than ``v / |v|``: with the
+constraint the orthographic objective is a convex quadratic in the unknowns and the
+Lagrangian's Hessian is that quadratic plus ``2 λ I`` per segment, which Ipopt factors once
+per iteration; the normalised form has an indefinite Hessian, and the inertia corrections
+made body17 windows take 10x longer.
 
 Objective, in px²:
 
 - data: ``Σ w ρ(|π(X) - uv|²)`` over the observed markers, ``ρ`` the identity or the
   pseudo-Huber ``2δ²(sqrt(1 + r²/δ²) - 1)`` (quadratic below δ px, linear above);
-- smoothness: ``λ Σ ws (s |X''|)²`` over every marker's root-relative position and the root
-  (second differences per frame², gaps handled by three-point weights; ``s`` px/m makes the
-  metres pixels), which ties frames together so that pixel noise does not all go into depth;
+- smoothness: ``λ Σ ws (s L_k |d_k''|)²`` over every segment's unit direction ``d_k`` and
+  ``λ Σ ws |r''|²`` over the root (second differences per frame², gaps handled by
+  three-point weights; ``s L_k`` turns a direction into the pixels its child moves), which
+  ties frames together so that pixel noise does not all go into depth. Penalising each
+  segment's own acceleration rather than every marker's (a sum along the chain) keeps the
+  Hessian block-sparse: one 3x3 block per segment and frame pair instead of a dense block
+  per chain, which made body17 windows 50x slower;
 - pinhole depth prior: ``Σ wp (s (Z_root - z_p))²`` (pins the root depth where it is known);
 - a prior toward the start ``Σ pw (x - x_ref)²`` with tiny weights, so that a frame or
   segment that nothing observes stays put instead of making the Hessian singular.
@@ -32,8 +40,6 @@ import numpy as np
 
 log = logging.getLogger("posefit")
 
-GAUGE = 0.1  # weight of (|v|² - 1)², relative to (s L)²: any value > 0 gives the same fit
-
 
 @dataclass(frozen=True)
 class Layout:
@@ -45,15 +51,15 @@ class Layout:
     robust: bool
 
     @property
-    def K(self) -> int:
+    def K(self) -> int:  # noqa: N802
         return len(self.parents)
 
     @property
-    def M(self) -> int:
+    def M(self) -> int:  # noqa: N802
         return self.K + 1
 
     @property
-    def R(self) -> int:
+    def R(self) -> int:  # noqa: N802
         return 3 if self.pinhole else 2
 
     @property
@@ -133,13 +139,13 @@ def _objective(layout: Layout):
     ws = P["ws"].T if n else None
 
     pos = [ca.SX.zeros(3, W)]
-    gauge = 0
+    units = []
+    norms = []
     for k in range(K):
-        Vk = V[:, k::K]  # (3, W): segment k in every frame
-        sq = ca.sum1(Vk**2)
-        unit = Vk / ca.repmat(ca.sqrt(sq), 3, 1)
+        unit = V[:, k::K]  # (3, W): segment k in every frame, a unit vector by constraint
+        units.append(unit)
+        norms.append(ca.sum1(unit**2) - 1)
         pos.append(pos[layout.parents[k]] + P["L"][k] * unit)
-        gauge += GAUGE * (s * P["L"][k]) ** 2 * ca.sumsqr(sq - 1)
 
     data = 0
     for m in range(M):
@@ -167,15 +173,16 @@ def _objective(layout: Layout):
 
         root_units = s**2 if layout.pinhole else 1
         smooth += root_units * ca.dot(ws, ca.sum1(accel(root) ** 2))
-        for m in range(1, M):
-            smooth += s**2 * ca.dot(ws, ca.sum1(accel(pos[m]) ** 2))
+        for k in range(K):
+            smooth += (s * P["L"][k]) ** 2 * ca.dot(ws, ca.sum1(accel(units[k]) ** 2))
         smooth *= P["lam"]
 
     prior = ca.dot(P["pw"], (x - P["xref"]) ** 2)
     if layout.pinhole:
         prior += s**2 * ca.dot(P["wp"], (root[2, :].T - P["zp"]) ** 2)
-    f = data + smooth + gauge + prior
-    return x, p, f, ca.vertcat(data, smooth)
+    f = data + smooth + prior
+    g = ca.vec(ca.vertcat(*norms)) if K else ca.SX.zeros(0)
+    return x, p, f, g, ca.vertcat(data, smooth)
 
 
 class WindowProblem:
@@ -184,8 +191,8 @@ class WindowProblem:
 
     def __init__(self, layout: Layout, max_iter: int, tol: float):
         self.layout = layout
-        x, p, f, terms = _objective(layout)
-        self._nlp = {"x": x, "p": p, "f": f}
+        x, p, f, g, terms = _objective(layout)
+        self._nlp = {"x": x, "p": p, "f": f, "g": g}
         self.terms = ca.Function("terms", [x, p], [terms])
         self.solver = self._make(max_iter, tol, "adaptive")
         self._tol = tol
@@ -216,7 +223,7 @@ def run(solver: ca.Function, x0: np.ndarray, p: np.ndarray) -> tuple[np.ndarray 
     """One Ipopt call; returns (x or None when it failed, facts). Never raises for a
     numerical failure: casadi's errors (e.g. NaN in an evaluation) become a failed status."""
     try:
-        sol = solver(x0=x0, p=p)
+        sol = solver(x0=x0, p=p, lbg=0.0, ubg=0.0)
     except RuntimeError as exc:  # casadi raises on evaluation errors
         return None, {"status": f"error: {str(exc).splitlines()[0][:120]}", "iterations": 0}
     stats = solver.stats()

@@ -1,0 +1,148 @@
+"""The fit recovers noise-free scenes exactly, for every way of fixing the scale."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+from scenes import ARM, TREE, directions, first_frame_hints, mpjpe, scene
+
+from posefit.errors import ConfigError, SolveError
+from posefit.model import Camera, ScaleSpec, Tracks
+from posefit.pipeline import solve
+from posefit.solvers.fit import solve_fit
+
+EXACT = 1e-6  # m
+TINY = {"smoothness": 1e-9}  # the smoothness term biases toward less acceleration: ~0 here
+
+
+def with_hints(config, xyz):
+    return dataclasses.replace(config, hints=first_frame_hints(xyz, config.skeleton))
+
+
+def in_plane_scene(segments=ARM, F=120, **kw):
+    """All segments lie in the image plane at frame 0 (the seed's precondition 4)."""
+    d = directions(F, len(segments), seed=3, in_plane_at_0=True)
+    return scene(segments, F=F, d=d, **kw)
+
+
+def test_given_scale_is_exact():
+    tracks, config, xyz, _ = scene(TREE, F=150, scale=300.0)
+    result = solve_fit(tracks, with_hints(config, xyz), **TINY)
+    assert mpjpe(result.poses.xyz, xyz) < EXACT
+    assert result.scale == 300.0 and result.scale_source == "given"
+    assert result.status == ["ok"] * 150
+    assert np.allclose(result.uv_fit, tracks.uv, atol=1e-4)
+
+
+def test_default_smoothness_is_within_a_millimetre_on_noise_free_data():
+    tracks, config, xyz, _ = scene(TREE, F=150, scale=300.0)
+    result = solve_fit(tracks, with_hints(config, xyz))
+    assert mpjpe(result.poses.xyz, xyz) < 1e-3
+    assert result.info["smoothness_weight"] == 0.05
+
+
+@pytest.mark.parametrize(
+    "spec",
+    [
+        ScaleSpec("segment_in_plane", segment=("shoulder", "elbow"), frame=0),
+        ScaleSpec("widest_segment", segment=("elbow", "wrist")),
+    ],
+)
+def test_rules_on_a_segment_in_the_image_plane_are_exact(spec):
+    tracks, config, xyz, _ = in_plane_scene(scale=250.0, spec=spec)
+    config = dataclasses.replace(config, camera=Camera())
+    result = solve_fit(tracks, with_hints(config, xyz), **TINY)
+    assert result.scale == pytest.approx(250.0, rel=1e-9)
+    assert result.scale_source == spec.source
+    assert mpjpe(result.poses.xyz, xyz) < EXACT
+
+
+def test_reference_distance_is_exact():
+    spec = ScaleSpec("reference_distance", points=((10.0, 20.0), (10.0, 120.0)), distance=0.5)
+    tracks, config, xyz, _ = scene(ARM, scale=200.0, spec=spec)
+    config = dataclasses.replace(config, camera=Camera())
+    result = solve_fit(tracks, with_hints(config, xyz), **TINY)
+    assert result.scale == pytest.approx(200.0)
+    assert mpjpe(result.poses.xyz, xyz) < EXACT
+
+
+def test_min_feasible_where_the_true_scale_is_attained():
+    tracks, config, xyz, _ = in_plane_scene(TREE, scale=250.0, spec=ScaleSpec("min_feasible"))
+    config = dataclasses.replace(config, camera=Camera(), scale=ScaleSpec("min_feasible"))
+    result = solve_fit(tracks, with_hints(config, xyz), scale_smoothing=0, **TINY)
+    assert result.scale == pytest.approx(250.0, rel=1e-9)
+    assert mpjpe(result.poses.xyz, xyz) < EXACT
+    assert any("lower bound" in w for w in result.warnings)
+    # the default, temporally smoothed estimate keeps a smooth peak to 4th order
+    smoothed = solve_fit(tracks, with_hints(config, xyz), **TINY)
+    assert smoothed.scale == pytest.approx(250.0, rel=2e-4)
+
+
+def test_min_feasible_is_less_biased_by_noise_than_the_plain_max():
+    tracks, config, xyz, _ = in_plane_scene(TREE, F=200, scale=250.0, noise=1.0)
+    config = dataclasses.replace(config, camera=Camera(), scale=ScaleSpec("min_feasible"))
+    robust = solve_fit(tracks, config, refine=False)
+    plain = robust.info["scale"]["plain_max"]
+    assert plain > 250.0
+    assert abs(robust.scale - 250.0) < abs(plain - 250.0)
+
+
+PINHOLE = Camera("pinhole", fx=1000.0, fy=1000.0, cx=640.0, cy=360.0, root_depth=3.0)
+
+
+def test_pinhole_with_given_root_depth_is_exact():
+    tracks, config, xyz, extra = scene(TREE, F=120, camera=PINHOLE)
+    result = solve_fit(tracks, with_hints(config, xyz), **TINY)
+    assert mpjpe(result.poses.xyz, xyz) < EXACT
+    assert np.allclose(result.root_depth, 3.0, atol=1e-6)
+    assert result.scale is None and result.info["scale"]["depth"] == "pinned"
+
+
+def test_pinhole_with_free_root_depth_follows_motion_in_depth():
+    camera = dataclasses.replace(PINHOLE, root_depth=None)
+    tracks, config, xyz, extra = scene(TREE, F=120, camera=camera, depth_motion=0.3)
+    config = dataclasses.replace(config, scale=ScaleSpec("min_feasible"))
+    result = solve_fit(tracks, with_hints(config, xyz), **TINY)
+    assert result.info["scale"]["depth"] == "free per frame (smooth)"
+    assert np.abs(result.root_depth - extra["root"][:, 2]).max() < 1e-4
+    assert mpjpe(result.poses.xyz, xyz) < 1e-5
+
+
+def test_pipeline_dispatches_to_the_fit():
+    tracks, config, xyz, _ = scene(ARM)
+    result = solve(tracks, with_hints(config, xyz), smoothness=1e-9)
+    assert result.method == "optimize"
+    assert mpjpe(result.poses.xyz, xyz) < EXACT
+
+
+def test_windows_join_without_seams():
+    tracks, config, xyz, _ = scene(ARM, F=260)
+    result = solve_fit(tracks, with_hints(config, xyz), window=60, overlap=10, **TINY)
+    assert len(result.info["windows"]) == 5
+    assert mpjpe(result.poses.xyz, xyz) < EXACT
+
+
+def test_frame_gaps_are_allowed():
+    tracks, config, xyz, _ = scene(ARM, F=150)
+    keep = np.r_[0:60, 70:150]
+    gapped = Tracks(tracks.markers, tracks.frames[keep], tracks.uv[keep], tracks.weight[keep])
+    result = solve_fit(gapped, with_hints(config, xyz), **TINY)
+    assert mpjpe(result.poses.xyz, xyz[keep]) < EXACT
+
+
+def test_unknown_option_and_bad_values_are_config_errors():
+    tracks, config, _, _ = scene(ARM, F=20)
+    with pytest.raises(ConfigError, match="unknown fit option"):
+        solve_fit(tracks, config, smoothnes=1.0)
+    bad = dataclasses.replace(config, options={"fit": {"loss": "cauchy"}}, source="arm.toml")
+    with pytest.raises(ConfigError, match=r"arm\.toml:fit\.loss"):
+        solve_fit(tracks, bad)
+
+
+def test_nothing_seen_is_a_solve_error():
+    tracks, config, _, _ = scene(ARM, F=10)
+    empty = Tracks(tracks.markers, tracks.frames, np.full_like(tracks.uv, np.nan), tracks.weight)
+    with pytest.raises(SolveError, match="no marker"):
+        solve_fit(empty, config)
