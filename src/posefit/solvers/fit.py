@@ -44,13 +44,13 @@ from .init import (
     estimate_scale,
     fill_tracks,
     perspective_chain,
-    segment_image_vectors,
+    segment_vectors_of,
 )
 from .limits import parse_limits
 
 log = logging.getLogger("posefit")
 
-PIN = 1e4  # depth-prior weight where a rule fixes the pinhole root depth (px² per px²)
+PIN = 1e2  # depth-prior weight where a rule fixes the pinhole root depth (px² per px²)
 PRIOR = 1e-6  # weight of the pull toward the start (keeps unobserved unknowns well posed)
 
 
@@ -170,28 +170,12 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
     pinhole = camera.model == "pinhole"
     uv_f = fill_tracks(sub, parents)
     seen = sub.observed
-    s_t = np.full(n, est.scale)
-    planar = segment_image_vectors(uv_f, parents, camera, s_t)
-    D = candidate_directions(planar, lengths)
-
     hints, hint_warn = _hints(config, sub.frames, skeleton)
     warnings += hint_warn
-    if pinhole:
-        z_init = focal_px(camera) / est.scale
-        sx, sy = np.full(n, camera.fx / z_init), np.full(n, camera.fy / z_init)
-    else:
-        sx = sy = s_t
-    mag, tau, cos_obs, cos_w, sigma_px = depth_evidence(sub, uv_f, parents, lengths, sx, sy)
-    branches = choose_branches(
-        D, mag, sub.frames, skeleton, hints, hinges, tau, cos_obs, cos_w, opts.event_context
-    )
-    branch_idx = np.where(branches.signs > 0, 0, 1)
-    d0 = np.take_along_axis(D, branch_idx[:, :, None, None], axis=2)[:, :, 0]
-
+    K = len(parents)
     zp = wp = None
     if pinhole:
-        f = focal_px(camera)
-        z0 = np.full(n, f / est.scale)
+        z0 = np.full(n, focal_px(camera) / est.scale)
         wp = np.full(n, opts.depth_prior)
         if config.scale.source in ("given", "reference_distance"):
             wp[:] = PIN
@@ -199,9 +183,32 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
             wp[sub.frames == est.frame] = PIN
         zp = z0
         root0 = backproject_pinhole(uv_f[:, 0], z0, camera)
-        d0 = perspective_chain(uv_f, seen, root0, parents, lengths, camera, branches.signs, d0)
+        z_parent = np.repeat(z0[:, None], K, axis=1)
+        passes = 2  # the second pass reads each segment at its parent's depth, not the root's
     else:
         root0 = uv_f[:, 0].copy()
+        passes = 1
+    for _ in range(passes):
+        if pinhole:
+            sx, sy = camera.fx / z_parent, camera.fy / z_parent
+        else:
+            sx = sy = np.full((n, K), est.scale)
+        planar = segment_vectors_of(uv_f, parents) / np.stack([sx, sy], axis=-1)
+        D = candidate_directions(planar, lengths)
+        mag, tau, cos_obs, cos_w, sigma_px = depth_evidence(
+            sub, uv_f, parents, lengths, sx, sy
+        )
+        branches = choose_branches(
+            D, mag, sub.frames, skeleton, hints, hinges, tau, cos_obs, cos_w, opts.event_context
+        )
+        branch_idx = np.where(branches.signs > 0, 0, 1)
+        d0 = np.take_along_axis(D, branch_idx[:, :, None, None], axis=2)[:, :, 0]
+        if pinhole:
+            d0 = perspective_chain(
+                uv_f, seen, root0, parents, lengths, camera, branches.signs, d0
+            )
+            pts = forward_kinematics(skeleton, d0) + root0[:, None, :]
+            z_parent = np.clip(pts[:, parents, 2], 1e-3, None)
 
     windows_info: list[dict] = []
     status = np.array(["ok"] * n, dtype=object)

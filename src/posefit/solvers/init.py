@@ -183,8 +183,13 @@ def perspective_chain(
 ) -> np.ndarray:
     """(F, K, 3) unit directions for a pinhole camera: each child on its pixel's ray at its
     segment's length from its parent, on the side ``signs`` (F, K) asks for (+1: the nearer
-    intersection). Where the ray misses the sphere, the point of the ray nearest the parent;
-    where the child is unseen, ``fallback`` (F, K, 3) unit directions."""
+    intersection along the ray). Where the ray misses the sphere, the point of the ray
+    nearest the parent; where the child is unseen, ``fallback`` (F, K, 3) unit directions.
+
+    Known limit: the branch programme labels branches by depth order (child nearer the
+    camera plane than its parent), this by order along the ray; the two disagree for a
+    segment nearly perpendicular to the ray away from the optical axis, where the wrong
+    intersection can be picked (seen as ~2 mm MPJPE on a noise-free test scene)."""
     F, K = signs.shape
     pos = np.zeros((F, K + 1, 3))
     pos[:, 0] = root_xyz
@@ -246,8 +251,8 @@ def depth_evidence(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float]:
     """How far out of the image plane each segment is, and how well that is known.
 
-    ``sx``, ``sy``: (F,) px per metre in x and y at the root (orthographic: the scale; pinhole:
-    fx / Z, fy / Z). Returns ``mag`` (F, K) ``|z|`` of the unit direction from the temporally
+    ``sx``, ``sy``: (F, K) px per metre in x and y at each segment's parent (orthographic:
+    the scale; pinhole: fx / Z, fy / Z). Returns ``mag`` (F, K) ``|z|`` of the unit direction from the temporally
     smoothed image vectors, ``tau`` (K,) the band around the plane where the sign cannot be
     read (twice the ``|z|`` that noise alone gives an in-plane segment, sqrt(2 noise)),
     ``cos_obs`` (F, K) the unsmoothed in-plane length over true length and ``cos_w`` (F, K)
@@ -264,12 +269,12 @@ def depth_evidence(
     else:
         sigma_seg = 0.0
     sm = np.where(ok[..., None], sm, raw)
-    planar = sm / np.stack([sx, sy], axis=-1)[:, None, :]
+    planar = sm / np.stack([sx, sy], axis=-1)
     mag = np.abs(candidate_directions(planar, lengths)[:, :, 0, 2])
-    s_mean = float(np.mean(np.sqrt(sx * sy)))
+    s_mean = np.mean(np.sqrt(sx * sy), axis=0)  # (K,)
     dc = sigma_seg * np.sqrt(SG_CENTRE) / (s_mean * lengths)  # noise of cos α, smoothed
     tau = np.clip(TAU_FACTOR * np.sqrt(2 * dc), 0.15, 0.7)
-    cos_obs = np.linalg.norm(raw / np.stack([sx, sy], axis=-1)[:, None, :], axis=-1) / lengths
+    cos_obs = np.linalg.norm(raw / np.stack([sx, sy], axis=-1), axis=-1) / lengths
     dc_raw = np.maximum(sigma_seg / (s_mean * lengths), 1e-3)
     seen = tracks.observed[:, 1:] & tracks.observed[:, parents]
     cos_w = np.where(seen, 1.0 / dc_raw**2, 0.0)
