@@ -1,0 +1,108 @@
+"""Depth signs over time: plane crossings, hints, joint limits."""
+
+from __future__ import annotations
+
+import dataclasses
+import re
+
+import numpy as np
+import pytest
+from scenes import ARM, TREE, first_frame_hints, mpjpe, scene, signs_of, skeleton_of
+
+from posefit.errors import ConfigError
+from posefit.model import Hint
+from posefit.solvers.fit import solve_fit
+from posefit.solvers.limits import parse_limits
+
+
+def test_signs_are_tracked_through_image_plane_crossings():
+    tracks, config, xyz, _ = scene(TREE, F=300, scale=300.0, noise=0.5, seed=2)
+    truth = signs_of(xyz, config.skeleton)
+    crossings = int((np.diff(truth, axis=0) != 0).sum())
+    assert crossings >= 20  # the scene really crosses the plane, often
+    config = dataclasses.replace(config, hints=first_frame_hints(xyz, config.skeleton))
+    result = solve_fit(tracks, config)
+    assert (result.signs != truth).mean() < 0.03
+    assert mpjpe(result.poses.xyz, xyz) < 0.02
+    report = result.info["signs"]
+    assert all(r["decided_by"] == "hint" for r in report.values())
+    bys = {run["by"] for r in report.values() for run in r["runs"]}
+    assert bys == {"hint", "continuity"}
+
+
+def test_a_hint_forces_the_branch_and_its_mirror():
+    tracks, config, xyz, _ = scene(ARM, F=150)
+    hints = first_frame_hints(xyz, config.skeleton)
+    flipped = tuple(
+        Hint(h.frame, h.child, "away" if h.depth == "toward" else "toward") for h in hints
+    )
+    a = solve_fit(tracks, dataclasses.replace(config, hints=hints))
+    b = solve_fit(tracks, dataclasses.replace(config, hints=flipped))
+    truth = signs_of(xyz, config.skeleton)
+    assert (a.signs == truth).mean() > 0.99
+    assert (b.signs == -truth).mean() > 0.99
+    mirror = xyz * np.array([1, 1, -1])
+    assert mpjpe(b.poses.xyz, mirror) < 1e-3
+
+
+def test_a_hint_late_in_the_sequence_is_carried_backwards():
+    tracks, config, xyz, _ = scene(ARM, F=150)
+    late = first_frame_hints(xyz, config.skeleton, frame=120)
+    result = solve_fit(tracks, dataclasses.replace(config, hints=late))
+    assert (result.signs == signs_of(xyz, config.skeleton)).mean() > 0.99
+
+
+def test_without_hints_or_limits_the_signs_are_reported_unresolved():
+    tracks, config, xyz, _ = scene(ARM, F=100)
+    result = solve_fit(tracks, config)
+    assert {r["decided_by"] for r in result.info["signs"].values()} == {"unresolved"}
+
+
+def hinge_scene(F=160, noise=0.0, tilt=0.3):
+    """An arm bending like an elbow: both segments in a plane with normal ``n`` (tilted from
+    the camera's X axis), the forearm always bent the same way about ``n``."""
+    sk = skeleton_of(ARM)
+    t = np.arange(F)
+    a = 1.2 * np.sin(0.05 * t) + 1.6  # upper arm swings through the image plane
+    bend = 0.9 + 0.5 * np.sin(0.07 * t)  # elbow flexion, always > 0
+    c, s = np.cos(tilt), np.sin(tilt)
+    R = np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])  # about the camera's Y axis
+    d1 = np.stack([np.zeros(F), np.cos(a), np.sin(a)], axis=1)
+    d2 = np.stack([np.zeros(F), np.cos(a + bend), np.sin(a + bend)], axis=1)
+    d = np.stack([d1 @ R.T, d2 @ R.T], axis=1)
+    axis = R @ np.array([1.0, 0.0, 0.0])  # (d1 x d2) . axis = sin(bend) > 0
+    return (*scene(ARM, F=F, d=d, noise=noise), axis, sk)
+
+
+@pytest.mark.parametrize("noise", [0.0, 0.5])
+def test_a_joint_limit_decides_the_signs_without_hints(noise):
+    tracks, config, xyz, _, axis, sk = hinge_scene(noise=noise)
+    limits = [{"joint": "elbow", "axis": [float(v) for v in axis], "sign": "positive"}]
+    config = dataclasses.replace(config, options={"limits": limits})
+    result = solve_fit(tracks, config)
+    truth = signs_of(xyz, sk)
+    assert (result.signs == truth).mean() > 0.97
+    assert {r["decided_by"] for r in result.info["signs"].values()} == {"joint_limit"}
+    # the opposite limit picks the mirror image
+    limits[0]["sign"] = "negative"
+    mirror = solve_fit(tracks, dataclasses.replace(config, options={"limits": limits}))
+    assert (mirror.signs == -truth).mean() > 0.97
+
+
+def test_limits_with_marker_axes_and_errors_naming_the_key():
+    sk = skeleton_of(TREE)
+    ok = parse_limits(
+        [{"joint": "knee_r", "axis": ["hip_l", "hip_r"], "sign": "negative", "weight": 3}], sk
+    )
+    assert ok[0].name == "knee_r->ankle_r" and ok[0].sign == -1 and ok[0].weight == 3.0
+    bad = [
+        ({"joint": "pelvis", "axis": [1, 0, 0], "sign": "positive"}, "limits[1].joint"),
+        ({"joint": "knee_r", "axis": ["hip_l", "nose"], "sign": "positive"}, "limits[1].axis"),
+        ({"joint": "knee_r", "axis": [0, 0, 0], "sign": "positive"}, "limits[1].axis"),
+        ({"joint": "knee_r", "axis": [1, 0, 0], "sign": "up"}, "limits[1].sign"),
+        ({"joint": "knee_r", "axis": [1, 0, 0], "sign": "positive", "bend": 1}, "limits[1].bend"),
+        ({"joint": "knee_r", "child": "hip_l", "axis": [1, 0, 0], "sign": "positive"}, "limits[1].child"),
+    ]
+    for item, where in bad:
+        with pytest.raises(ConfigError, match=re.escape(f"skel.toml:{where}")):
+            parse_limits([item], sk, source="skel.toml")
