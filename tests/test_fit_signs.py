@@ -101,7 +101,10 @@ def test_limits_with_marker_axes_and_errors_naming_the_key():
         ({"joint": "knee_r", "axis": [0, 0, 0], "sign": "positive"}, "limits[1].axis"),
         ({"joint": "knee_r", "axis": [1, 0, 0], "sign": "up"}, "limits[1].sign"),
         ({"joint": "knee_r", "axis": [1, 0, 0], "sign": "positive", "bend": 1}, "limits[1].bend"),
-        ({"joint": "knee_r", "child": "hip_l", "axis": [1, 0, 0], "sign": "positive"}, "limits[1].child"),
+        (
+            {"joint": "knee_r", "child": "hip_l", "axis": [1, 0, 0], "sign": "positive"},
+            "limits[1].child",
+        ),
     ]
     for item, where in bad:
         with pytest.raises(ConfigError, match=re.escape(f"skel.toml:{where}")):

@@ -196,7 +196,7 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
         planar = segment_vectors_of(uv_f, parents) / np.stack([sx, sy], axis=-1)
         D = candidate_directions(planar, lengths)
         mag, tau, cos_obs, cos_w, sigma_px = depth_evidence(
-            sub, uv_f, parents, lengths, sx, sy
+            sub, uv_f, parents, lengths, sx, sy, opts.huber_px if opts.loss == "huber" else None
         )
         branches = choose_branches(
             D, mag, sub.frames, skeleton, hints, hinges, tau, cos_obs, cos_w, opts.event_context
@@ -204,9 +204,7 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
         branch_idx = np.where(branches.signs > 0, 0, 1)
         d0 = np.take_along_axis(D, branch_idx[:, :, None, None], axis=2)[:, :, 0]
         if pinhole:
-            d0 = perspective_chain(
-                uv_f, seen, root0, parents, lengths, camera, branches.signs, d0
-            )
+            d0 = perspective_chain(uv_f, seen, root0, parents, lengths, camera, branches.signs, d0)
             pts = forward_kinematics(skeleton, d0) + root0[:, None, :]
             z_parent = np.clip(pts[:, parents, 2], 1e-3, None)
 

@@ -53,10 +53,13 @@ def _fill_rows(values: np.ndarray, t: np.ndarray) -> np.ndarray:
     return np.stack([np.interp(t, t[ok], values[ok, c]) for c in range(values.shape[1])], axis=1)
 
 
-def smoothed_segment_vectors(tracks: Tracks, parents: np.ndarray, half: int) -> np.ndarray:
+def smoothed_segment_vectors(
+    tracks: Tracks, parents: np.ndarray, half: int, weights: np.ndarray | None = None
+) -> np.ndarray:
     """(F, K, 2) px: each segment's image vector fitted by a local quadratic in time over
     frames within ``half`` frame numbers (a Savitzky-Golay filter that respects gaps and
-    missing points); NaN where fewer than 5 points are available.
+    missing points), weighted by ``weights`` (F, K) if given; NaN where fewer than 5 points
+    are available.
 
     A quadratic through a smooth peak keeps the peak's height (to fourth order), so the
     projected length of a segment passing the image plane is kept while the pixel noise of a
@@ -64,9 +67,11 @@ def smoothed_segment_vectors(tracks: Tracks, parents: np.ndarray, half: int) -> 
     """
     a = tracks.uv[:, 1:, :] - tracks.uv[:, parents, :]
     F = a.shape[0]
+    wts = np.ones(a.shape[:2]) if weights is None else weights
     t = tracks.frames.astype(float)
     S = np.zeros((F, a.shape[1], 5))
     T = np.zeros((F, a.shape[1], 2, 3))
+    N = np.zeros((F, a.shape[1]))
     for j in range(-half, half + 1):
         idx = np.arange(F) + j
         inside = (idx >= 0) & (idx < F)
@@ -76,14 +81,16 @@ def smoothed_segment_vectors(tracks: Tracks, parents: np.ndarray, half: int) -> 
         val = a[src]
         ok = near[:, None] & np.isfinite(val).all(axis=-1)
         tau = np.where(near, tau, 0.0)[:, None]
-        w = ok.astype(float)
+        w = ok * wts[src]
+        cnt = ok.astype(float)
+        N += cnt
         for p in range(5):
             S[..., p] += w * tau**p
         y = np.where(ok[..., None], val, 0.0)
         for p in range(3):
             T[..., p] += y * (w * tau**p)[..., None]
     A = np.stack([np.stack([S[..., i + j] for j in range(3)], axis=-1) for i in range(3)], axis=-2)
-    enough = S[..., 0] >= 5
+    enough = (N >= 5) & (S[..., 0] > 0)
     A = np.where(enough[..., None, None], A, np.eye(3))
     with np.errstate(invalid="ignore"):
         coef = np.linalg.solve(A[:, :, None], T[..., None])[..., 0]  # (F, K, 2, 3)
@@ -248,6 +255,7 @@ def depth_evidence(
     lengths: np.ndarray,
     sx: np.ndarray,
     sy: np.ndarray,
+    robust_px: float | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float]:
     """How far out of the image plane each segment is, and how well that is known.
 
@@ -260,7 +268,16 @@ def depth_evidence(
     estimated from the residuals of the smoothing (robust: median absolute deviation).
     """
     raw = segment_vectors_of(uv_filled, parents)
-    sm = smoothed_segment_vectors(tracks, parents, SG_HALF)
+    seen = tracks.observed[:, 1:] & tracks.observed[:, parents]
+    w_seg = np.where(seen, np.minimum(tracks.weight[:, 1:], tracks.weight[:, parents]), 0.0)
+    sm = smoothed_segment_vectors(tracks, parents, SG_HALF, w_seg)
+    if robust_px is not None:
+        # one reweighting step (Huber weights on the smoothing residual), so that outlier
+        # detections do not pass for depth
+        r = np.linalg.norm(raw - sm, axis=-1)
+        r = np.where(np.isfinite(r), r, 0.0)
+        w_seg = w_seg * np.minimum(1.0, robust_px / np.maximum(r, 1e-12))
+        sm = smoothed_segment_vectors(tracks, parents, SG_HALF, w_seg)
     ok = np.isfinite(sm).all(axis=-1)
     resid = (raw - sm)[ok & tracks.observed[:, 1:] & tracks.observed[:, parents]]
     if resid.size >= 8:
@@ -276,6 +293,5 @@ def depth_evidence(
     tau = np.clip(TAU_FACTOR * np.sqrt(2 * dc), 0.15, 0.7)
     cos_obs = np.linalg.norm(raw / np.stack([sx, sy], axis=-1), axis=-1) / lengths
     dc_raw = np.maximum(sigma_seg / (s_mean * lengths), 1e-3)
-    seen = tracks.observed[:, 1:] & tracks.observed[:, parents]
-    cos_w = np.where(seen, 1.0 / dc_raw**2, 0.0)
+    cos_w = w_seg / dc_raw**2
     return mag, tau, cos_obs, cos_w, float(sigma_seg / np.sqrt(2))

@@ -1,0 +1,116 @@
+"""Missing data, weights, outliers, Ipopt failures: never a crash, never a silent bad frame."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from scenes import ARM, TREE, first_frame_hints, mpjpe, scene
+
+from posefit.model import Tracks
+from posefit.skeleton import segment_vectors
+from posefit.solvers.fit import solve_fit
+
+
+def hinted(config, xyz):
+    return dataclasses.replace(config, hints=first_frame_hints(xyz, config.skeleton))
+
+
+def drop(tracks, mask):
+    """Tracks with the (F, M) ``mask`` entries missing."""
+    uv = tracks.uv.copy()
+    uv[mask] = np.nan
+    weight = np.where(mask, 0.0, tracks.weight)
+    return Tracks(tracks.markers, tracks.frames, uv, weight)
+
+
+def test_missing_markers_and_a_missing_root_are_filled_by_the_fit():
+    tracks, config, xyz, _ = scene(TREE, F=150, scale=300.0)
+    rng = np.random.default_rng(5)
+    mask = rng.random(tracks.weight.shape) < 0.05
+    mask[40:55, 0] = True  # the root unseen for 15 frames
+    result = solve_fit(drop(tracks, mask), hinted(config, xyz))
+    assert set(result.status) == {"ok"}
+    assert np.isfinite(result.poses.xyz).all()
+    assert mpjpe(result.poses.xyz, xyz) < 3e-3
+    assert mpjpe(result.poses.xyz[40:55], xyz[40:55]) < 5e-3
+
+
+def test_frames_with_nothing_seen_are_failed_and_empty():
+    tracks, config, xyz, _ = scene(ARM, F=100)
+    mask = np.zeros(tracks.weight.shape, dtype=bool)
+    mask[30:33] = True
+    result = solve_fit(drop(tracks, mask), hinted(config, xyz))
+    assert result.status[30:33] == ["failed"] * 3
+    assert np.isnan(result.poses.xyz[30:33]).all()
+    assert np.isnan(result.uv_fit[30:33]).all() and (result.signs[30:33] == 0).all()
+    assert result.status[29] == "ok" and result.status[33] == "ok"
+    assert any("show no marker" in w for w in result.warnings)
+    keep = np.r_[0:30, 33:100]
+    assert mpjpe(result.poses.xyz[keep], xyz[keep]) < 1e-3
+
+
+def corrupt(tracks, marker, frames, offset=40.0):
+    uv = tracks.uv.copy()
+    uv[frames, marker] += offset
+    return Tracks(tracks.markers, tracks.frames, uv, tracks.weight.copy())
+
+
+def test_per_point_weights_discount_bad_detections():
+    tracks, config, xyz, _ = scene(ARM, F=120, noise=0.3)
+    frames = np.arange(10, 120, 7)
+    bad = corrupt(tracks, 2, frames)
+    plain = solve_fit(bad, hinted(config, xyz))
+    bad.weight[frames, 2] = 1e-4
+    weighted = solve_fit(bad, hinted(config, xyz))
+    assert mpjpe(weighted.poses.xyz, xyz) < 0.5 * mpjpe(plain.poses.xyz, xyz)
+    assert mpjpe(weighted.poses.xyz, xyz) < 0.02
+
+
+def test_robust_loss_resists_outliers():
+    tracks, config, xyz, _ = scene(ARM, F=120, noise=0.3)
+    bad = corrupt(tracks, 2, np.arange(10, 120, 7))
+    l2 = solve_fit(bad, hinted(config, xyz))
+    huber = solve_fit(bad, hinted(config, xyz), loss="huber", huber_px=2.0)
+    assert mpjpe(huber.poses.xyz, xyz) < 0.6 * mpjpe(l2.poses.xyz, xyz)
+
+
+def test_ipopt_giving_up_is_retried_and_reported():
+    tracks, config, xyz, _ = scene(ARM, F=100, noise=0.5)
+    result = solve_fit(tracks, hinted(config, xyz), max_iter=1)
+    assert set(result.status) == {"recovered"}
+    first = result.info["windows"][0]
+    assert first["attempt"] == "retry"
+    assert first["ipopt"][0]["status"] == "Maximum_Iterations_Exceeded"
+    assert first["ipopt"][1]["status"] in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+
+
+def test_ipopt_failing_twice_keeps_the_branch_solution_and_says_so():
+    tracks, config, xyz, _ = scene(ARM, F=100, noise=0.5)
+    result = solve_fit(tracks, hinted(config, xyz), max_iter=1, retry_max_iter=1)
+    assert set(result.status) == {"fallback"}
+    assert any("Ipopt failed" in w for w in result.warnings)
+    start = solve_fit(tracks, hinted(config, xyz), refine=False)
+    assert np.allclose(result.poses.xyz, start.poses.xyz)
+    lengths = np.linalg.norm(segment_vectors(config.skeleton, result.poses.xyz), axis=-1)
+    assert np.allclose(lengths, config.skeleton.lengths)
+
+
+@settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    seed=st.integers(0, 1000),
+    noise=st.floats(0.0, 5.0),
+    scale_factor=st.floats(0.6, 1.5),
+)
+def test_lengths_are_exact_whatever_the_data(seed, noise, scale_factor):
+    """Even with a wrong given scale (segments longer in the image than possible)."""
+    tracks, config, xyz, _ = scene(ARM, F=30, seed=seed, noise=noise, scale=200.0)
+    config = dataclasses.replace(
+        config, camera=dataclasses.replace(config.camera, scale=200.0 * scale_factor)
+    )
+    result = solve_fit(tracks, config)
+    lengths = np.linalg.norm(segment_vectors(config.skeleton, result.poses.xyz), axis=-1)
+    assert np.allclose(lengths, config.skeleton.lengths, atol=1e-9)
+    assert np.allclose(result.poses.xyz[:, 0], 0.0)
