@@ -6,12 +6,12 @@ import dataclasses
 
 import numpy as np
 import pytest
-from scenes import ARM, TREE, directions, first_frame_hints, mpjpe, scene, signs_of
 
 from posefit.errors import ConfigError, SolveError
 from posefit.model import Camera, ScaleSpec, Tracks
 from posefit.pipeline import solve
 from posefit.solvers.fit import solve_fit
+from scenes import ARM, TREE, directions, first_frame_hints, mpjpe, scene, signs_of
 
 EXACT = 1e-6  # m
 TINY = {"smoothness": 1e-9}  # the smoothness term biases toward less acceleration: ~0 here
@@ -81,7 +81,7 @@ def test_min_feasible_where_the_true_scale_is_attained():
 
 
 def test_min_feasible_is_less_biased_by_noise_than_the_plain_max():
-    tracks, config, xyz, _ = in_plane_scene(TREE, F=200, scale=250.0, noise=1.0)
+    tracks, config, _xyz, _ = in_plane_scene(TREE, F=200, scale=250.0, noise=1.0)
     config = dataclasses.replace(config, camera=Camera(), scale=ScaleSpec("min_feasible"))
     robust = solve_fit(tracks, config, refine=False)
     plain = robust.info["scale"]["plain_max"]
@@ -93,7 +93,7 @@ PINHOLE = Camera("pinhole", fx=1000.0, fy=1000.0, cx=640.0, cy=360.0, root_depth
 
 
 def test_pinhole_with_given_root_depth():
-    tracks, config, xyz, extra = scene(TREE, F=120, camera=PINHOLE)
+    tracks, config, xyz, _extra = scene(TREE, F=120, camera=PINHOLE)
     result = solve_fit(tracks, with_hints(config, xyz), **TINY)
     assert np.allclose(result.root_depth, 3.0, atol=1e-6)
     assert result.scale is None and result.info["scale"]["depth"] == "pinned"
@@ -106,7 +106,7 @@ def test_pinhole_with_given_root_depth():
 
 def test_pinhole_with_free_root_depth_fits_the_image():
     camera = dataclasses.replace(PINHOLE, root_depth=None)
-    tracks, config, xyz, extra = scene(TREE, F=120, camera=camera, depth_motion=0.3)
+    tracks, config, xyz, _extra = scene(TREE, F=120, camera=camera, depth_motion=0.3)
     config = dataclasses.replace(config, scale=ScaleSpec("min_feasible"))
     result = solve_fit(tracks, with_hints(config, xyz), **TINY)
     assert result.info["scale"]["depth"] == "free per frame (smooth)"

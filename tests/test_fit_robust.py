@@ -7,11 +7,11 @@ import dataclasses
 import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from scenes import ARM, TREE, first_frame_hints, mpjpe, scene
 
 from posefit.model import Tracks
 from posefit.skeleton import segment_vectors
 from posefit.solvers.fit import solve_fit
+from scenes import ARM, TREE, first_frame_hints, mpjpe, scene
 
 
 def hinted(config, xyz):
@@ -106,7 +106,7 @@ def test_ipopt_failing_twice_keeps_the_branch_solution_and_says_so():
 )
 def test_lengths_are_exact_whatever_the_data(seed, noise, scale_factor):
     """Even with a wrong given scale (segments longer in the image than possible)."""
-    tracks, config, xyz, _ = scene(ARM, F=30, seed=seed, noise=noise, scale=200.0)
+    tracks, config, _xyz, _ = scene(ARM, F=30, seed=seed, noise=noise, scale=200.0)
     config = dataclasses.replace(
         config, camera=dataclasses.replace(config.camera, scale=200.0 * scale_factor)
     )

@@ -7,12 +7,12 @@ import re
 
 import numpy as np
 import pytest
-from scenes import ARM, TREE, first_frame_hints, mpjpe, scene, signs_of, skeleton_of
 
 from posefit.errors import ConfigError
 from posefit.model import Hint
 from posefit.solvers.fit import solve_fit
 from posefit.solvers.limits import parse_limits
+from scenes import ARM, TREE, first_frame_hints, mpjpe, scene, signs_of, skeleton_of
 
 
 def test_signs_are_tracked_through_image_plane_crossings():
@@ -53,7 +53,7 @@ def test_a_hint_late_in_the_sequence_is_carried_backwards():
 
 
 def test_without_hints_or_limits_the_signs_are_reported_unresolved():
-    tracks, config, xyz, _ = scene(ARM, F=100)
+    tracks, config, _xyz, _ = scene(ARM, F=100)
     result = solve_fit(tracks, config)
     assert {r["decided_by"] for r in result.info["signs"].values()} == {"unresolved"}
 

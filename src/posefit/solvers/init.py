@@ -260,9 +260,10 @@ def depth_evidence(
     """How far out of the image plane each segment is, and how well that is known.
 
     ``sx``, ``sy``: (F, K) px per metre in x and y at each segment's parent (orthographic:
-    the scale; pinhole: fx / Z, fy / Z). Returns ``mag`` (F, K) ``|z|`` of the unit direction from the temporally
-    smoothed image vectors, ``tau`` (K,) the band around the plane where the sign cannot be
-    read (twice the ``|z|`` that noise alone gives an in-plane segment, sqrt(2 noise)),
+    the scale; pinhole: fx / Z, fy / Z). Returns ``mag`` (F, K) ``|z|`` of the unit
+    direction from the temporally smoothed image vectors, ``tau`` (K,) the band around the
+    plane where the sign cannot be read (twice the ``|z|`` that noise alone gives an
+    in-plane segment, sqrt(2 noise)),
     ``cos_obs`` (F, K) the unsmoothed in-plane length over true length and ``cos_w`` (F, K)
     its weight (1 / noise variance, 0 where unobserved), and the pixel noise ``sigma_px``
     estimated from the residuals of the smoothing (robust: median absolute deviation).
