@@ -209,6 +209,9 @@ class WindowProblem:
                 "acceptable_tol": max(tol * 100, 1e-6),
                 "linear_solver": "mumps",
                 "mu_strategy": mu,
+                # the objective is in px² and already well scaled; Ipopt's gradient-based
+                # scaling cost time and changed nothing (body17: 200 -> 286 frames/s)
+                "nlp_scaling_method": "none",
             },
         }
         return ca.nlpsol("fit", "ipopt", self._nlp, opts)
