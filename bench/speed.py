@@ -23,10 +23,9 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-from scenes import ARM, BODY17, first_frame_hints, scene  # noqa: E402
-
-from posefit.solvers import nlp  # noqa: E402
-from posefit.solvers.fit import PRIOR, solve_fit  # noqa: E402
+from posefit.solvers import nlp
+from posefit.solvers.fit import PRIOR, solve_fit
+from scenes import ARM, BODY17, first_frame_hints, scene
 
 HAVE_NAIVE = importlib.util.find_spec("posefit.solvers.naive") is not None
 
@@ -99,10 +98,10 @@ def main(argv=None) -> int:
             reps = args.repeats if F <= 1000 else 1
             row = {"skeleton": name, "frames": F}
             if HAVE_NAIVE:
-                row["naive"] = F / timed(lambda: solve_naive(tracks, config), reps)
-            row["optimize"] = F / timed(lambda: solve_fit(tracks, config), reps)
+                row["naive"] = F / timed(lambda t=tracks, c=config: solve_naive(t, c), reps)
+            row["optimize"] = F / timed(lambda t=tracks, c=config: solve_fit(t, c), reps)
             if F <= 1000:
-                row["per-frame"] = F / timed(lambda: per_frame_loop(tracks, config), reps)
+                row["per-frame"] = F / timed(lambda t=tracks, c=config: per_frame_loop(t, c), reps)
             rows.append(row)
             print(
                 "  "

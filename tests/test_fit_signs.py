@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import json
 import re
 
 import numpy as np
@@ -28,6 +29,7 @@ def test_signs_are_tracked_through_image_plane_crossings():
     assert all(r["decided_by"] == "hint" for r in report.values())
     bys = {run["by"] for r in report.values() for run in r["runs"]}
     assert bys == {"hint", "continuity"}
+    json.dumps(result.info)  # the report must be JSON-able
 
 
 def test_a_hint_forces_the_branch_and_its_mirror():

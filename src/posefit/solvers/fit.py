@@ -32,7 +32,7 @@ import numpy as np
 
 from ..camera import backproject_pinhole, project_orthographic, project_pinhole
 from ..config import parse_options
-from ..errors import ConfigError, PosefitError, SolveError
+from ..errors import ConfigError, SolveError
 from ..model import Config, Poses, Result, Tracks
 from ..scale import focal_px
 from ..skeleton import forward_kinematics, segment_name
@@ -158,10 +158,7 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
         None if tracks.time is None else tracks.time[alive],
         tracks.source,
     )
-    try:
-        est, warnings, scale_info = estimate_scale(sub, config, opts.scale_smoothing)
-    except PosefitError:
-        raise
+    est, warnings, scale_info = estimate_scale(sub, config, opts.scale_smoothing)
     if not (np.isfinite(est.scale) and est.scale > 0):
         raise SolveError(f"the scale rule gave {est.scale!r} px/m: {est.detail}")
     n = sub.n_frames

@@ -8,9 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..camera import backproject_pinhole
 from ..model import Camera, Config, Tracks
-from ..scale import ScaleEstimate, closed_form_scale, focal_px, projected_lengths
+from ..scale import ScaleEstimate, closed_form_scale, projected_lengths
 from ..skeleton import segment_vectors
 
 # Branch index 0 is sign +1 ("toward": the child nearer the camera, smaller Z), 1 is sign -1.
@@ -141,21 +140,6 @@ def estimate_scale(
     return est, warnings, facts
 
 
-def segment_image_vectors(
-    uv_filled: np.ndarray, parents: np.ndarray, camera: Camera, scale: np.ndarray
-) -> np.ndarray:
-    """(F, K, 2) m: each segment's in-plane extent, from filled pixel tracks.
-
-    Orthographic: pixel vector / ``scale`` (px/m, (F,)). Pinhole: both ends back-projected to
-    the root's depth f / ``scale`` (weak perspective; the fit then uses the full model).
-    """
-    if camera.model == "pinhole":
-        z = focal_px(camera) / scale
-        pts = backproject_pinhole(uv_filled, z[:, None], camera)[..., :2]
-        return segment_vectors_of(pts, parents)
-    return segment_vectors_of(uv_filled, parents) / scale[:, None, None]
-
-
 def segment_vectors_of(points: np.ndarray, parents: np.ndarray) -> np.ndarray:
     return points[:, 1:, :] - points[:, parents, :]
 
@@ -237,7 +221,6 @@ __all__ = [
     "fill_tracks",
     "perspective_chain",
     "projected_ratio",
-    "segment_image_vectors",
     "segment_vectors",
     "smoothed_segment_vectors",
 ]
