@@ -12,6 +12,7 @@ from ..model import Camera, Config, Tracks
 from ..scale import ScaleEstimate, closed_form_scale, projected_lengths
 from ..skeleton import segment_vectors
 
+NOISE_MARGIN = 2.0  # standard deviations taken off each smoothed projected length
 # Branch index 0 is sign +1 ("toward": the child nearer the camera, smaller Z), 1 is sign -1.
 SIGNS = np.array([1, -1])
 
@@ -107,7 +108,9 @@ def estimate_scale(
     ``min_feasible`` is made robust: the plain max of l'/L over all segment-frames is biased
     up by noise (it picks the noisiest short segment); here each segment's image vector is
     first smoothed in time (:func:`smoothed_segment_vectors`, ``half`` frames either side; 0
-    keeps the plain max). Returns the estimate, warnings and report facts.
+    keeps the plain max), and its length is lowered by ``NOISE_MARGIN`` times the noise of the
+    smoothed vector (estimated from the smoothing's residuals) before dividing by the true
+    length, so short segments' noise no longer sets the scale. Returns the estimate, warnings and report facts.
     """
     skeleton = config.skeleton
     spec = config.scale
@@ -117,8 +120,20 @@ def estimate_scale(
     if spec.source == "min_feasible":
         plain = est.scale
         if half > 0 and tracks.n_frames >= 5:
-            sm = smoothed_segment_vectors(tracks, skeleton.parents, half)
-            ratio = np.linalg.norm(sm, axis=-1) / skeleton.lengths
+            parents = skeleton.parents
+            sm = smoothed_segment_vectors(tracks, parents, half)
+            # noise of one smoothed segment vector component (px), from the residuals
+            raw = tracks.uv[:, 1:, :] - tracks.uv[:, parents, :]
+            resid = (raw - sm)[np.isfinite(raw - sm).all(axis=-1)]
+            sigma = 0.0
+            if resid.size >= 8:
+                n = 2 * half + 1  # centre weight of a quadratic Savitzky-Golay filter
+                hat = 3 * (3 * n**2 - 7) / (4 * n * (n**2 - 4))
+                sigma = 1.4826 * float(np.median(np.abs(resid))) * np.sqrt(hat / (1 - hat))
+            # each segment's ratio less NOISE_MARGIN of its own noise (px/m): otherwise the
+            # max picks the noisiest short segment (13-15 % too large at 1 px on body17)
+            ratio = (np.linalg.norm(sm, axis=-1) - NOISE_MARGIN * sigma) / skeleton.lengths
+            facts["noise_px_per_component"] = sigma
             if np.isfinite(ratio).any():
                 flat = int(np.nanargmax(ratio))
                 i, k = np.unravel_index(flat, ratio.shape)
