@@ -110,7 +110,8 @@ def estimate_scale(
     first smoothed in time (:func:`smoothed_segment_vectors`, ``half`` frames either side; 0
     keeps the plain max), and its length is lowered by ``NOISE_MARGIN`` times the noise of the
     smoothed vector (estimated from the smoothing's residuals) before dividing by the true
-    length, so short segments' noise no longer sets the scale. Returns the estimate, warnings and report facts.
+    length, so short segments' noise no longer sets the scale. Returns the estimate,
+    warnings and report facts.
     """
     skeleton = config.skeleton
     spec = config.scale
