@@ -74,6 +74,8 @@ class FitOptions:
       (weight per frame, px² per px² of weak-perspective shift); 0 leaves it free.
     - ``event_context``: frames either side of a near-plane stretch that judge whether the
       segment crossed the image plane there (:mod:`posefit.solvers.branches`).
+    - ``flip_cost``: prior cost of a depth-sign change at a plane passing (χ² units of the
+      event test): a crossing must be shown by the data, not merely allowed.
     - ``refine``: False returns the branch solution without Ipopt (for comparisons).
     """
 
@@ -88,6 +90,7 @@ class FitOptions:
     scale_smoothing: int = 4
     depth_prior: float = 0.0
     event_context: int = 15
+    flip_cost: float = 3.0
     refine: bool = True
 
     def check(self, source: str | None) -> None:
@@ -196,7 +199,17 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
             sub, uv_f, parents, lengths, sx, sy, opts.huber_px if opts.loss == "huber" else None
         )
         branches = choose_branches(
-            D, mag, sub.frames, skeleton, hints, hinges, tau, cos_obs, cos_w, opts.event_context
+            D,
+            mag,
+            sub.frames,
+            skeleton,
+            hints,
+            hinges,
+            tau,
+            cos_obs,
+            cos_w,
+            opts.event_context,
+            opts.flip_cost,
         )
         branch_idx = np.where(branches.signs > 0, 0, 1)
         d0 = np.take_along_axis(D, branch_idx[:, :, None, None], axis=2)[:, :, 0]
