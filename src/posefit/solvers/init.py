@@ -1,0 +1,297 @@
+"""Everything the fit starts from: the scale, filled-in image tracks, and the two candidate
+3D directions of every segment in every frame (its two depth-sign branches).
+
+Shapes: F frames, M markers, K = M - 1 segments; pixels and metres as in :mod:`posefit.model`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..model import Camera, Config, Tracks
+from ..scale import ScaleEstimate, closed_form_scale, projected_lengths
+from ..skeleton import segment_vectors
+
+NOISE_MARGIN = 2.0  # standard deviations taken off each smoothed projected length
+# Branch index 0 is sign +1 ("toward": the child nearer the camera, smaller Z), 1 is sign -1.
+SIGNS = np.array([1, -1])
+
+
+def fill_tracks(tracks: Tracks, parents: np.ndarray) -> np.ndarray:
+    """(F, M, 2) px: ``tracks.uv`` (markers in skeleton order, ``parents`` (M-1,)) with
+    every gap filled by linear interpolation in frame number (constant beyond the ends).
+    A marker never seen takes its parent's track (the root: the mean of the seen markers),
+    so every candidate pose is finite; the fit then moves it."""
+    uv = tracks.uv.copy()
+    seen = tracks.observed
+    t = tracks.frames.astype(float)
+    M = uv.shape[1]
+    never = []
+    for m in range(M):
+        ok = seen[:, m]
+        if ok.all():
+            continue
+        if not ok.any():
+            never.append(m)
+            continue
+        for c in range(2):
+            uv[:, m, c] = np.interp(t, t[ok], tracks.uv[ok, m, c])
+    if never:
+        with np.errstate(invalid="ignore"):
+            mean = np.nanmean(np.where(seen[..., None], tracks.uv, np.nan), axis=1)
+        mean = _fill_rows(mean, t)
+        for m in sorted(never):
+            uv[:, m] = mean if m == 0 else uv[:, parents[m - 1]]
+    return uv
+
+
+def _fill_rows(values: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Interpolate NaN rows of ``values`` (F, D) over ``t``; all-NaN becomes zeros."""
+    ok = np.isfinite(values).all(axis=1)
+    if not ok.any():
+        return np.zeros_like(values)
+    return np.stack([np.interp(t, t[ok], values[ok, c]) for c in range(values.shape[1])], axis=1)
+
+
+def smoothed_segment_vectors(
+    tracks: Tracks, parents: np.ndarray, half: int, weights: np.ndarray | None = None
+) -> np.ndarray:
+    """(F, K, 2) px: each segment's image vector fitted by a local quadratic in time over
+    frames within ``half`` frame numbers (a Savitzky-Golay filter that respects gaps and
+    missing points), weighted by ``weights`` (F, K) if given; NaN where fewer than 5 points
+    are available.
+
+    A quadratic through a smooth peak keeps the peak's height (to fourth order), so the
+    projected length of a segment passing the image plane is kept while the pixel noise of a
+    single frame is averaged down (by about 2x for ``half = 4``).
+    """
+    a = tracks.uv[:, 1:, :] - tracks.uv[:, parents, :]
+    F = a.shape[0]
+    wts = np.ones(a.shape[:2]) if weights is None else weights
+    t = tracks.frames.astype(float)
+    S = np.zeros((F, a.shape[1], 5))
+    T = np.zeros((F, a.shape[1], 2, 3))
+    N = np.zeros((F, a.shape[1]))
+    for j in range(-half, half + 1):
+        idx = np.arange(F) + j
+        inside = (idx >= 0) & (idx < F)
+        src = np.clip(idx, 0, F - 1)
+        tau = np.where(inside, t[src] - t, np.inf)
+        near = inside & (np.abs(tau) <= half)
+        val = a[src]
+        ok = near[:, None] & np.isfinite(val).all(axis=-1)
+        tau = np.where(near, tau, 0.0)[:, None]
+        w = ok * wts[src]
+        cnt = ok.astype(float)
+        N += cnt
+        for p in range(5):
+            S[..., p] += w * tau**p
+        y = np.where(ok[..., None], val, 0.0)
+        for p in range(3):
+            T[..., p] += y * (w * tau**p)[..., None]
+    A = np.stack([np.stack([S[..., i + j] for j in range(3)], axis=-1) for i in range(3)], axis=-2)
+    enough = (N >= 5) & (S[..., 0] > 0)
+    A = np.where(enough[..., None, None], A, np.eye(3))
+    with np.errstate(invalid="ignore"):
+        coef = np.linalg.solve(A[:, :, None], T[..., None])[..., 0]  # (F, K, 2, 3)
+    out = coef[..., 0]
+    out[~enough] = np.nan
+    return out
+
+
+def estimate_scale(
+    tracks: Tracks, config: Config, half: int
+) -> tuple[ScaleEstimate, list[str], dict]:
+    """The orthographic scale (px/m), or for a pinhole camera the weak-perspective f / Z_root
+    that sets the initial root depth, as ``config.scale`` states.
+
+    ``min_feasible`` is made robust: the plain max of l'/L over all segment-frames is biased
+    up by noise (it picks the noisiest short segment); here each segment's image vector is
+    first smoothed in time (:func:`smoothed_segment_vectors`, ``half`` frames either side; 0
+    keeps the plain max), and its length is lowered by ``NOISE_MARGIN`` times the noise of the
+    smoothed vector (estimated from the smoothing's residuals) before dividing by the true
+    length, so short segments' noise no longer sets the scale. Returns the estimate,
+    warnings and report facts.
+    """
+    skeleton = config.skeleton
+    spec = config.scale
+    est = closed_form_scale(tracks, skeleton, spec, config.camera)
+    warnings: list[str] = []
+    facts: dict = {"rule": spec.source, "closed_form": est.scale, "detail": est.detail}
+    if spec.source == "min_feasible":
+        plain = est.scale
+        if half > 0 and tracks.n_frames >= 5:
+            parents = skeleton.parents
+            sm = smoothed_segment_vectors(tracks, parents, half)
+            # noise of one smoothed segment vector component (px), from the residuals
+            raw = tracks.uv[:, 1:, :] - tracks.uv[:, parents, :]
+            resid = (raw - sm)[np.isfinite(raw - sm).all(axis=-1)]
+            sigma = 0.0
+            if resid.size >= 8:
+                n = 2 * half + 1  # centre weight of a quadratic Savitzky-Golay filter
+                hat = 3 * (3 * n**2 - 7) / (4 * n * (n**2 - 4))
+                sigma = 1.4826 * float(np.median(np.abs(resid))) * np.sqrt(hat / (1 - hat))
+            # each segment's ratio less NOISE_MARGIN of its own noise (px/m): otherwise the
+            # max picks the noisiest short segment (13-15 % too large at 1 px on body17)
+            ratio = (np.linalg.norm(sm, axis=-1) - NOISE_MARGIN * sigma) / skeleton.lengths
+            facts["noise_px_per_component"] = sigma
+            if np.isfinite(ratio).any():
+                flat = int(np.nanargmax(ratio))
+                i, k = np.unravel_index(flat, ratio.shape)
+                seg = skeleton.segments[k]
+                est = ScaleEstimate(
+                    float(ratio[i, k]),
+                    "min_feasible",
+                    f"smallest feasible after temporal smoothing (±{half} frames), set by "
+                    f"{seg.parent}-{seg.child} at frame {tracks.frames[i]} (a lower bound)",
+                    int(tracks.frames[i]),
+                )
+        facts.update(plain_max=plain, smoothing_half_window=half, detail=est.detail)
+        if config.camera.model == "orthographic":
+            warnings.append(
+                "scale is a lower bound (smallest feasible): no segment was known to lie in "
+                "the image plane; give [camera] scale or a [scale] rule if you know better"
+            )
+    facts["scale"] = est.scale
+    return est, warnings, facts
+
+
+def segment_vectors_of(points: np.ndarray, parents: np.ndarray) -> np.ndarray:
+    return points[:, 1:, :] - points[:, parents, :]
+
+
+def candidate_directions(planar: np.ndarray, lengths: np.ndarray) -> np.ndarray:
+    """(F, K, 2, 3) unit directions of both depth branches from in-plane extents.
+
+    ``planar``: (F, K, 2) m. Where a segment looks longer than it is (noise, slip, a scale
+    too small), it is put in the image plane (depth 0) at its image direction: the closed
+    form's cos α > 1 becomes the nearest consistent direction, not a hole.
+    """
+    c = planar / lengths[None, :, None]
+    n = np.linalg.norm(c, axis=-1, keepdims=True)
+    c = np.where(n > 1.0, c / np.where(n > 0, n, 1.0), c)
+    dz = np.sqrt(np.clip(1.0 - (c**2).sum(-1), 0.0, None))
+    out = np.empty((*c.shape[:2], 2, 3))
+    out[..., :2] = c[:, :, None, :]
+    out[..., 0, 2] = -dz  # toward the camera: the child has the smaller Z
+    out[..., 1, 2] = dz
+    return out
+
+
+def perspective_chain(
+    uv_filled: np.ndarray,
+    seen: np.ndarray,
+    root_xyz: np.ndarray,
+    parents: np.ndarray,
+    lengths: np.ndarray,
+    camera: Camera,
+    signs: np.ndarray,
+    fallback: np.ndarray,
+) -> np.ndarray:
+    """(F, K, 3) unit directions for a pinhole camera: each child on its pixel's ray at its
+    segment's length from its parent, on the side ``signs`` (F, K) asks for (+1: the nearer
+    intersection along the ray). Where the ray misses the sphere, the point of the ray
+    nearest the parent; where the child is unseen, ``fallback`` (F, K, 3) unit directions.
+
+    Known limit: the branch programme labels branches by depth order (child nearer the
+    camera plane than its parent), this by order along the ray; the two disagree for a
+    segment nearly perpendicular to the ray away from the optical axis, where the wrong
+    intersection can be picked (seen as ~2 mm MPJPE on a noise-free test scene)."""
+    F, K = signs.shape
+    pos = np.zeros((F, K + 1, 3))
+    pos[:, 0] = root_xyz
+    out = np.empty((F, K, 3))
+    for k in range(K):
+        P = pos[:, parents[k]]
+        q = np.stack(
+            [
+                (uv_filled[:, k + 1, 0] - camera.cx) / camera.fx,
+                (uv_filled[:, k + 1, 1] - camera.cy) / camera.fy,
+                np.ones(F),
+            ],
+            axis=-1,
+        )
+        qq = (q * q).sum(-1)
+        qp = (q * P).sum(-1)
+        disc = qp**2 - qq * ((P * P).sum(-1) - lengths[k] ** 2)
+        root = np.sqrt(np.clip(disc, 0.0, None))
+        lam = (qp - signs[:, k] * root) / qq
+        d = lam[:, None] * q - P
+        n = np.linalg.norm(d, axis=-1, keepdims=True)
+        d = np.where(n > 1e-12, d / np.where(n > 0, n, 1.0), fallback[:, k])
+        d = np.where(seen[:, k + 1, None], d, fallback[:, k])
+        out[:, k] = d
+        pos[:, k + 1] = P + lengths[k] * d
+    return out
+
+
+def projected_ratio(tracks: Tracks, config: Config) -> np.ndarray:
+    """(F, K) l'/L in px per metre (NaN if unseen), the closed form's per-segment scales."""
+    return projected_lengths(tracks, config.skeleton) / config.skeleton.lengths
+
+
+__all__ = [
+    "SIGNS",
+    "candidate_directions",
+    "estimate_scale",
+    "fill_tracks",
+    "perspective_chain",
+    "projected_ratio",
+    "segment_vectors",
+    "smoothed_segment_vectors",
+]
+
+
+TAU_FACTOR = 2.0  # plane band in units of the |z| noise gives an in-plane segment
+SG_HALF = 3  # half-window of the smoothing that measures depth evidence and noise
+SG_CENTRE = 1 / 3  # hat value at the centre of a 7-point quadratic fit (weights -2..7../21)
+
+
+def depth_evidence(
+    tracks: Tracks,
+    uv_filled: np.ndarray,
+    parents: np.ndarray,
+    lengths: np.ndarray,
+    sx: np.ndarray,
+    sy: np.ndarray,
+    robust_px: float | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float]:
+    """How far out of the image plane each segment is, and how well that is known.
+
+    ``sx``, ``sy``: (F, K) px per metre in x and y at each segment's parent (orthographic:
+    the scale; pinhole: fx / Z, fy / Z). Returns ``mag`` (F, K) ``|z|`` of the unit
+    direction from the temporally smoothed image vectors, ``tau`` (K,) the band around the
+    plane where the sign cannot be read (twice the ``|z|`` that noise alone gives an
+    in-plane segment, sqrt(2 noise)),
+    ``cos_obs`` (F, K) the unsmoothed in-plane length over true length and ``cos_w`` (F, K)
+    its weight (1 / noise variance, 0 where unobserved), and the pixel noise ``sigma_px``
+    estimated from the residuals of the smoothing (robust: median absolute deviation).
+    """
+    raw = segment_vectors_of(uv_filled, parents)
+    seen = tracks.observed[:, 1:] & tracks.observed[:, parents]
+    w_seg = np.where(seen, np.minimum(tracks.weight[:, 1:], tracks.weight[:, parents]), 0.0)
+    sm = smoothed_segment_vectors(tracks, parents, SG_HALF, w_seg)
+    if robust_px is not None:
+        # one reweighting step (Huber weights on the smoothing residual), so that outlier
+        # detections do not pass for depth
+        r = np.linalg.norm(raw - sm, axis=-1)
+        r = np.where(np.isfinite(r), r, 0.0)
+        w_seg = w_seg * np.minimum(1.0, robust_px / np.maximum(r, 1e-12))
+        sm = smoothed_segment_vectors(tracks, parents, SG_HALF, w_seg)
+    ok = np.isfinite(sm).all(axis=-1)
+    resid = (raw - sm)[ok & tracks.observed[:, 1:] & tracks.observed[:, parents]]
+    if resid.size >= 8:
+        mad = np.median(np.abs(resid - np.median(resid, axis=0)))
+        sigma_seg = 1.4826 * mad / np.sqrt(1 - SG_CENTRE)  # px, per component of a segment
+    else:
+        sigma_seg = 0.0
+    sm = np.where(ok[..., None], sm, raw)
+    planar = sm / np.stack([sx, sy], axis=-1)
+    mag = np.abs(candidate_directions(planar, lengths)[:, :, 0, 2])
+    s_mean = np.mean(np.sqrt(sx * sy), axis=0)  # (K,)
+    dc = sigma_seg * np.sqrt(SG_CENTRE) / (s_mean * lengths)  # noise of cos α, smoothed
+    tau = np.clip(TAU_FACTOR * np.sqrt(2 * dc), 0.15, 0.7)
+    cos_obs = np.linalg.norm(raw / np.stack([sx, sy], axis=-1), axis=-1) / lengths
+    dc_raw = np.maximum(sigma_seg / (s_mean * lengths), 1e-3)
+    cos_w = w_seg / dc_raw**2
+    return mag, tau, cos_obs, cos_w, float(sigma_seg / np.sqrt(2))
