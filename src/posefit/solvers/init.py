@@ -11,6 +11,7 @@ import numpy as np
 from ..model import Camera, Config, Tracks
 from ..scale import ScaleEstimate, closed_form_scale, projected_lengths
 from ..skeleton import segment_vectors
+from .scale_estimate import mixture_scale, peak_ratios, smoothed_lengths
 
 NOISE_MARGIN = 2.0  # standard deviations taken off each smoothed projected length
 # Branch index 0 is sign +1 ("toward": the child nearer the camera, smaller Z), 1 is sign -1.
@@ -106,12 +107,15 @@ def estimate_scale(
     that sets the initial root depth, as ``config.scale`` states.
 
     ``min_feasible`` is made robust: the plain max of l'/L over all segment-frames is biased
-    up by noise (it picks the noisiest short segment); here each segment's image vector is
-    first smoothed in time (:func:`smoothed_segment_vectors`, ``half`` frames either side; 0
-    keeps the plain max), and its length is lowered by ``NOISE_MARGIN`` times the noise of the
-    smoothed vector (estimated from the smoothing's residuals) before dividing by the true
-    length, so short segments' noise no longer sets the scale. Returns the estimate,
-    warnings and report facts.
+    up by noise (it picks the noisiest short segment). Here each segment's image length is
+    smoothed in time (:func:`~posefit.solvers.scale_estimate.smoothed_lengths`, ``half``
+    frames either side; 0 keeps the plain max), its peak is lowered by the expected excess
+    of a max over its near-peak frames, and the segments' peaks are combined by likelihood
+    (:mod:`posefit.solvers.scale_estimate`), so one overshooting segment no longer sets the
+    scale. The pixel noise comes from the residuals of :func:`smoothed_segment_vectors`.
+    Reported: ``plain_max``, ``lowered_max`` (the former rule: smoothed, 2 sigma off, max),
+    ``segment_peaks`` (px/m per segment) and the noise. Returns the estimate, warnings and
+    report facts.
     """
     skeleton = config.skeleton
     spec = config.scale
@@ -131,19 +135,32 @@ def estimate_scale(
                 n = 2 * half + 1  # centre weight of a quadratic Savitzky-Golay filter
                 hat = 3 * (3 * n**2 - 7) / (4 * n * (n**2 - 4))
                 sigma = 1.4826 * float(np.median(np.abs(resid))) * np.sqrt(hat / (1 - hat))
-            # each segment's ratio less NOISE_MARGIN of its own noise (px/m): otherwise the
-            # max picks the noisiest short segment (13-15 % too large at 1 px on body17)
-            ratio = (np.linalg.norm(sm, axis=-1) - NOISE_MARGIN * sigma) / skeleton.lengths
+            # the old rule: each segment's ratio less NOISE_MARGIN of its own noise, max over
+            # everything; still 6 % too large at 1 px on body17 (the noisiest peak wins)
+            lowered = (np.linalg.norm(sm, axis=-1) - NOISE_MARGIN * sigma) / skeleton.lengths
             facts["noise_px_per_component"] = sigma
-            if np.isfinite(ratio).any():
-                flat = int(np.nanargmax(ratio))
-                i, k = np.unravel_index(flat, ratio.shape)
+            if np.isfinite(lowered).any():
+                facts["lowered_max"] = float(np.nanmax(lowered))
+            raw_len = np.linalg.norm(raw, axis=-1)
+            # a smoothed peak above every raw length is the smoothing's, not the segment's
+            top = np.max(np.where(np.isfinite(raw_len), raw_len, -np.inf), axis=0)
+            sm_len = np.fmin(smoothed_lengths(raw_len, tracks.frames, half), top)
+            r, e, at = peak_ratios(sm_len, skeleton.lengths, sigma, half)
+            if np.isfinite(r).any():
+                s_ml, k = mixture_scale(r, e)
+                i = int(at[k])
                 seg = skeleton.segments[k]
+                names = [f"{g.parent}-{g.child}" for g in skeleton.segments]
+                facts["segment_peaks"] = {
+                    name: float(v) for name, v in zip(names, r, strict=True) if np.isfinite(v)
+                }
+                facts["combined_by"] = "mixture likelihood of the segments' peaks"
                 est = ScaleEstimate(
-                    float(ratio[i, k]),
+                    s_ml,
                     "min_feasible",
-                    f"smallest feasible after temporal smoothing (±{half} frames), set by "
-                    f"{seg.parent}-{seg.child} at frame {tracks.frames[i]} (a lower bound)",
+                    f"smallest feasible after temporal smoothing (±{half} frames), the "
+                    f"segments' peaks combined by likelihood, nearest {seg.parent}-{seg.child} "
+                    f"at frame {tracks.frames[i]} (a lower-bound style estimate)",
                     int(tracks.frames[i]),
                 )
         facts.update(plain_max=plain, smoothing_half_window=half, detail=est.detail)

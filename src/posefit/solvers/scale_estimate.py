@@ -1,0 +1,165 @@
+"""The smallest feasible scale, made unbiased under pixel noise for many-segment bodies.
+
+Under orthography a segment's smoothed image length m_k(t) (px) is at most s L_k, with
+equality where it lies in the image plane. The plain rule, s = max over segments and frames
+of m / L, is biased up by noise: the max picks the noisiest (short) segment, 6 % too large
+on body17 at 1 px even after smoothing. Here each segment k gives its own peak ratio
+``r_k = max_t m_k(t) / L_k`` with a noise ``e_k`` (px noise of the smoothed length over L_k,
+widened by the expected excess of a max over the segment's independent near-peak samples),
+and the segments are combined by maximum likelihood under a three-part mixture per segment:
+
+- it reached the image plane (prior ``P_PLANE``): ``r_k ~ N(s, e_k)``;
+- it never did: ``r_k`` anywhere below ``s`` (uniform on [0, s], blurred by the noise);
+- it is an outlier (``P_OUTLIER``: a non-rigid or mislabelled segment): uniform on [0, 2 s].
+
+Segments of a moving body mostly pass through the image plane, so their peaks cluster at
+the true s and pin it; one noisy peak above the cluster costs only the outlier's likelihood
+instead of setting the scale; segments that never reach the plane are explained by the
+second part. Noise-free, the estimate is the largest peak ratio (exact when that segment
+lies in the plane at some frame), since every peak above s is impossible there.
+
+Shapes: F frames, K segments; px, metres, px/m.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.special import log_ndtr
+
+P_PLANE = 0.5  # prior that a segment's track reaches the image plane
+P_OUTLIER = 0.05  # prior that a segment's peak is wrong (non-rigid, mislabelled)
+REL_FLOOR = 1e-6  # relative noise floor: noise-free peaks still have a finite width
+
+
+def smoothed_lengths(length: np.ndarray, t: np.ndarray, half: int) -> np.ndarray:
+    """(F, K) px: each segment's image length ``length`` (F, K) px (NaN where unseen) fitted
+    by a local quadratic in the frame numbers ``t`` (F,) within ``half`` of each frame; NaN
+    where fewer than 5 points are available.
+
+    The length, not the image vector, is smoothed: a segment swinging fast in the image
+    (a shank at 30 fps) turns its vector's components into curves a quadratic overshoots (5 %
+    too long noise-free), while its length near a pass through the image plane is a smooth
+    maximum a quadratic keeps (to fourth order).
+    """
+    F, K = length.shape
+    S = np.zeros((F, K, 5))
+    T = np.zeros((F, K, 3))
+    N = np.zeros((F, K))
+    t = t.astype(float)
+    for j in range(-half, half + 1):
+        idx = np.arange(F) + j
+        inside = (idx >= 0) & (idx < F)
+        src = np.clip(idx, 0, F - 1)
+        tau = np.where(inside, t[src] - t, np.inf)
+        near = inside & (np.abs(tau) <= half)
+        val = length[src]
+        ok = near[:, None] & np.isfinite(val)
+        tau = np.where(near, tau, 0.0)[:, None]
+        w = ok.astype(float)
+        N += w
+        for p in range(5):
+            S[..., p] += w * tau**p
+        y = np.where(ok, val, 0.0)
+        for p in range(3):
+            T[..., p] += y * w * tau**p
+    A = np.stack([np.stack([S[..., i + j] for j in range(3)], axis=-1) for i in range(3)], axis=-2)
+    enough = N >= 5
+    A = np.where(enough[..., None, None], A, np.eye(3))
+    with np.errstate(invalid="ignore"):
+        coef = np.linalg.solve(A, T[..., None])[..., 0]
+    out = coef[..., 0]
+    out[~enough] = np.nan
+    return out
+
+
+def max_of_normals(n: float) -> tuple[float, float]:
+    """(mean, standard deviation) of the largest of ``n`` >= 1 independent standard normal
+    draws (n may be fractional), by quadrature of its density n phi(x) Phi(x)^(n-1)."""
+    x = np.linspace(-6.0, 8.0, 2801)
+    dens = n * np.exp(-0.5 * x**2 - 0.5 * np.log(2 * np.pi) + (n - 1) * log_ndtr(x))
+    dens /= np.trapezoid(dens, x)
+    mean = float(np.trapezoid(x * dens, x))
+    return mean, float(np.sqrt(np.trapezoid((x - mean) ** 2 * dens, x)))
+
+
+def peak_ratios(
+    smoothed_length: np.ndarray, lengths: np.ndarray, sigma_len: float, half: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per segment: the peak ratio ``r`` (K,) px/m, its noise ``e`` (K,) px/m and the frame
+    index of the peak (K,) (-1 where the segment is never measured).
+
+    ``smoothed_length``: (F, K) px, NaN where unknown, smoothed over ``half`` frames either
+    side; ``sigma_len``: px noise of one smoothed length. The max over the n samples near the
+    peak (within 2 sigma of it; about n / (half + 1) of them independent) overshoots by the
+    expected max of that many normals: that excess is taken off the peak, and the max's own
+    spread is its noise.
+    """
+    K = smoothed_length.shape[1]
+    r = np.full(K, np.nan)
+    e = np.full(K, np.nan)
+    at = np.full(K, -1)
+    for k in range(K):
+        m = smoothed_length[:, k]
+        ok = np.isfinite(m)
+        if not ok.any():
+            continue
+        i = int(np.nanargmax(m))
+        peak = m[i]
+        if sigma_len > 0:
+            n = np.count_nonzero(m[ok] >= peak - 2.0 * sigma_len)
+            bias, spread = max_of_normals(max(1.0, n / (half + 1.0)))
+        else:
+            bias, spread = 0.0, 1.0
+        r[k] = (peak - bias * sigma_len) / lengths[k]
+        e[k] = max(spread * sigma_len, REL_FLOOR * peak) / lengths[k]
+        at[k] = i
+    return r, e, at
+
+
+def _log_likelihood(s: float, r: np.ndarray, e: np.ndarray) -> float:
+    """Sum over segments of the mixture's log density of ``r`` given the scale ``s``."""
+    z = (r - s) / e
+    log_plane = np.log(P_PLANE) - 0.5 * z**2 - np.log(e * np.sqrt(2 * np.pi))
+    # uniform on [0, s] blurred by the noise: P(true < s) density ~ Phi((s - r) / e) / s
+    log_below = np.log(1.0 - P_PLANE - P_OUTLIER) + log_ndtr(-z) - np.log(s)
+    log_out = np.full_like(r, np.log(P_OUTLIER) - np.log(2.0 * s))
+    return float(np.logaddexp.reduce(np.stack([log_plane, log_below, log_out]), axis=0).sum())
+
+
+def mixture_scale(r: np.ndarray, e: np.ndarray) -> tuple[float, int]:
+    """(s px/m, index of the segment whose peak is nearest s): the maximum-likelihood scale
+    given per-segment peak ratios ``r`` (K,) and their noise ``e`` (K,), NaN entries ignored.
+
+    The likelihood is evaluated at every peak and on a fine grid between the smallest and the
+    largest peak, then polished by a golden-section search around the best point.
+    """
+    ok = np.isfinite(r) & np.isfinite(e)
+    r, e = r[ok], e[ok]
+    idx = np.flatnonzero(ok)
+    if r.size == 1:
+        return float(r[0]), int(idx[0])
+    lo, hi = float(r.min()), float(r.max())
+    grid = np.unique(np.concatenate([r, np.linspace(lo, hi, 400)]))
+    ll = np.array([_log_likelihood(s, r, e) for s in grid])
+    j = int(np.argmax(ll))
+    a = grid[max(j - 1, 0)]
+    b = grid[min(j + 1, grid.size - 1)]
+    best, best_ll = grid[j], ll[j]
+    g = (np.sqrt(5) - 1) / 2
+    for _ in range(40):
+        if b - a <= 1e-12 * max(abs(best), 1.0):
+            break
+        c, d = b - g * (b - a), a + g * (b - a)
+        if _log_likelihood(c, r, e) > _log_likelihood(d, r, e):
+            b = d
+        else:
+            a = c
+        mid = 0.5 * (a + b)
+        mid_ll = _log_likelihood(mid, r, e)
+        if mid_ll > best_ll:
+            best, best_ll = mid, mid_ll
+    nearest = int(idx[int(np.argmin(np.abs(r - best) / e))])
+    return float(best), nearest
+
+
+__all__ = ["P_OUTLIER", "P_PLANE", "mixture_scale", "peak_ratios", "smoothed_lengths"]

@@ -1,0 +1,105 @@
+"""The smallest-feasible scale stays unbiased under pixel noise on many-segment bodies."""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from posefit.config import load_config
+from posefit.model import ScaleSpec
+from posefit.solvers.init import estimate_scale
+from posefit.solvers.scale_estimate import max_of_normals, mixture_scale, smoothed_lengths
+from scenes import ARM, TREE, directions, scene
+
+REPO = Path(__file__).resolve().parents[1]
+BODY17 = [
+    (s.parent, s.child, s.length)
+    for s in load_config(REPO / "configs" / "body17.toml").skeleton.segments
+]
+
+
+def min_feasible(tracks, config, half=4):
+    config = dataclasses.replace(config, scale=ScaleSpec("min_feasible"))
+    est, warnings, facts = estimate_scale(tracks, config, half)
+    return est, warnings, facts
+
+
+def test_max_of_normals_matches_known_values():
+    # E[max of 2 standard normals] = 1 / sqrt(pi); of 1: the normal itself
+    assert max_of_normals(1.0) == pytest.approx((0.0, 1.0), abs=1e-4)
+    assert max_of_normals(2.0)[0] == pytest.approx(1 / np.sqrt(np.pi), abs=1e-4)
+    assert max_of_normals(10.0)[0] == pytest.approx(1.5388, abs=1e-3)
+
+
+def test_smoothed_lengths_keep_a_quadratic_and_respect_gaps():
+    t = np.arange(30)
+    length = 50.0 - 0.02 * (t - 12.3) ** 2
+    vals = np.stack([length, length], axis=1)
+    vals[5:8, 1] = np.nan
+    out = smoothed_lengths(vals, t, 4)
+    assert np.allclose(out[:, 0], length, atol=1e-9)
+    assert np.allclose(out[np.isfinite(out[:, 1]), 1], length[np.isfinite(out[:, 1])], atol=1e-9)
+
+
+def test_noise_free_peaks_give_the_largest():
+    r = np.array([250.0, 231.0, 180.0])
+    s, k = mixture_scale(r, 1e-6 * r)
+    assert s == pytest.approx(250.0, rel=1e-9) and k == 0
+
+
+def test_one_overshooting_peak_does_not_set_the_scale():
+    r = np.array([200.0, 200.5, 199.6, 199.8, 216.0, 150.0, 120.0])
+    s, k = mixture_scale(r, np.full(7, 1.0))
+    assert abs(s - 200.0) < 1.0 and k != 4
+
+
+def test_exact_without_noise_when_a_segment_lies_in_the_plane():
+    d = directions(150, len(TREE), seed=3, in_plane_at_0=True)
+    tracks, config, _xyz, _ = scene(TREE, F=150, d=d, scale=250.0)
+    est, warnings, facts = min_feasible(tracks, config)
+    assert est.scale == pytest.approx(250.0, rel=1e-6)
+    assert any("lower bound" in w for w in warnings)
+    assert set(facts["segment_peaks"]) == {f"{a}-{b}" for a, b, _ in TREE}
+
+
+@pytest.mark.parametrize("segments", [ARM, TREE, BODY17], ids=["arm", "tree", "body17"])
+@pytest.mark.parametrize("sigma", [1.0, 2.0])
+def test_within_two_percent_under_noise(segments, sigma):
+    found = []
+    for seed in range(3):
+        tracks, config, _xyz, _ = scene(segments, F=150, seed=seed, scale=200.0, noise=sigma)
+        found.append(min_feasible(tracks, config)[0].scale / 200.0)
+    assert abs(np.median(found) - 1.0) < 0.02, found
+
+
+def test_body17_better_than_the_lowered_max():
+    """The old rule (smoothed, lowered by 2 sigma, max over everything) was 6 % high here."""
+    tracks, config, _xyz, _ = scene(BODY17, F=150, seed=1, scale=200.0, noise=1.0)
+    _est, _w, facts = min_feasible(tracks, config)
+    assert facts["lowered_max"] / 200.0 > 1.03
+    assert abs(facts["scale"] / 200.0 - 1.0) < 0.015
+
+
+def _mocap():
+    env = os.environ.get("POSEFIT_MOCAP")
+    path = (Path(env) if env else REPO.parent / "shared" / "mocap") / "scaled_131_02.bvh"
+    if not path.exists():
+        pytest.skip(f"{path} not present")
+    return path
+
+
+@pytest.mark.parametrize("markers", ["body17", "arm"])
+def test_cmu_walk_side_view_within_two_percent(markers):
+    from posefit.mocap import load_clip
+    from posefit.synthetic import mocap_scene
+
+    clip = load_clip(_mocap())
+    sc = mocap_scene(
+        clip, "side_ortho", marker_set="arm" if markers == "arm" else None, sigma=1.0, start=240
+    )
+    est, _w, _f = estimate_scale(sc.tracks, sc.config(), 4)
+    assert abs(est.scale / sc.true_scale - 1.0) < 0.02
