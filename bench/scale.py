@@ -7,6 +7,11 @@ seeds of the scale found / the true one, for the plain max, the old smoothed-and
 max, and the estimate the fit uses.
 
     PYTHONPATH=src python bench/scale.py --seeds 3
+    PYTHONPATH=src python bench/scale.py --fit    # the fit on the synthetic scenes (minutes)
+
+``--fit``: the README's synthetic table instead: the default fit (first-frame hints) on the
+arm and body17 scenes of ``tests/scenes.py`` with the scale given and ``min_feasible``; MPJPE
+(mm), wrong depth signs (% of segment-frames), scale found / true, medians over seeds.
 """
 
 from __future__ import annotations
@@ -17,21 +22,15 @@ from pathlib import Path
 
 import numpy as np
 
-from posefit.config import load_config
 from posefit.mocap import load_clip
 from posefit.solvers.init import estimate_scale
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "tests"))
 sys.path.insert(0, str(REPO / "bench"))
-from scenes import ARM, TREE, scene  # noqa: E402
+from scenes import ARM, BODY17, TREE, first_frame_hints, scene  # noqa: E402
 
 CLIP_START = {"131_01": 300, "131_02": 240}
-
-
-def body17_segments():
-    sk = load_config(REPO / "configs" / "body17.toml").skeleton
-    return [(s.parent, s.child, s.length) for s in sk.segments]
 
 
 def ratios(tracks, config, true_scale):
@@ -43,19 +42,56 @@ def ratios(tracks, config, true_scale):
     )
 
 
+def fit_table(args) -> None:
+    import dataclasses
+
+    from posefit.metrics import mpjpe_mm, wrong_sign_fraction
+    from posefit.model import Camera, ScaleSpec
+    from posefit.solvers.fit import solve_fit
+
+    print("| skeleton | σ px | scale | hints | MPJPE mm | wrong signs % | scale found / true |")
+    print("|---|---:|---|---|---:|---:|---:|")
+    for name, segs in (("arm", ARM), ("body17", BODY17)):
+        for sigma in args.sigmas:
+            for rule in ("given", "min_feasible"):
+                vals = []
+                for seed in range(args.seeds):
+                    tracks, config, xyz, _ = scene(segs, F=150, seed=seed, scale=200.0, noise=sigma)
+                    config = dataclasses.replace(
+                        config, hints=first_frame_hints(xyz, config.skeleton)
+                    )
+                    if rule == "min_feasible":
+                        config = dataclasses.replace(
+                            config, camera=Camera(), scale=ScaleSpec("min_feasible")
+                        )
+                    res = solve_fit(tracks, config)
+                    wrong = wrong_sign_fraction(xyz, res.poses.xyz, config.skeleton.parents)
+                    vals.append(
+                        (mpjpe_mm(xyz, res.poses.xyz), 100 * wrong.fraction, res.scale / 200.0)
+                    )
+                m, w, r = np.median(vals, axis=0)
+                print(
+                    f"| {name} | {sigma:g} | {rule} | first frame | {m:.1f} | {w:.1f} | {r:.3f} |"
+                )
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--seeds", type=int, default=3)
     p.add_argument("--sigmas", nargs="+", type=float, default=[0.0, 1.0, 2.0])
     p.add_argument("--mocap", type=Path, default=REPO.parent / "shared" / "mocap")
+    p.add_argument("--fit", action="store_true", help="the fit's synthetic table instead")
     args = p.parse_args()
+    if args.fit:
+        fit_table(args)
+        return
     import dataclasses
 
     from posefit.model import ScaleSpec
     from posefit.synthetic import mocap_scene
 
     rows = []
-    for name, segs in (("arm", ARM), ("tree", TREE), ("body17", body17_segments())):
+    for name, segs in (("arm", ARM), ("tree", TREE), ("body17", BODY17)):
         for sigma in args.sigmas:
             vals = []
             for seed in range(args.seeds):

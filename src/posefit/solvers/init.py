@@ -11,9 +11,10 @@ import numpy as np
 from ..model import Camera, Config, Tracks
 from ..scale import ScaleEstimate, closed_form_scale, projected_lengths
 from ..skeleton import segment_vectors
-from .scale_estimate import mixture_scale, peak_ratios, smoothed_lengths
+from .scale_estimate import mixture_scale, peak_ratios, smoothed_lengths, standard_error
 
-NOISE_MARGIN = 2.0  # standard deviations taken off each smoothed projected length
+NOISE_MARGIN = 2.0  # standard deviations taken off each smoothed projected length (old rule)
+SCALE_SAFETY = 2.0  # standard errors taken off the min_feasible likelihood estimate
 # Branch index 0 is sign +1 ("toward": the child nearer the camera, smaller Z), 1 is sign -1.
 SIGNS = np.array([1, -1])
 
@@ -148,6 +149,11 @@ def estimate_scale(
             r, e, at = peak_ratios(sm_len, skeleton.lengths, sigma, half)
             if np.isfinite(r).any():
                 s_ml, k = mixture_scale(r, e)
+                se = standard_error(s_ml, r, e)
+                facts.update(likelihood_scale=s_ml, standard_error=se)
+                # err low: a scale too large by 0.5 % hides plane passings from the sign
+                # stage (body17 at 1 px: 27 -> 55 mm), one too small by 1 % costs little
+                s_ml -= SCALE_SAFETY * se
                 i = int(at[k])
                 seg = skeleton.segments[k]
                 names = [f"{g.parent}-{g.child}" for g in skeleton.segments]

@@ -116,14 +116,29 @@ def peak_ratios(
     return r, e, at
 
 
-def _log_likelihood(s: float, r: np.ndarray, e: np.ndarray) -> float:
-    """Sum over segments of the mixture's log density of ``r`` given the scale ``s``."""
+def _parts(s: float, r: np.ndarray, e: np.ndarray) -> np.ndarray:
+    """(3, K) log densities of each segment's peak under the three parts, given ``s``."""
     z = (r - s) / e
     log_plane = np.log(P_PLANE) - 0.5 * z**2 - np.log(e * np.sqrt(2 * np.pi))
     # uniform on [0, s] blurred by the noise: P(true < s) density ~ Phi((s - r) / e) / s
     log_below = np.log(1.0 - P_PLANE - P_OUTLIER) + log_ndtr(-z) - np.log(s)
     log_out = np.full_like(r, np.log(P_OUTLIER) - np.log(2.0 * s))
-    return float(np.logaddexp.reduce(np.stack([log_plane, log_below, log_out]), axis=0).sum())
+    return np.stack([log_plane, log_below, log_out])
+
+
+def _log_likelihood(s: float, r: np.ndarray, e: np.ndarray) -> float:
+    """Sum over segments of the mixture's log density of ``r`` given the scale ``s``."""
+    return float(np.logaddexp.reduce(_parts(s, r, e), axis=0).sum())
+
+
+def standard_error(s: float, r: np.ndarray, e: np.ndarray) -> float:
+    """px/m: the standard error of ``s`` from the segments the mixture places in the image
+    plane (their responsibilities over their noise variances, NaN entries ignored)."""
+    ok = np.isfinite(r) & np.isfinite(e)
+    parts = _parts(s, r[ok], e[ok])
+    resp = np.exp(parts[0] - np.logaddexp.reduce(parts, axis=0))
+    info = float(np.sum(resp / e[ok] ** 2))
+    return 1.0 / np.sqrt(info) if info > 0 else float(np.max(e[ok]))
 
 
 def mixture_scale(r: np.ndarray, e: np.ndarray) -> tuple[float, int]:
@@ -162,4 +177,12 @@ def mixture_scale(r: np.ndarray, e: np.ndarray) -> tuple[float, int]:
     return float(best), nearest
 
 
-__all__ = ["P_OUTLIER", "P_PLANE", "mixture_scale", "peak_ratios", "smoothed_lengths"]
+__all__ = [
+    "P_OUTLIER",
+    "P_PLANE",
+    "max_of_normals",
+    "mixture_scale",
+    "peak_ratios",
+    "smoothed_lengths",
+    "standard_error",
+]
