@@ -5,7 +5,8 @@ Stages (each in its own module):
 
 1. the scale (:func:`posefit.solvers.init.estimate_scale`): orthographic px/m fixed for the
    sequence by ``config.scale``; for a pinhole camera the same rule gives the initial root
-   depth f / s, which stays free per frame (smooth in time) unless the rule pins it;
+   depth f / s, pinned where the rule says so; with ``min_feasible`` the depth is held near
+   a smooth per-frame curve from the apparent size (:mod:`posefit.solvers.depth`);
 2. per frame and segment, the two mirror directions the image allows
    (:func:`~posefit.solvers.init.candidate_directions`; a segment that looks too long lies in
    the image plane instead of failing);
@@ -38,6 +39,7 @@ from ..scale import focal_px
 from ..skeleton import forward_kinematics, segment_name
 from . import nlp
 from .branches import accel_coefficients, choose_branches
+from .depth import depth_curve
 from .init import (
     candidate_directions,
     depth_evidence,
@@ -70,8 +72,13 @@ class FitOptions:
     - ``max_iter``, ``tol``: Ipopt's; ``retry_max_iter``: the second attempt's limit.
     - ``scale_smoothing``: half-window (frames) of the temporal smoothing used by the
       ``min_feasible`` scale (0: the plain max of l'/L).
-    - ``depth_prior``: pinhole with a free root depth: pull toward the initial depth
-      (weight per frame, px² per px² of weak-perspective shift); 0 leaves it free.
+    - ``depth_prior``: pinhole with a free root depth (``min_feasible``): weight per frame of
+      the pull toward the apparent-size depth curve (:mod:`posefit.solvers.depth`), px² per
+      px² of weak-perspective shift ``f/Z · ΔZ`` (0.01: a 0.1 m shift at 5 m costs what
+      ~0.8 px of reprojection error on every marker does), 0 leaves
+      it free (it then drifts: perspective at a few metres barely tells depth).
+    - ``depth_smoothing``: frames of that curve's smoothing (it follows depth changes slower
+      than about π times this; 0: one depth f / s for the whole sequence).
     - ``event_context``: frames either side of a near-plane stretch that judge whether the
       segment crossed the image plane there (:mod:`posefit.solvers.branches`).
     - ``flip_cost``: prior cost of a depth-sign change at a plane passing (χ² units of the
@@ -88,7 +95,8 @@ class FitOptions:
     tol: float = 1e-8
     retry_max_iter: int = 500
     scale_smoothing: int = 4
-    depth_prior: float = 0.0
+    depth_prior: float = 0.01
+    depth_smoothing: int = 20
     event_context: int = 15
     flip_cost: float = 3.0
     refine: bool = True
@@ -114,6 +122,8 @@ class FitOptions:
             raise fail("overlap", "must be >= 0 and less than half the window")
         if self.scale_smoothing < 0:
             raise fail("scale_smoothing", "must be >= 0")
+        if self.depth_smoothing < 0:
+            raise fail("depth_smoothing", "must be >= 0")
 
 
 def fit_options(config: Config, **overrides: Any) -> FitOptions:
@@ -174,6 +184,7 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
     warnings += hint_warn
     K = len(parents)
     zp = wp = None
+    free_depth = pinhole and config.scale.source == "min_feasible"
     if pinhole:
         z0 = np.full(n, focal_px(camera) / est.scale)
         wp = np.full(n, opts.depth_prior)
@@ -181,6 +192,10 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
             wp[:] = PIN
         elif config.scale.source in ("segment_in_plane", "widest_segment"):
             wp[sub.frames == est.frame] = PIN
+        elif free_depth:  # held near the apparent-size curve (solvers.depth)
+            z0 = depth_curve(
+                sub, parents, lengths, focal_px(camera), est.scale, opts.depth_smoothing
+            )
         zp = z0
         root0 = backproject_pinhole(uv_f[:, 0], z0, camera)
         z_parent = np.repeat(z0[:, None], K, axis=1)
@@ -188,7 +203,7 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
     else:
         root0 = uv_f[:, 0].copy()
         passes = 1
-    for _ in range(passes):
+    for pass_no in range(passes):
         if pinhole:
             sx, sy = camera.fx / z_parent, camera.fy / z_parent
         else:
@@ -216,7 +231,17 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
         if pinhole:
             d0 = perspective_chain(uv_f, seen, root0, parents, lengths, camera, branches.signs, d0)
             pts = forward_kinematics(skeleton, d0) + root0[:, None, :]
-            z_parent = np.clip(pts[:, parents, 2], 1e-3, None)
+            rel = pts[..., 2] - pts[:, :1, 2]  # (n, M) m, depth relative to the root
+            if free_depth and pass_no == 0 and opts.depth_smoothing > 0:
+                # the curve again, each segment read at its own depth (near-side limbs)
+                mid = 0.5 * (rel[:, 1:] + rel[:, parents])
+                z0 = depth_curve(
+                    sub, parents, lengths, focal_px(camera), est.scale,
+                    opts.depth_smoothing, rel_depth=mid, z_prev=z0,
+                )  # fmt: skip
+                zp = z0
+                root0 = backproject_pinhole(uv_f[:, 0], z0, camera)
+            z_parent = np.clip(z0[:, None] + rel[:, parents], 1e-3, None)
 
     windows_info: list[dict] = []
     status = np.array(["ok"] * n, dtype=object)
@@ -266,7 +291,15 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
     }
     if pinhole:
         info["scale"]["initial_root_depth_m"] = float(zp[0])
-        info["scale"]["depth"] = "pinned" if (wp >= PIN).all() else "free per frame (smooth)"
+        if (wp >= PIN).all():
+            info["scale"]["depth"] = "pinned"
+        elif free_depth and opts.depth_prior > 0:
+            info["scale"]["depth"] = "near the apparent-size curve (an upper-bound-like estimate)"
+        else:
+            info["scale"]["depth"] = "free per frame (smooth)"
+        info["scale"]["prior_root_depth_m"] = {
+            "min": float(zp.min()), "median": float(np.median(zp)), "max": float(zp.max())
+        }  # fmt: skip
     return Result(
         method="optimize",
         poses=Poses(skeleton.markers, tracks.frames.copy(), xyz),

@@ -1,0 +1,130 @@
+"""The prior depth curve of a pinhole root whose depth no rule gives (``min_feasible``).
+
+At a few metres perspective barely tells depth: a whole body nearer the camera with its
+segments tilted out of the image plane reprojects as well as the true pose, so a free
+per-frame root depth drifts (2-8x on a side view at 5 m). What the image does tell is the
+apparent size: no segment can look longer than it is, so at every frame the weak-perspective
+scale f / Z_root is at least each segment's projected length over its true length. This
+module turns that per-frame lower bound into a smooth depth curve:
+
+1. per frame, the largest temporally smoothed, noise-lowered ratio l' / L over the segments
+   (as the sequence's ``min_feasible`` scale, frame by frame);
+2. a smooth soft upper envelope of those values (:func:`upper_envelope`: a frame whose
+   segments all leave the image plane says little, so frames above the curve weigh more than
+   frames below), smooth over ``half`` frames so that it follows a subject walking toward
+   the camera but not the gait, turned into depth Z = f / s;
+3. once a first reconstruction is known, again with every segment read at its own depth
+   (the fit calls this twice): the near-side limbs look larger than the root's scale.
+
+The level comes from the frames themselves, not from the sequence's ``min_feasible`` scale:
+that one is a max over the sequence, so a subject who comes nearer once would set it for
+every frame.
+
+Like the scale it comes from, the curve is a bound: the farthest the root can be for the
+segments to fit, so the depth it gives is an upper-bound-like estimate (nearer is possible
+when no segment ever lies in the image plane).
+
+Shapes: F frames, M markers, K = M - 1 segments; px, m.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..model import Tracks
+from .init import NOISE_MARGIN, smoothed_segment_vectors
+
+ENVELOPE_P = 0.4  # weight of a frame above the envelope is 1 - this: a soft upper quantile
+
+
+def per_frame_scale(
+    tracks: Tracks,
+    parents: np.ndarray,
+    lengths: np.ndarray,
+    half: int = 4,
+    depth_gain: np.ndarray | None = None,
+) -> np.ndarray:
+    """(F,) px/m: per frame the largest smoothed, noise-lowered l' / L (NaN where no segment
+    is measurable), the frame's lower bound on the weak-perspective scale at the root.
+
+    ``depth_gain`` (F, K): Z of each segment's midpoint over Z of the root, from a first
+    reconstruction. A segment on the near side of the body looks larger than one at the
+    root's depth (3 % for 0.15 m at 5 m), which the max would otherwise pick; times the gain
+    its ratio is the root's scale again."""
+    sm = smoothed_segment_vectors(tracks, parents, max(half, 2))
+    raw = tracks.uv[:, 1:, :] - tracks.uv[:, parents, :]
+    resid = (raw - sm)[np.isfinite(raw - sm).all(axis=-1)]
+    sigma = 0.0
+    if resid.size >= 8:
+        n = 2 * max(half, 2) + 1
+        hat = 3 * (3 * n**2 - 7) / (4 * n * (n**2 - 4))  # centre weight of the quadratic fit
+        sigma = 1.4826 * float(np.median(np.abs(resid))) * np.sqrt(hat / (1 - hat))
+    ratio = (np.linalg.norm(sm, axis=-1) - NOISE_MARGIN * sigma) / lengths
+    if depth_gain is not None:
+        ratio = ratio * depth_gain
+    ratio = np.where(np.isfinite(ratio), ratio, -np.inf)
+    out = ratio.max(axis=1)
+    return np.where(np.isfinite(out) & (out > 0), out, np.nan)
+
+
+def upper_envelope(values: np.ndarray, half: float, p: float, iterations: int = 30):
+    """(F,) a smooth curve over ``values`` (F,), NaN allowed, that most of them lie under.
+
+    Asymmetric least squares (Eilers' baseline smoother turned upside down): minimise
+    ``Σ w (v - e)² + μ Σ (Δ²e)²`` with ``w = 1 - p`` where ``v`` lies above ``e`` and ``p``
+    below, reweighted until the sides stop changing. ``μ = (half / 2)⁴`` puts the smoother's
+    half-power period at about π ``half`` frames: slower changes are followed. Where the values say
+    little (a stretch far below the rest), the curve keeps its level and slope instead of
+    following them down: the penalty on curvature carries it across.
+    """
+    from scipy import sparse
+    from scipy.sparse.linalg import spsolve
+
+    F = len(values)
+    ok = np.isfinite(values)
+    v = np.where(ok, values, 0.0)
+    D = sparse.diags([1.0, -2.0, 1.0], [0, 1, 2], shape=(F - 2, F))
+    P = (half / 2.0) ** 4 * (D.T @ D)
+    w = np.where(ok, 0.5, 0.0)
+    e = np.full(F, np.nanmedian(values))
+    for _ in range(iterations):
+        e = spsolve((sparse.diags(w) + P).tocsc(), w * v)
+        w_new = np.where(ok, np.where(v > e, 1.0 - p, p), 0.0)
+        if np.array_equal(w_new, w):
+            break
+        w = w_new
+    return e
+
+
+def depth_curve(
+    tracks: Tracks,
+    parents: np.ndarray,
+    lengths: np.ndarray,
+    focal: float,
+    scale: float,
+    half: int,
+    rel_depth: np.ndarray | None = None,
+    z_prev: np.ndarray | None = None,
+) -> np.ndarray:
+    """(F,) m: the prior root depth per frame (see the module docstring). ``focal``: px
+    (sqrt(fx fy)); ``scale``: the sequence's weak-perspective scale, px/m, used alone (the
+    constant f / scale) when ``half`` is 0, there are fewer than 5 frames or no segment is
+    measurable; ``half``: frames of smoothing (frame gaps are not stretched); ``rel_depth``
+    (F, K) m: each segment's midpoint depth minus the root's in a first reconstruction whose
+    root depth was ``z_prev`` (F,) m (corrects the near-side bias, see
+    :func:`per_frame_scale`)."""
+    F = tracks.n_frames
+    if half <= 0 or F < 5:
+        return np.full(F, focal / scale)
+    gain = None
+    if rel_depth is not None and z_prev is not None:
+        gain = np.clip(1.0 + rel_depth / z_prev[:, None], 0.5, 2.0)
+    s_t = per_frame_scale(tracks, parents, lengths, depth_gain=gain)
+    if not np.isfinite(s_t).any():
+        return np.full(F, focal / scale)
+    env = upper_envelope(s_t, half, ENVELOPE_P)
+    env = np.clip(env, 1e-3 * np.nanmax(s_t), None)
+    return focal / env
+
+
+__all__ = ["depth_curve", "per_frame_scale"]
