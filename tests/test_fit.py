@@ -108,8 +108,8 @@ def test_pinhole_with_free_root_depth_fits_the_image():
     camera = dataclasses.replace(PINHOLE, root_depth=None)
     tracks, config, xyz, _extra = scene(TREE, F=120, camera=camera, depth_motion=0.3)
     config = dataclasses.replace(config, scale=ScaleSpec("min_feasible"))
-    result = solve_fit(tracks, with_hints(config, xyz), **TINY)
-    assert result.info["scale"]["depth"].startswith("near the apparent-size curve")
+    result = solve_fit(tracks, with_hints(config, xyz), depth_prior=0.0, **TINY)
+    assert result.info["scale"]["depth"] == "free per frame (smooth)"
     assert np.isfinite(result.root_depth).all() and (result.root_depth > 0).all()
     assert np.abs(result.uv_fit - tracks.uv).max() < 0.5
     # perspective barely pins the depth: it is not recovered (reported, not asserted)

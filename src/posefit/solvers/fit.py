@@ -74,9 +74,10 @@ class FitOptions:
       ``min_feasible`` scale (0: the plain max of l'/L).
     - ``depth_prior``: pinhole with a free root depth (``min_feasible``): weight per frame of
       the pull toward the apparent-size depth curve (:mod:`posefit.solvers.depth`), px² per
-      px² of weak-perspective shift ``f/Z · ΔZ`` (0.01: a 0.1 m shift at 5 m costs what
-      ~0.8 px of reprojection error on every marker does), 0 leaves
-      it free (it then drifts: perspective at a few metres barely tells depth).
+      px² of weak-perspective shift ``f/Z · ΔZ`` (0.01: a 0.1 m shift at 5 m, f = 1400 px,
+      costs 7.8 px², as 0.7 px of error on each of 17 markers; weak, so that the image wins
+      where the curve is infeasible); 0 leaves it free (it then drifts: perspective at a few
+      metres barely tells depth).
     - ``depth_smoothing``: frames of that curve's smoothing (it follows depth changes slower
       than about π times this; 0: one depth f / s for the whole sequence).
     - ``event_context``: frames either side of a near-plane stretch that judge whether the
@@ -193,6 +194,11 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
         elif config.scale.source in ("segment_in_plane", "widest_segment"):
             wp[sub.frames == est.frame] = PIN
         elif free_depth:  # held near the apparent-size curve (solvers.depth)
+            warnings.append(
+                "root depth estimated from the apparent size (a bound-like estimate: the "
+                "farthest the segment lengths allow); give [camera] root_depth or a [scale] "
+                "rule if you know better"
+            )
             z0 = depth_curve(
                 sub, parents, lengths, focal_px(camera), est.scale, opts.depth_smoothing
             )

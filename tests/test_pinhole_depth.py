@@ -1,0 +1,59 @@
+"""A pinhole camera with no root depth given: the depth follows the apparent size instead of
+drifting (it drifted 2-8x before, MPJPE 200-400 mm on the CMU side view)."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import posefit
+from posefit.metrics import mpjpe_mm
+from posefit.solvers.depth import upper_envelope
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def test_upper_envelope_follows_a_slow_curve_under_dips():
+    # per-frame lower bounds of a scale that changes slowly (a subject walking nearer), with
+    # a quarter of the frames, where no segment lies in the image plane, dipping up to 15 %
+    # below it (body17 on the CMU side view: 10-90 % of the per-frame bounds span 3 %)
+    rng = np.random.default_rng(0)
+    t = np.arange(300.0)
+    truth = 280.0 * (1 + 0.2 * np.sin(2 * np.pi * t / 250))
+    dips = np.where(rng.random(t.size) < 0.25, rng.uniform(0.85, 1.0, t.size), 1.0)
+    values = truth * dips * (1 + 0.005 * rng.standard_normal(t.size))
+    values[100:110] = np.nan  # a gap: the curve carries across
+    env = upper_envelope(values, 20, 0.4)
+    # it follows the 20 % swing to within 2.5 %, on the low (far) side as a bound should
+    assert np.abs(env / truth - 1).max() < 0.025
+    assert 0.975 < np.median(env / truth) < 1.0
+
+
+def _clip(name: str):
+    from posefit.mocap import load_clip
+
+    folder = Path(os.environ.get("POSEFIT_MOCAP", REPO.parent / "shared" / "mocap"))
+    path = folder / f"scaled_{name}.bvh"
+    if not path.exists():
+        pytest.skip(f"{path} not present")
+    return load_clip(path, mapping="h36m")
+
+
+def test_cmu_side_pinhole_without_root_depth_is_sane():
+    from posefit.synthetic import mocap_scene
+
+    scene = mocap_scene(_clip("131_02"), "side", sigma=1.0, n_frames=150, start=240, seed=0)
+    config = scene.config(hints=scene.truth_hints(0))  # min_feasible, no root depth
+    assert config.camera.root_depth is None
+    result = posefit.solve(scene.tracks, config, method="optimize")
+    ratio = np.median(result.root_depth) / np.median(scene.root_depth)
+    # measured 0.998; before: 0.119 (the depth drifted to 0.6 m)
+    assert abs(ratio - 1) < 0.03
+    assert result.info["scale"]["depth"].startswith("near the apparent-size curve")
+    # the same scene orthographic with its min_feasible scale: 56 mm; pinhole with the true
+    # root depth given: 49 mm; before this change: 385 mm. 80 mm leaves room for the sign
+    # choices, which move MPJPE by tens of mm between noise draws.
+    assert mpjpe_mm(scene.truth.xyz, result.poses.xyz) < 80.0
