@@ -186,22 +186,25 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
     K = len(parents)
     zp = wp = None
     free_depth = pinhole and config.scale.source == "min_feasible"
+    # a rule that sets the depth at one frame: elsewhere the curve's shape, anchored there
+    anchor = None
+    if pinhole and config.scale.source in ("segment_in_plane", "widest_segment"):
+        anchor = sub.frames == est.frame
     if pinhole:
         z0 = np.full(n, focal_px(camera) / est.scale)
         wp = np.full(n, opts.depth_prior)
         if config.scale.source in ("given", "reference_distance"):
             wp[:] = PIN
-        elif config.scale.source in ("segment_in_plane", "widest_segment"):
-            wp[sub.frames == est.frame] = PIN
-        elif free_depth:  # held near the apparent-size curve (solvers.depth)
+        elif anchor is not None:
+            wp[anchor] = PIN
+        if free_depth:
             warnings.append(
                 "root depth estimated from the apparent size (a bound-like estimate: the "
                 "farthest the segment lengths allow); give [camera] root_depth or a [scale] "
                 "rule if you know better"
             )
-            z0 = depth_curve(
-                sub, parents, lengths, focal_px(camera), est.scale, opts.depth_smoothing
-            )
+        if free_depth or (anchor is not None and anchor.any()):
+            z0 = _curve(sub, parents, lengths, camera, est.scale, opts, anchor)
         zp = z0
         root0 = backproject_pinhole(uv_f[:, 0], z0, camera)
         z_parent = np.repeat(z0[:, None], K, axis=1)
@@ -238,13 +241,11 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
             d0 = perspective_chain(uv_f, seen, root0, parents, lengths, camera, branches.signs, d0)
             pts = forward_kinematics(skeleton, d0) + root0[:, None, :]
             rel = pts[..., 2] - pts[:, :1, 2]  # (n, M) m, depth relative to the root
-            if free_depth and pass_no == 0 and opts.depth_smoothing > 0:
+            curved = free_depth or (anchor is not None and anchor.any())
+            if curved and pass_no == 0 and opts.depth_smoothing > 0:
                 # the curve again, each segment read at its own depth (near-side limbs)
                 mid = 0.5 * (rel[:, 1:] + rel[:, parents])
-                z0 = depth_curve(
-                    sub, parents, lengths, focal_px(camera), est.scale,
-                    opts.depth_smoothing, rel_depth=mid, z_prev=z0,
-                )  # fmt: skip
+                z0 = _curve(sub, parents, lengths, camera, est.scale, opts, anchor, mid, z0)
                 zp = z0
                 root0 = backproject_pinhole(uv_f[:, 0], z0, camera)
             z_parent = np.clip(z0[:, None] + rel[:, parents], 1e-3, None)
@@ -299,6 +300,10 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
         info["scale"]["initial_root_depth_m"] = float(zp[0])
         if (wp >= PIN).all():
             info["scale"]["depth"] = "pinned"
+        elif anchor is not None and anchor.any() and opts.depth_prior > 0:
+            info["scale"]["depth"] = (
+                f"pinned at frame {est.frame}, elsewhere near the apparent-size curve"
+            )
         elif free_depth and opts.depth_prior > 0:
             info["scale"]["depth"] = "near the apparent-size curve (an upper-bound-like estimate)"
         else:
@@ -318,6 +323,16 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
         warnings=warnings,
         info=info,
     )
+
+
+def _curve(sub, parents, lengths, camera, scale, opts, anchor, rel=None, z_prev=None):
+    """(n,) m: the apparent-size depth curve (:func:`posefit.solvers.depth.depth_curve`),
+    scaled to the rule's depth f / scale at the ``anchor`` frame when there is one."""
+    f = focal_px(camera)
+    z = depth_curve(sub, parents, lengths, f, scale, opts.depth_smoothing, rel, z_prev)
+    if anchor is not None and anchor.any():
+        z = z * (f / scale) / float(np.median(z[anchor]))
+    return z
 
 
 def _hints(config: Config, frames: np.ndarray, skeleton) -> tuple[list, list[str]]:
