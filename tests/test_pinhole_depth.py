@@ -57,3 +57,20 @@ def test_cmu_side_pinhole_without_root_depth_is_sane():
     # root depth given: 49 mm; before this change: 385 mm. 80 mm leaves room for the sign
     # choices, which move MPJPE by tens of mm between noise draws.
     assert mpjpe_mm(scene.truth.xyz, result.poses.xyz) < 80.0
+
+
+def test_widest_segment_pins_its_frame_and_follows_the_curve_elsewhere():
+    from posefit.model import ScaleSpec
+    from posefit.scale import focal_px
+    from posefit.synthetic import mocap_scene
+
+    scene = mocap_scene(_clip("131_02"), "side", sigma=1.0, n_frames=150, start=240, seed=0)
+    spec = ScaleSpec("widest_segment", segment=("pelvis", "left_hip"))
+    result = posefit.solve(scene.tracks, scene.config(hints=scene.truth_hints(0), scale=spec))
+    depth = result.info["scale"]["depth"]
+    assert depth.startswith("pinned at frame")
+    frame = int(depth.split()[3].rstrip(","))
+    z_rule = focal_px(scene.camera) / result.info["scale"]["scale"]
+    assert result.root_depth[frame] == pytest.approx(z_rule, rel=1e-3)
+    # measured 77 mm; before (free elsewhere, no curve): 129 mm
+    assert mpjpe_mm(scene.truth.xyz, result.poses.xyz) < 100.0
