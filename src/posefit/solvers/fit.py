@@ -17,9 +17,9 @@ Stages (each in its own module):
    on is retried (monotone barrier, more iterations) and otherwise keeps its start, and the
    frames say so in ``Result.status``.
 
-Subjects that move in depth: use the pinhole model (the root depth is free per frame and
-smooth, so the weak-perspective scale f / Z varies); the orthographic scale is one number for
-the sequence.
+Subjects that move in depth: use the pinhole model (the root depth varies per frame, held
+near the apparent-size curve, so the weak-perspective scale f / Z varies); the orthographic
+scale is one number for the sequence.
 """
 
 from __future__ import annotations

@@ -20,7 +20,8 @@ Objective, in px²:
   segment's own acceleration rather than every marker's (a sum along the chain) keeps the
   Hessian block-sparse: one 3x3 block per segment and frame pair instead of a dense block
   per chain, which made body17 windows 50x slower;
-- pinhole depth prior: ``Σ wp (s (Z_root - z_p))²`` (pins the root depth where it is known);
+- pinhole depth prior: ``Σ wp (s (Z_root - z_p))²`` (pins the root depth where it is known,
+  and holds it weakly near the apparent-size curve elsewhere, :mod:`posefit.solvers.depth`);
 - a prior toward the start ``Σ pw (x - x_ref)²`` with tiny weights, so that a frame or
   segment that nothing observes stays put instead of making the Hessian singular.
 
