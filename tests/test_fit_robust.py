@@ -26,6 +26,12 @@ def drop(tracks, mask):
     return Tracks(tracks.markers, tracks.frames, uv, weight)
 
 
+def _ancestors(parents, m):
+    while m > 0:
+        m = int(parents[m - 1])
+        yield m
+
+
 def test_missing_markers_and_a_missing_root_are_filled_by_the_fit():
     tracks, config, xyz, _ = scene(TREE, F=150, scale=300.0)
     rng = np.random.default_rng(5)
@@ -33,7 +39,19 @@ def test_missing_markers_and_a_missing_root_are_filled_by_the_fit():
     mask[40:55, 0] = True  # the root unseen for 15 frames
     result = solve_fit(drop(tracks, mask), hinted(config, xyz))
     assert set(result.status) == {"ok"}
-    assert np.isfinite(result.poses.xyz).all()
+    # A marker is reconstructed where it, or something beyond it in the tree, is seen; a
+    # missing marker with nothing seen beyond it would be guessed from smoothness: empty.
+    parents = config.skeleton.parents
+    expected = np.zeros(mask.shape, dtype=bool)
+    expected[:, 0] = True
+    for m in range(mask.shape[1]):
+        expected[~mask[:, m], m] = True
+        for a in _ancestors(parents, m):
+            expected[~mask[:, m], a] = True
+    got = np.isfinite(result.poses.xyz).all(axis=-1)
+    np.testing.assert_array_equal(got, expected)
+    assert (~expected).sum() > 0  # the scene does test the rule
+    assert any("left empty" in w for w in result.warnings)
     assert mpjpe(result.poses.xyz, xyz) < 3e-3
     assert mpjpe(result.poses.xyz[40:55], xyz[40:55]) < 5e-3
 

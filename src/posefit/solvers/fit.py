@@ -235,6 +235,25 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
             )
 
     rel = forward_kinematics(skeleton, d)
+    # A marker seen neither itself nor through a descendant in a frame is placed there by the
+    # smoothness prior alone: the contract wants such a marker empty, not invented.
+    unsupported = ~_supported(seen, parents)
+    rel[unsupported] = np.nan
+    n_unsupported = int(unsupported.sum())
+    if n_unsupported:
+        warnings.append(
+            f"{n_unsupported} marker-frame(s) unseen, with nothing seen beyond them: left empty"
+        )
+    unresolved = [
+        segment_name(sg)
+        for sg, by in zip(skeleton.segments, branches.decided_by, strict=True)
+        if by == "unresolved"
+    ]
+    if unresolved:
+        warnings.append(
+            f"depth sign of {len(unresolved)} segment(s) not fixed by [[hints]] or [[limits]] "
+            f"(a convention, may be mirrored): {', '.join(unresolved)}"
+        )
     xyz = np.full((F, M, 3), np.nan)
     xyz[alive] = rel
     uv_fit = np.full((F, M, 2), np.nan)
@@ -247,6 +266,7 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
         uv_fit[alive] = project_orthographic(rel, root, est.scale)
     signs = np.zeros((F, M - 1), dtype=int)
     signs[alive] = np.where(d[..., 2] < 0, 1, -1)
+    signs[np.flatnonzero(alive)[:, None], np.arange(M - 1)[None]] *= ~unsupported[:, 1:]
     status_all = ["failed"] * F
     for j, i in enumerate(np.flatnonzero(alive)):
         status_all[i] = str(status[j])
@@ -390,3 +410,13 @@ def _refine(sub, seen, root0, d0, scale, lengths, parents, camera, opts, zp, wp)
             status[keep_from:keep_to] = "recovered"
     log.info("fit: %d frames in %d window(s)", n, len(info))
     return root, d, status, info
+
+
+def _supported(seen: np.ndarray, parents: np.ndarray) -> np.ndarray:
+    """(F, M) bool: the marker, or one of its descendants, is seen in that frame; the root
+    always is (results are relative to it). ``seen``: (F, M); ``parents``: (M-1,)."""
+    out = seen.copy()
+    out[:, 0] = True
+    for k in range(len(parents) - 1, -1, -1):  # children come after their parents
+        out[:, parents[k]] |= out[:, k + 1]
+    return out
