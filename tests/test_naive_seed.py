@@ -120,6 +120,7 @@ def test_clamp_fills_failures_with_in_plane_segments(jump):
 def test_signs_default_override_and_hints(jump):
     tracks, config = jump
     sk = config.skeleton
+    config = dataclasses.replace(config, hints=())  # the sign rule alone
     base = posefit.solve(tracks, config, method="naive")
     e, w = sk.index("right_elbow"), sk.index("right_wrist")
     # Seed formulas 1.5/1.6: the elbow is raised toward the (overhead) camera, the wrist
@@ -137,7 +138,8 @@ def test_signs_default_override_and_hints(jump):
     assert (r.signs[:10, e - 1] == -1).all() and (r.signs[10:, e - 1] == 1).all()
     per_segment = dict(config.options)
     per_segment["naive"] = {"signs": {"right_elbow": "away"}}
-    r = posefit.solve(tracks, dataclasses.replace(config, options=per_segment), method="naive")
+    no_hints = dataclasses.replace(config, options=per_segment, hints=())
+    r = posefit.solve(tracks, no_hints, method="naive")
     assert (r.signs[:, e - 1] == -1).all()
 
 
@@ -149,3 +151,14 @@ def test_scale_setting_segment_is_not_a_failure(jump):
     assert result.info["cos_alpha"][i, k] == pytest.approx(1.0, abs=1e-12)
     assert not result.cos_failures.any()  # Table 3's scale keeps every cosine within range
     assert np.isfinite(result.poses.xyz).all()
+
+
+def test_bundled_hints_state_the_papers_signs(jump):
+    """configs/tour_jump.toml's hints say what the naive sign rule does (formulas 1.5, 1.6),
+    so the fit reconstructs the same branch as the seed."""
+    tracks, config = jump
+    hinted = posefit.solve(tracks, config, method="naive")
+    rule = posefit.solve(tracks, dataclasses.replace(config, hints=()), method="naive")
+    np.testing.assert_array_equal(hinted.signs, rule.signs)
+    fit = posefit.solve(tracks, config)
+    np.testing.assert_array_equal(fit.signs, rule.signs)
