@@ -137,9 +137,10 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys, argv, message):
     assert not (tmp_path / "out.csv").exists()
 
 
-def test_end_to_end_video_to_3d_matches_tracks_from_truth(arm_scene, tmp_path, capsys):
-    """synth -> calibrate -> track -> naive solve, against the same solve on the true 2D
-    tracks: the video path must not add more than 10 % (or 2 mm) to the 3D error."""
+@pytest.mark.parametrize("method", ["naive", "optimize"])
+def test_end_to_end_video_to_3d_matches_tracks_from_truth(arm_scene, tmp_path, capsys, method):
+    """synth -> calibrate -> track -> solve, against the same solve on the true 2D tracks:
+    the video path must not add more than 10 % (or 2 mm) to the 3D error."""
     from posefit.pipeline import solve
 
     stem = arm_scene.with_suffix("")
@@ -154,9 +155,9 @@ def test_end_to_end_video_to_3d_matches_tracks_from_truth(arm_scene, tmp_path, c
         config, camera=dataclasses.replace(calibrated, root_depth=config.camera.root_depth)
     )
     truth = read_poses(f"{stem}.truth.csv").xyz
-    from_video = solve(read_tracks(out), config, method="naive").poses.xyz
+    from_video = solve(read_tracks(out), config, method=method).poses.xyz
     true_tracks = read_tracks(f"{stem}.true_tracks.csv")
-    from_truth = solve(true_tracks, load_config(f"{stem}.toml"), method="naive").poses.xyz
+    from_truth = solve(true_tracks, load_config(f"{stem}.toml"), method=method).poses.xyz
     both = np.isfinite(from_video).all(axis=-1).all(axis=1) & np.isfinite(from_truth).all(
         axis=-1
     ).all(axis=1)
