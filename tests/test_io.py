@@ -75,12 +75,13 @@ def test_tracks_round_trip(tmp_path):
 
 
 def test_poses_round_trip_keeps_empty_cells(tmp_path):
-    xyz = np.array([[[0, 0, 0], [0.1, 0.2, -0.3]], [[0, 0, 0], [np.nan] * 3]])
+    xyz = np.array([[[0, 0, 0], [0.1, 0.2, -0.3]], [[0, -1e-12, -0.0], [np.nan] * 3]])
     poses = Poses(("r", "c"), np.array([4, 5]), xyz, {"sigma_Z": np.array([[0, 0.01], [0, 0]])})
     out = tmp_path / "p.csv"
     write_poses(out, poses)
     lines = out.read_text().splitlines()
     assert lines[0] == "frame,marker,X,Y,Z,sigma_Z"
+    assert lines[3] == "5,r,0.0000000,0.0000000,0.0000000,0.0000000"
     assert lines[4] == "5,c,,,,0.0000000"
     back = read_poses(out)
     np.testing.assert_array_equal(back.frames, [4, 5])

@@ -28,7 +28,10 @@ def write_poses(path: str | Path, poses: Poses) -> None:
 
 
 def _cell(value: float) -> str:
-    return "" if not math.isfinite(value) else f"{value:.7f}"
+    if not math.isfinite(value):
+        return ""
+    text = f"{value:.7f}"
+    return text[1:] if text == "-0.0000000" else text  # no signed zeros from rounding
 
 
 def read_poses(path: str | Path) -> Poses:
