@@ -35,6 +35,9 @@ def _setup_logging(verbosity: int) -> None:
     log.handlers[:] = [handler]
     log.setLevel(logging.WARNING if verbosity <= 0 else logging.INFO if verbosity == 1 else 10)
     log.propagate = False
+    # Progress of long solves shows on a terminal, not in logs and pipes (unless -v).
+    show = verbosity > 0 or sys.stderr.isatty()
+    logging.getLogger("posefit.progress").setLevel(logging.INFO if show else logging.WARNING)
 
 
 def default_output(tracks_path: Path) -> Path:

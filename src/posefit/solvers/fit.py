@@ -51,6 +51,7 @@ from .init import (
 from .limits import parse_limits
 
 log = logging.getLogger("posefit")
+progress = logging.getLogger("posefit.progress")
 
 PIN = 1e2  # depth-prior weight where a rule fixes the pinhole root depth (px² per px²)
 PRIOR = 1e-6  # weight of the pull toward the start (keeps unobserved unknowns well posed)
@@ -414,7 +415,11 @@ def _refine(sub, seen, root0, d0, scale, lengths, parents, camera, opts, zp, wp)
     uv_all = np.where(seen[..., None], sub.uv, 0.0)
     cam = [camera.fx, camera.fy, camera.cx, camera.cy] if pinhole else [1.0, 1.0, 0.0, 0.0]
     s_smooth = scale  # px per metre: orthographic scale, or weak-perspective f / Z
-    for a, b, keep_from, keep_to in _windows(n, opts.window, opts.overlap):
+    windows = list(_windows(n, opts.window, opts.overlap))
+    every = max(1, len(windows) // 10)  # progress about every tenth of the work
+    for j, (a, b, keep_from, keep_to) in enumerate(windows):
+        if j % every == 0 and len(windows) > 1:
+            progress.info("fit: window %d of %d (frames %d..%d)", j + 1, len(windows), a, b - 1)
         W = b - a
         layout = nlp.Layout(W, tuple(int(p) for p in parents), pinhole, opts.loss == "huber")
         prob = nlp.get_problem(layout, opts.max_iter, opts.tol)
