@@ -5,7 +5,8 @@ Stages (each in its own module):
 
 1. the scale (:func:`posefit.solvers.init.estimate_scale`): orthographic px/m fixed for the
    sequence by ``config.scale``; for a pinhole camera the same rule gives the initial root
-   depth f / s, which stays free per frame (smooth in time) unless the rule pins it;
+   depth f / s, pinned where the rule says so; with ``min_feasible`` the depth is held near
+   a smooth per-frame curve from the apparent size (:mod:`posefit.solvers.depth`);
 2. per frame and segment, the two mirror directions the image allows
    (:func:`~posefit.solvers.init.candidate_directions`; a segment that looks too long lies in
    the image plane instead of failing);
@@ -16,9 +17,9 @@ Stages (each in its own module):
    on is retried (monotone barrier, more iterations) and otherwise keeps its start, and the
    frames say so in ``Result.status``.
 
-Subjects that move in depth: use the pinhole model (the root depth is free per frame and
-smooth, so the weak-perspective scale f / Z varies); the orthographic scale is one number for
-the sequence.
+Subjects that move in depth: use the pinhole model (the root depth varies per frame, held
+near the apparent-size curve, so the weak-perspective scale f / Z varies); the orthographic
+scale is one number for the sequence.
 """
 
 from __future__ import annotations
@@ -38,6 +39,7 @@ from ..scale import focal_px
 from ..skeleton import forward_kinematics, segment_name
 from . import nlp
 from .branches import accel_coefficients, choose_branches
+from .depth import depth_curve
 from .init import (
     candidate_directions,
     depth_evidence,
@@ -49,6 +51,7 @@ from .init import (
 from .limits import parse_limits
 
 log = logging.getLogger("posefit")
+progress = logging.getLogger("posefit.progress")
 
 PIN = 1e2  # depth-prior weight where a rule fixes the pinhole root depth (px² per px²)
 PRIOR = 1e-6  # weight of the pull toward the start (keeps unobserved unknowns well posed)
@@ -70,8 +73,14 @@ class FitOptions:
     - ``max_iter``, ``tol``: Ipopt's; ``retry_max_iter``: the second attempt's limit.
     - ``scale_smoothing``: half-window (frames) of the temporal smoothing used by the
       ``min_feasible`` scale (0: the plain max of l'/L).
-    - ``depth_prior``: pinhole with a free root depth: pull toward the initial depth
-      (weight per frame, px² per px² of weak-perspective shift); 0 leaves it free.
+    - ``depth_prior``: pinhole with a free root depth (``min_feasible``): weight per frame of
+      the pull toward the apparent-size depth curve (:mod:`posefit.solvers.depth`), px² per
+      px² of weak-perspective shift ``f/Z · ΔZ`` (0.01: a 0.1 m shift at 5 m, f = 1400 px,
+      costs 7.8 px², as 0.7 px of error on each of 17 markers; weak, so that the image wins
+      where the curve is infeasible); 0 leaves it free (it then drifts: perspective at a few
+      metres barely tells depth).
+    - ``depth_smoothing``: frames of that curve's smoothing (it follows depth changes slower
+      than about π times this; 0: one depth f / s for the whole sequence).
     - ``event_context``: frames either side of a near-plane stretch that judge whether the
       segment crossed the image plane there (:mod:`posefit.solvers.branches`).
     - ``flip_cost``: prior cost of a depth-sign change at a plane passing (χ² units of the
@@ -88,7 +97,8 @@ class FitOptions:
     tol: float = 1e-8
     retry_max_iter: int = 500
     scale_smoothing: int = 4
-    depth_prior: float = 0.0
+    depth_prior: float = 0.01
+    depth_smoothing: int = 20
     event_context: int = 15
     flip_cost: float = 3.0
     refine: bool = True
@@ -114,6 +124,8 @@ class FitOptions:
             raise fail("overlap", "must be >= 0 and less than half the window")
         if self.scale_smoothing < 0:
             raise fail("scale_smoothing", "must be >= 0")
+        if self.depth_smoothing < 0:
+            raise fail("depth_smoothing", "must be >= 0")
 
 
 def fit_options(config: Config, **overrides: Any) -> FitOptions:
@@ -174,13 +186,26 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
     warnings += hint_warn
     K = len(parents)
     zp = wp = None
+    free_depth = pinhole and config.scale.source == "min_feasible"
+    # a rule that sets the depth at one frame: elsewhere the curve's shape, anchored there
+    anchor = None
+    if pinhole and config.scale.source in ("segment_in_plane", "widest_segment"):
+        anchor = sub.frames == est.frame
     if pinhole:
         z0 = np.full(n, focal_px(camera) / est.scale)
         wp = np.full(n, opts.depth_prior)
         if config.scale.source in ("given", "reference_distance"):
             wp[:] = PIN
-        elif config.scale.source in ("segment_in_plane", "widest_segment"):
-            wp[sub.frames == est.frame] = PIN
+        elif anchor is not None:
+            wp[anchor] = PIN
+        if free_depth:
+            warnings.append(
+                "root depth estimated from the apparent size (a bound-like estimate: the "
+                "farthest the segment lengths allow); give [camera] root_depth or a [scale] "
+                "rule if you know better"
+            )
+        if free_depth or (anchor is not None and anchor.any()):
+            z0 = _curve(sub, parents, lengths, camera, est.scale, opts, anchor)
         zp = z0
         root0 = backproject_pinhole(uv_f[:, 0], z0, camera)
         z_parent = np.repeat(z0[:, None], K, axis=1)
@@ -188,7 +213,7 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
     else:
         root0 = uv_f[:, 0].copy()
         passes = 1
-    for _ in range(passes):
+    for pass_no in range(passes):
         if pinhole:
             sx, sy = camera.fx / z_parent, camera.fy / z_parent
         else:
@@ -216,7 +241,15 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
         if pinhole:
             d0 = perspective_chain(uv_f, seen, root0, parents, lengths, camera, branches.signs, d0)
             pts = forward_kinematics(skeleton, d0) + root0[:, None, :]
-            z_parent = np.clip(pts[:, parents, 2], 1e-3, None)
+            rel = pts[..., 2] - pts[:, :1, 2]  # (n, M) m, depth relative to the root
+            curved = free_depth or (anchor is not None and anchor.any())
+            if curved and pass_no == 0 and opts.depth_smoothing > 0:
+                # the curve again, each segment read at its own depth (near-side limbs)
+                mid = 0.5 * (rel[:, 1:] + rel[:, parents])
+                z0 = _curve(sub, parents, lengths, camera, est.scale, opts, anchor, mid, z0)
+                zp = z0
+                root0 = backproject_pinhole(uv_f[:, 0], z0, camera)
+            z_parent = np.clip(z0[:, None] + rel[:, parents], 1e-3, None)
 
     windows_info: list[dict] = []
     status = np.array(["ok"] * n, dtype=object)
@@ -235,6 +268,25 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
             )
 
     rel = forward_kinematics(skeleton, d)
+    # A marker seen neither itself nor through a descendant in a frame is placed there by the
+    # smoothness prior alone: the contract wants such a marker empty, not invented.
+    unsupported = ~_supported(seen, parents)
+    rel[unsupported] = np.nan
+    n_unsupported = int(unsupported.sum())
+    if n_unsupported:
+        warnings.append(
+            f"{n_unsupported} marker-frame(s) unseen, with nothing seen beyond them: left empty"
+        )
+    unresolved = [
+        segment_name(sg)
+        for sg, by in zip(skeleton.segments, branches.decided_by, strict=True)
+        if by == "unresolved"
+    ]
+    if unresolved:
+        warnings.append(
+            f"depth sign of {len(unresolved)} segment(s) not fixed by [[hints]] or [[limits]] "
+            f"(a convention, may be mirrored): {', '.join(unresolved)}"
+        )
     xyz = np.full((F, M, 3), np.nan)
     xyz[alive] = rel
     uv_fit = np.full((F, M, 2), np.nan)
@@ -247,6 +299,7 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
         uv_fit[alive] = project_orthographic(rel, root, est.scale)
     signs = np.zeros((F, M - 1), dtype=int)
     signs[alive] = np.where(d[..., 2] < 0, 1, -1)
+    signs[np.flatnonzero(alive)[:, None], np.arange(M - 1)[None]] *= ~unsupported[:, 1:]
     status_all = ["failed"] * F
     for j, i in enumerate(np.flatnonzero(alive)):
         status_all[i] = str(status[j])
@@ -266,7 +319,19 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
     }
     if pinhole:
         info["scale"]["initial_root_depth_m"] = float(zp[0])
-        info["scale"]["depth"] = "pinned" if (wp >= PIN).all() else "free per frame (smooth)"
+        if (wp >= PIN).all():
+            info["scale"]["depth"] = "pinned"
+        elif anchor is not None and anchor.any() and opts.depth_prior > 0:
+            info["scale"]["depth"] = (
+                f"pinned at frame {est.frame}, elsewhere near the apparent-size curve"
+            )
+        elif free_depth and opts.depth_prior > 0:
+            info["scale"]["depth"] = "near the apparent-size curve (an upper-bound-like estimate)"
+        else:
+            info["scale"]["depth"] = "free per frame (smooth)"
+        info["scale"]["prior_root_depth_m"] = {
+            "min": float(zp.min()), "median": float(np.median(zp)), "max": float(zp.max())
+        }  # fmt: skip
     return Result(
         method="optimize",
         poses=Poses(skeleton.markers, tracks.frames.copy(), xyz),
@@ -279,6 +344,16 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
         warnings=warnings,
         info=info,
     )
+
+
+def _curve(sub, parents, lengths, camera, scale, opts, anchor, rel=None, z_prev=None):
+    """(n,) m: the apparent-size depth curve (:func:`posefit.solvers.depth.depth_curve`),
+    scaled to the rule's depth f / scale at the ``anchor`` frame when there is one."""
+    f = focal_px(camera)
+    z = depth_curve(sub, parents, lengths, f, scale, opts.depth_smoothing, rel, z_prev)
+    if anchor is not None and anchor.any():
+        z = z * (f / scale) / float(np.median(z[anchor]))
+    return z
 
 
 def _hints(config: Config, frames: np.ndarray, skeleton) -> tuple[list, list[str]]:
@@ -340,7 +415,11 @@ def _refine(sub, seen, root0, d0, scale, lengths, parents, camera, opts, zp, wp)
     uv_all = np.where(seen[..., None], sub.uv, 0.0)
     cam = [camera.fx, camera.fy, camera.cx, camera.cy] if pinhole else [1.0, 1.0, 0.0, 0.0]
     s_smooth = scale  # px per metre: orthographic scale, or weak-perspective f / Z
-    for a, b, keep_from, keep_to in _windows(n, opts.window, opts.overlap):
+    windows = list(_windows(n, opts.window, opts.overlap))
+    every = max(1, len(windows) // 10)  # progress about every tenth of the work
+    for j, (a, b, keep_from, keep_to) in enumerate(windows):
+        if j % every == 0 and len(windows) > 1:
+            progress.info("fit: window %d of %d (frames %d..%d)", j + 1, len(windows), a, b - 1)
         W = b - a
         layout = nlp.Layout(W, tuple(int(p) for p in parents), pinhole, opts.loss == "huber")
         prob = nlp.get_problem(layout, opts.max_iter, opts.tol)
@@ -390,3 +469,13 @@ def _refine(sub, seen, root0, d0, scale, lengths, parents, camera, opts, zp, wp)
             status[keep_from:keep_to] = "recovered"
     log.info("fit: %d frames in %d window(s)", n, len(info))
     return root, d, status, info
+
+
+def _supported(seen: np.ndarray, parents: np.ndarray) -> np.ndarray:
+    """(F, M) bool: the marker, or one of its descendants, is seen in that frame; the root
+    always is (results are relative to it). ``seen``: (F, M); ``parents``: (M-1,)."""
+    out = seen.copy()
+    out[:, 0] = True
+    for k in range(len(parents) - 1, -1, -1):  # children come after their parents
+        out[:, parents[k]] |= out[:, k + 1]
+    return out
