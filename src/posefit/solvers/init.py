@@ -12,6 +12,7 @@ from ..model import Camera, Config, Tracks
 from ..scale import ScaleEstimate, closed_form_scale, projected_lengths
 from ..skeleton import segment_vectors
 from .scale_estimate import mixture_scale, peak_ratios, smoothed_lengths, standard_error
+from .smoothing import local_quadratic
 
 NOISE_MARGIN = 2.0  # standard deviations taken off each smoothed projected length (old rule)
 SCALE_SAFETY = 2.0  # standard errors taken off the min_feasible likelihood estimate
@@ -68,37 +69,7 @@ def smoothed_segment_vectors(
     single frame is averaged down (by about 2x for ``half = 4``).
     """
     a = tracks.uv[:, 1:, :] - tracks.uv[:, parents, :]
-    F = a.shape[0]
-    wts = np.ones(a.shape[:2]) if weights is None else weights
-    t = tracks.frames.astype(float)
-    S = np.zeros((F, a.shape[1], 5))
-    T = np.zeros((F, a.shape[1], 2, 3))
-    N = np.zeros((F, a.shape[1]))
-    for j in range(-half, half + 1):
-        idx = np.arange(F) + j
-        inside = (idx >= 0) & (idx < F)
-        src = np.clip(idx, 0, F - 1)
-        tau = np.where(inside, t[src] - t, np.inf)
-        near = inside & (np.abs(tau) <= half)
-        val = a[src]
-        ok = near[:, None] & np.isfinite(val).all(axis=-1)
-        tau = np.where(near, tau, 0.0)[:, None]
-        w = ok * wts[src]
-        cnt = ok.astype(float)
-        N += cnt
-        for p in range(5):
-            S[..., p] += w * tau**p
-        y = np.where(ok[..., None], val, 0.0)
-        for p in range(3):
-            T[..., p] += y * (w * tau**p)[..., None]
-    A = np.stack([np.stack([S[..., i + j] for j in range(3)], axis=-1) for i in range(3)], axis=-2)
-    enough = (N >= 5) & (S[..., 0] > 0)
-    A = np.where(enough[..., None, None], A, np.eye(3))
-    with np.errstate(invalid="ignore"):
-        coef = np.linalg.solve(A[:, :, None], T[..., None])[..., 0]  # (F, K, 2, 3)
-    out = coef[..., 0]
-    out[~enough] = np.nan
-    return out
+    return local_quadratic(a, tracks.frames, half, weights)
 
 
 def estimate_scale(

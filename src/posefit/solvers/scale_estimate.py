@@ -26,6 +26,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.special import log_ndtr
 
+from .smoothing import local_quadratic
+
 P_PLANE = 0.5  # prior that a segment's track reaches the image plane
 P_OUTLIER = 0.05  # prior that a segment's peak is wrong (non-rigid, mislabelled)
 REL_FLOOR = 1e-6  # relative noise floor: noise-free peaks still have a finite width
@@ -41,35 +43,7 @@ def smoothed_lengths(length: np.ndarray, t: np.ndarray, half: int) -> np.ndarray
     too long noise-free), while its length near a pass through the image plane is a smooth
     maximum a quadratic keeps (to fourth order).
     """
-    F, K = length.shape
-    S = np.zeros((F, K, 5))
-    T = np.zeros((F, K, 3))
-    N = np.zeros((F, K))
-    t = t.astype(float)
-    for j in range(-half, half + 1):
-        idx = np.arange(F) + j
-        inside = (idx >= 0) & (idx < F)
-        src = np.clip(idx, 0, F - 1)
-        tau = np.where(inside, t[src] - t, np.inf)
-        near = inside & (np.abs(tau) <= half)
-        val = length[src]
-        ok = near[:, None] & np.isfinite(val)
-        tau = np.where(near, tau, 0.0)[:, None]
-        w = ok.astype(float)
-        N += w
-        for p in range(5):
-            S[..., p] += w * tau**p
-        y = np.where(ok, val, 0.0)
-        for p in range(3):
-            T[..., p] += y * w * tau**p
-    A = np.stack([np.stack([S[..., i + j] for j in range(3)], axis=-1) for i in range(3)], axis=-2)
-    enough = N >= 5
-    A = np.where(enough[..., None, None], A, np.eye(3))
-    with np.errstate(invalid="ignore"):
-        coef = np.linalg.solve(A, T[..., None])[..., 0]
-    out = coef[..., 0]
-    out[~enough] = np.nan
-    return out
+    return local_quadratic(length[..., None], t, half)[..., 0]
 
 
 def max_of_normals(n: float) -> tuple[float, float]:

@@ -1,0 +1,49 @@
+"""A local quadratic in time (a Savitzky-Golay filter that respects frame gaps and missing
+points), shared by the scale estimate and the noise estimate of the fit."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def local_quadratic(
+    values: np.ndarray, t: np.ndarray, half: int, weights: np.ndarray | None = None
+) -> np.ndarray:
+    """Each series fitted by a weighted quadratic in the frame numbers around every frame.
+
+    ``values``: (F, K, D), NaN where missing; ``t``: (F,) frame numbers (gaps allowed);
+    ``half``: the fit uses the frames within ``half`` frame numbers; ``weights``: (F, K) or
+    None. Returns (F, K, D), the quadratic's value at each frame, NaN where fewer than 5
+    points (or no weight) are available. A quadratic through a smooth peak keeps the peak's
+    height to fourth order while averaging single-frame noise down.
+    """
+    F, K, D = values.shape
+    wts = np.ones((F, K)) if weights is None else weights
+    t = t.astype(float)
+    S = np.zeros((F, K, 5))
+    T = np.zeros((F, K, D, 3))
+    N = np.zeros((F, K))
+    for j in range(-half, half + 1):
+        idx = np.arange(F) + j
+        inside = (idx >= 0) & (idx < F)
+        src = np.clip(idx, 0, F - 1)
+        tau = np.where(inside, t[src] - t, np.inf)
+        near = inside & (np.abs(tau) <= half)
+        val = values[src]
+        ok = near[:, None] & np.isfinite(val).all(axis=-1)
+        tau = np.where(near, tau, 0.0)[:, None]
+        w = ok * wts[src]
+        N += ok
+        for p in range(5):
+            S[..., p] += w * tau**p
+        y = np.where(ok[..., None], val, 0.0)
+        for p in range(3):
+            T[..., p] += y * (w * tau**p)[..., None]
+    A = np.stack([np.stack([S[..., i + j] for j in range(3)], axis=-1) for i in range(3)], axis=-2)
+    enough = (N >= 5) & (S[..., 0] > 0)
+    A = np.where(enough[..., None, None], A, np.eye(3))
+    with np.errstate(invalid="ignore"):
+        coef = np.linalg.solve(A[:, :, None], T[..., None])[..., 0]  # (F, K, D, 3)
+    out = coef[..., 0]
+    out[~enough] = np.nan
+    return out
