@@ -11,9 +11,10 @@ import pytest
 
 from posefit.errors import ConfigError
 from posefit.model import Hint
+from posefit.skeleton import segment_vectors
 from posefit.solvers.fit import solve_fit
 from posefit.solvers.limits import parse_limits
-from scenes import ARM, TREE, first_frame_hints, mpjpe, scene, signs_of, skeleton_of
+from scenes import ARM, BODY17, TREE, first_frame_hints, mpjpe, scene, signs_of, skeleton_of
 
 
 def test_signs_are_tracked_through_image_plane_crossings():
@@ -112,3 +113,25 @@ def test_limits_with_marker_axes_and_errors_naming_the_key():
     for item, where in bad:
         with pytest.raises(ConfigError, match=re.escape(f"skel.toml:{where}")):
             parse_limits([item], sk, source="skel.toml")
+
+
+def test_crossings_just_before_the_sequence_ends_are_taken():
+    # segments crossing the image plane in the last 15 frames and clearly out of it at the
+    # end: with the event's context cut by the end, these were judged touches (the flip
+    # prior alone, or a spline paying for its window's padding), the last frames mirrored
+    tracks, config, xyz, _ = scene(BODY17, F=150, seed=2, scale=200.0, noise=1.0)
+    sk = config.skeleton
+    v = segment_vectors(sk, xyz)
+    z = v[..., 2] / np.linalg.norm(v, axis=-1)
+    truth = signs_of(xyz, sk)
+    late = [
+        k
+        for k in range(truth.shape[1])
+        if (np.diff(truth[-15:, k]) != 0).any()
+        and abs(z[-1, k]) > 0.2
+        and (np.diff(truth[-35:-15, k]) == 0).all()
+    ]
+    assert len(late) == 5  # the scene has such crossings
+    config = dataclasses.replace(config, hints=first_frame_hints(xyz, sk))
+    result = solve_fit(tracks, config)
+    assert [int(result.signs[-1, k]) for k in late] == [int(truth[-1, k]) for k in late]

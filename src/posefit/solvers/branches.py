@@ -229,6 +229,14 @@ def event_costs(
     D2 = np.zeros((E, N - 2, N))
     r = np.arange(N - 2)
     D2[:, r, r], D2[:, r, r + 1], D2[:, r, r + 2] = sc / h1, -sc * (1 / h1 + 1 / h2), sc / h2
+    # an event cut short by the sequence's end is padded to N with unobserved frames; its
+    # spline must not pay for them: the flip's straight line ran into the ±0.99 clip there
+    # and real crossings a few frames before the end were judged touches (body17 at 1 px:
+    # 26.7 -> 22.0 mm). Not at the start, where freeing the pad moved the frame-0 hints'
+    # events the wrong way on the CMU arm (131_01 side, 1 px: 105 -> 169 mm)
+    cut_end = np.array([idx[-1] == t.size - 1 for idx, _ in windows])
+    n_free = np.where(cut_end, [idx.size for idx, _ in windows], N)
+    D2 = D2 * (r[None, :] + 2 < n_free[:, None])[..., None]
     S = np.einsum("eki,ekj->eij", D2, D2) / acc_var
     out = np.zeros((E, 2))
     zs = np.zeros((E, 2, N))
