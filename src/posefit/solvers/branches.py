@@ -232,8 +232,8 @@ def event_costs(
     # an event cut short by the sequence's end is padded to N with unobserved frames; its
     # spline must not pay for them: the flip's straight line ran into the ±0.99 clip there
     # and real crossings a few frames before the end were judged touches (body17 at 1 px:
-    # 26.7 -> 22.0 mm). Not at the start, where freeing the pad moved the frame-0 hints'
-    # events the wrong way on the CMU arm (131_01 side, 1 px: 105 -> 169 mm)
+    # 26.7 -> 22.0 mm). Not at the start: freeing it there made the CMU arm worse (131_01
+    # side, 1 px, scale estimated: 105 -> 169 mm), probably via the frame-0 hints' events
     cut_end = np.array([idx[-1] == t.size - 1 for idx, _ in windows])
     n_free = np.where(cut_end, [idx.size for idx, _ in windows], N)
     D2 = D2 * (r[None, :] + 2 < n_free[:, None])[..., None]
