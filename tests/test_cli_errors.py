@@ -175,3 +175,13 @@ def test_unused_markers_warn_and_missing_frames_written_empty(tmp_path, capsys):
     rows = out.read_text().splitlines()
     assert "2,w,,," in rows  # frame 2 lacks the wrist: written empty, not dropped
     assert not any(",hat," in r for r in rows)
+
+
+def test_directories_given_as_files(tmp_path, capsys):
+    (tmp_path / "c.toml").write_text(ARM)
+    code = main(["solve", str(tmp_path / "c.toml"), "-c", str(tmp_path)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and "is a directory, not a TOML config" in err[0]
+    code = main(["solve", str(tmp_path), "-c", str(tmp_path / "c.toml")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and "is a directory, not a CSV file" in err[0]

@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Any, TypeVar
 
 from .errors import ConfigError
+from .io.files import read_input
 from .model import Camera, Config, Hint, ScaleSpec, Segment
 from .skeleton import make_skeleton
 
@@ -29,12 +30,7 @@ _SCALE_SOURCES = (
 def load_config(path: str | Path) -> Config:
     """Read and validate a skeleton/camera TOML file (format: INTERFACE.md)."""
     path = Path(path)
-    try:
-        raw = path.read_bytes()
-    except FileNotFoundError:
-        raise ConfigError("no such file", path=path) from None
-    except OSError as exc:
-        raise ConfigError(f"cannot read: {exc.strerror}", path=path) from None
+    raw = read_input(path, what="TOML config", error=ConfigError)
     try:
         data = tomllib.loads(raw.decode("utf-8"))
     except UnicodeDecodeError:

@@ -22,6 +22,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from ..errors import InputError
+from .files import read_input
 
 _ROTATIONS = {"Xrotation": "X", "Yrotation": "Y", "Zrotation": "Z"}
 _POSITIONS = {"Xposition": 0, "Yposition": 1, "Zposition": 2}
@@ -68,13 +69,9 @@ def read_bvh(path: str | Path, *, scale: float = 1.0) -> Bvh:
     """
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8", errors="strict")
-    except FileNotFoundError:
-        raise InputError("no such file", path=path) from None
+        text = read_input(path, what="BVH file").decode("utf-8")
     except UnicodeDecodeError:
         raise InputError("not a text file (BVH must be ASCII/UTF-8)", path=path) from None
-    except OSError as exc:
-        raise InputError(f"cannot read: {exc.strerror}", path=path) from None
     return parse_bvh(text, source=str(path), scale=scale)
 
 

@@ -17,6 +17,7 @@ import numpy as np
 from ..errors import InputError
 from ..model import Tracks
 from .atomic import atomic_text
+from .files import read_input
 
 log = logging.getLogger("posefit")
 
@@ -44,14 +45,7 @@ def read_tracks(path: str | Path) -> Tracks:
 
 
 def _read_rows(path: Path) -> list[list[str]]:
-    try:
-        raw = path.read_bytes()
-    except FileNotFoundError:
-        raise InputError("no such file", path=path) from None
-    except IsADirectoryError:
-        raise InputError("is a directory, not a tracks CSV", path=path) from None
-    except OSError as exc:
-        raise InputError(f"cannot read: {exc.strerror}", path=path) from None
+    raw = read_input(path, what="CSV file")
     if b"\x00" in raw:
         raise InputError("binary data, not a CSV text file", path=path)
     try:
