@@ -1,8 +1,9 @@
-"""Pinhole intrinsics and distortion from chessboard views (Zhang's method, OpenCV).
+"""Pinhole intrinsics and distortion from views of a board (Zhang's method, OpenCV).
 
-Corners are found with ``cv2.findChessboardCorners`` and refined to subpixel accuracy with
-``cv2.cornerSubPix``; ``cv2.calibrateCamera`` then fits fx, fy, cx, cy and five distortion
-coefficients (k1, k2, p1, p2, k3: OpenCV's order) to all views at once.
+The board (a chessboard or a ChArUco board, :mod:`posefit.video.boards`) gives each view's
+corners, subpixel, with their positions on the board; ``cv2.calibrateCamera`` then fits fx,
+fy, cx, cy and five distortion coefficients (k1, k2, p1, p2, k3: OpenCV's order) to all
+views at once.
 """
 
 from __future__ import annotations
@@ -18,11 +19,9 @@ import numpy as np
 from ..errors import InputError
 from ..io.atomic import atomic_text
 from ..model import Camera
-from .render import board_points
+from .boards import Board, Chessboard, find_chessboard
 
 log = logging.getLogger("posefit")
-
-_SUBPIX = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, 50, 1e-4)
 
 
 class CalibrationError(InputError):
@@ -33,8 +32,9 @@ class CalibrationError(InputError):
 class CalibrationResult:
     """``camera``: pinhole with distortion; ``rms``: reprojection RMS over all corners, px;
     ``views_used``/``names``: the views whose board was found; ``per_view_rms``: px each;
-    ``image_size``: (width, height) px; ``rvecs``/``tvecs``: each board's pose (board →
-    camera, metres)."""
+    ``points``: corners used in each view (fewer than the board has for a partial ChArUco
+    view); ``image_size``: (width, height) px; ``rvecs``/``tvecs``: each board's pose (board
+    → camera, metres)."""
 
     camera: Camera
     rms: float
@@ -44,39 +44,38 @@ class CalibrationResult:
     per_view_rms: list[float] = field(default_factory=list)
     rvecs: list[np.ndarray] = field(default_factory=list)
     tvecs: list[np.ndarray] = field(default_factory=list)
+    points: list[int] = field(default_factory=list)
 
 
 def find_board(gray: np.ndarray, board: tuple[int, int]) -> np.ndarray | None:
     """Subpixel inner corners (cols*rows, 2) px of a chessboard in ``gray`` (H, W) uint8, in
     OpenCV's order, or None. ``board``: inner corners (cols, rows)."""
-    flags = cv2.CALIB_CB_ADAPTIVE_THRESH + cv2.CALIB_CB_NORMALIZE_IMAGE + cv2.CALIB_CB_FAST_CHECK
-    ok, corners = cv2.findChessboardCorners(gray, board, flags=flags)
-    if not ok:
-        return None
-    # The refinement window should stay inside one square: a fraction of the corner spacing.
-    spacing = float(np.median(np.linalg.norm(np.diff(corners.reshape(-1, 2), axis=0), axis=1)))
-    half = int(np.clip(spacing / 4, 2, 11))
-    corners = cv2.cornerSubPix(gray, corners, (half, half), (-1, -1), _SUBPIX)
-    return corners.reshape(-1, 2).astype(np.float64)
+    return find_chessboard(gray, board)
 
 
 def calibrate_camera(
     images: Sequence[np.ndarray],
-    board: tuple[int, int],
-    square: float,
+    board: Board | tuple[int, int],
+    square: float | None = None,
     names: Sequence[str] | None = None,
     min_views: int = 5,
 ) -> CalibrationResult:
-    """Calibrate from grayscale ``images`` (each (H, W) uint8, all one size) of a chessboard
-    with ``board`` = (cols, rows) inner corners and squares ``square`` metres.
+    """Calibrate from grayscale ``images`` (each (H, W) uint8, all one size) of one ``board``:
+    a :class:`Chessboard` or :class:`Charuco`, or (cols, rows) inner corners of a chessboard
+    with squares ``square`` metres.
 
-    Raises :class:`CalibrationError` if fewer than ``min_views`` boards are found.
+    A view enters when its board is found (a chessboard whole; a ChArUco board by at least six
+    corners, not all on one line). Raises :class:`CalibrationError` if fewer than ``min_views``
+    views enter.
     """
+    if isinstance(board, tuple):
+        if square is None:
+            raise TypeError("a chessboard given as (cols, rows) needs square")
+        board = Chessboard(board, square)
     names = list(names) if names is not None else [f"image {i}" for i in range(len(images))]
     if not images:
         raise CalibrationError("no images to calibrate from")
     size = (images[0].shape[1], images[0].shape[0])
-    obj = board_points(board, square).astype(np.float32)
     found_obj, found_img, used = [], [], []
     for img, name in zip(images, names, strict=True):
         if (img.shape[1], img.shape[0]) != size:
@@ -84,18 +83,17 @@ def calibrate_camera(
                 f"{name}: {img.shape[1]}x{img.shape[0]} px, but the first view is "
                 f"{size[0]}x{size[1]}: all views must come from one camera setting"
             )
-        corners = find_board(img, board)
-        if corners is None:
-            log.info("%s: no %dx%d board found", name, *board)
+        found = board.find(img)
+        if found is None:
+            log.info("%s: no %s found", name, board.label)
             continue
-        found_obj.append(obj)
-        found_img.append(corners.astype(np.float32).reshape(-1, 1, 2))
+        found_obj.append(found[0].astype(np.float32).reshape(-1, 1, 3))
+        found_img.append(found[1].astype(np.float32).reshape(-1, 1, 2))
         used.append(name)
     if len(used) < min_views:
         raise CalibrationError(
-            f"a {board[0]}x{board[1]} chessboard (inner corners) was found in only "
-            f"{len(used)} of {len(images)} views; need at least {min_views}. Check --board "
-            "(count inner corners, not squares) and that the whole board is in view"
+            f"a {board.label} was found in only {len(used)} of {len(images)} views; need at "
+            f"least {min_views}. {board.advice}"
         )
     rms, K, dist, rvecs, tvecs = cv2.calibrateCamera(found_obj, found_img, size, None, None)
     per_view = []
@@ -119,6 +117,7 @@ def calibrate_camera(
         per_view,
         [np.ravel(r) for r in rvecs],
         [np.ravel(t) for t in tvecs],
+        [len(o) for o in found_obj],
     )
 
 

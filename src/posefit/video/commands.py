@@ -40,17 +40,31 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
     p = subparsers.add_parser(
         "calibrate",
-        help="camera intrinsics and distortion from chessboard images or a video",
-        description="Calibrate a pinhole camera from views of a chessboard: a folder or glob "
-        "of images, or a video (frames sampled evenly). Writes a [camera] table.",
+        help="camera intrinsics and distortion from chessboard or ChArUco images or a video",
+        description="Calibrate a pinhole camera from views of a chessboard, or of a ChArUco "
+        "board (--charuco): a folder or glob of images, or a video (frames sampled evenly). "
+        "Writes a [camera] table.",
     )
     p.add_argument("source", help="folder, glob ('boards/*.png'), image list or video file")
     p.add_argument(
         "--board",
         required=True,
-        help="inner corners COLSxROWS, e.g. 9x6 (a board of 10x7 squares)",
+        help="chessboard: INNER CORNERS COLSxROWS, e.g. 9x6 for a board of 10x7 squares; "
+        "with --charuco: SQUARES COLSxROWS, e.g. 10x7",
     )
     p.add_argument("--square", required=True, type=float, help="square side in metres")
+    p.add_argument(
+        "--charuco",
+        metavar="DICT",
+        help="the board is ChArUco, with markers from this OpenCV dictionary, e.g. "
+        "DICT_5X5_100 (a view then counts with 6 or more corners: partial boards are used)",
+    )
+    p.add_argument(
+        "--marker",
+        type=float,
+        metavar="METRES",
+        help="ChArUco marker side in metres (default 0.75 x --square)",
+    )
     p.add_argument("-o", "--output", required=True, help="TOML file to write ([camera] table)")
     p.add_argument("--max-views", type=int, default=40, help="frames sampled from a video")
     p.add_argument("--min-views", type=int, default=5, help="boards needed (default 5)")
@@ -128,19 +142,28 @@ def run_track(args: argparse.Namespace) -> int:
 
 
 def run_calibrate(args: argparse.Namespace) -> int:
+    from .boards import Charuco, Chessboard
     from .calibrate import calibrate_camera, write_camera_toml
     from .reader import read_images
 
-    board = _board(args.board)
+    cols_rows = _board(args.board)
     if not args.square > 0:
         raise InputError(f"--square must be a positive length in metres, got {args.square}")
+    if args.charuco is None:
+        if args.marker is not None:
+            raise InputError("--marker is the ChArUco marker side: give --charuco DICT too")
+        board: Chessboard | Charuco = Chessboard(cols_rows, args.square)
+    else:
+        marker = 0.75 * args.square if args.marker is None else args.marker
+        board = Charuco(cols_rows, args.square, marker, args.charuco)
+    _refuse_overwrite([args.source], [args.output])
     images, names = read_images(args.source, args.max_views)
-    result = calibrate_camera(images, board, args.square, names=names, min_views=args.min_views)
+    result = calibrate_camera(images, board, names=names, min_views=args.min_views)
     write_camera_toml(args.output, result)
     cam = result.camera
     print(
-        f"calibrated from {result.views_used} of {len(images)} views: reprojection RMS "
-        f"{result.rms:.3f} px"
+        f"calibrated from {result.views_used} of {len(images)} views "
+        f"({sum(result.points)} corners): reprojection RMS {result.rms:.3f} px"
     )
     print(
         f"  fx={cam.fx:.2f} fy={cam.fy:.2f} cx={cam.cx:.2f} cy={cam.cy:.2f} px, "
@@ -160,11 +183,9 @@ def _board(text: str) -> tuple[int, int]:
     try:
         cols, rows = (int(v) for v in text.lower().split("x"))
     except ValueError:
-        raise InputError(
-            f"--board: expected COLSxROWS inner corners like 9x6, got {text!r}"
-        ) from None
+        raise InputError(f"--board: expected COLSxROWS like 9x6, got {text!r}") from None
     if cols < 2 or rows < 2:
-        raise InputError(f"--board: need at least 2x2 inner corners, got {text!r}")
+        raise InputError(f"--board: need at least 2x2, got {text!r}")
     return cols, rows
 
 

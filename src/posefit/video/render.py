@@ -1,4 +1,4 @@
-"""Synthetic footage with known truth: round markers and chessboards through a pinhole camera.
+"""Synthetic footage with known truth: round markers and boards through a pinhole camera.
 
 The camera is a :class:`posefit.model.Camera` (``model = "pinhole"``) with OpenCV distortion;
 points are in camera coordinates, metres (OpenCV axes: X right, Y down, Z forward). A marker is
@@ -19,6 +19,7 @@ import numpy as np
 from ..errors import InputError
 from ..io.atomic import atomic_path
 from ..model import Camera
+from .boards import Charuco
 
 
 @dataclass(frozen=True)
@@ -203,7 +204,7 @@ def write_video(path: str | Path, frames: Iterable[np.ndarray], fps: float) -> i
     return n
 
 
-# --- chessboards -------------------------------------------------------------------------
+# --- boards --------------------------------------------------------------------------
 
 
 def pixel_rays(camera: Camera, size: tuple[int, int], supersample: int = 3) -> np.ndarray:
@@ -222,12 +223,26 @@ def pixel_rays(camera: Camera, size: tuple[int, int], supersample: int = 3) -> n
     return und.reshape(H, W, s * s, 2)
 
 
-def board_points(board: tuple[int, int], square: float) -> np.ndarray:
-    """(cols*rows, 3) inner corners in the board's frame, metres, OpenCV's order (along a
-    row first). ``board``: inner corners (cols, rows)."""
-    cols, rows = board
-    j, i = np.mgrid[0:rows, 0:cols]
-    return np.stack([i.ravel() * square, j.ravel() * square, np.zeros(i.size)], axis=1)
+def _board_plane(
+    camera: Camera,
+    size: tuple[int, int],
+    rvec: np.ndarray,
+    tvec: np.ndarray,
+    rays: np.ndarray | None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Where each pixel sample's ray meets the board plane (z = 0 in the board's frame, posed
+    by ``rvec``, ``tvec``): ``bx``, ``by`` (H, W, s*s) m, and ``front`` (H, W, s*s) bool, the
+    plane is in front of the camera along that ray."""
+    if rays is None:
+        rays = pixel_rays(camera, size)
+    R, _ = cv2.Rodrigues(np.asarray(rvec, np.float64))
+    Hm = np.column_stack([R[:, 0], R[:, 1], np.asarray(tvec, np.float64).ravel()])
+    G = np.linalg.inv(Hm)
+    x, y = rays[..., 0], rays[..., 1]
+    # Row by row rather than one (..., 3) @ (3, 3) product: several times faster in numpy.
+    qx, qy, qz = (G[i, 0] * x + G[i, 1] * y + G[i, 2] for i in range(3))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return qx / qz, qy / qz, qz > 0
 
 
 def render_chessboard(
@@ -245,14 +260,8 @@ def render_chessboard(
     seen through ``camera`` with distortion; a white margin of one square surrounds it.
     Each pixel averages the samples of ``rays`` (from :func:`pixel_rays`, reused across
     boards because it depends only on the camera)."""
-    if rays is None:
-        rays = pixel_rays(camera, size)
-    R, _ = cv2.Rodrigues(np.asarray(rvec, np.float64))
-    Hm = np.column_stack([R[:, 0], R[:, 1], np.asarray(tvec, np.float64).ravel()])
-    q = np.concatenate([rays, np.ones((*rays.shape[:-1], 1))], axis=-1) @ np.linalg.inv(Hm).T
-    with np.errstate(divide="ignore", invalid="ignore"):
-        bx, by = q[..., 0] / q[..., 2], q[..., 1] / q[..., 2]
-        front = q[..., 2] > 0  # the board plane is in front of the camera along this ray
+    bx, by, front = _board_plane(camera, size, rvec, tvec, rays)
+    with np.errstate(invalid="ignore"):
         a, b = np.floor(bx / square), np.floor(by / square)
     cols, rows = board
     inside = front & (a >= -1) & (a <= cols - 1) & (b >= -1) & (b <= rows - 1)
@@ -261,6 +270,38 @@ def render_chessboard(
     value[margin] = 245.0
     black = inside & ((a + b) % 2 == 0)
     value[black] = 15.0
+    return np.clip(value.mean(axis=-1) + 0.5, 0, 255).astype(np.uint8)
+
+
+def render_charuco(
+    camera: Camera,
+    size: tuple[int, int],
+    board: Charuco,
+    rvec: np.ndarray,
+    tvec: np.ndarray,
+    rays: np.ndarray | None = None,
+    background: float = 128.0,
+    texels: int = 96,
+) -> np.ndarray:
+    """A (H, W) uint8 image of the ChArUco ``board`` (its frame: OpenCV's, origin at the
+    outer top-left corner) posed by ``rvec``, ``tvec`` and seen through ``camera`` with
+    distortion, with a white margin of one square, as :func:`render_chessboard` draws.
+
+    The board's face is OpenCV's own drawing (``generateImage``, ``texels`` px per square)
+    looked up at each pixel sample; square edges fall on texel edges, so the corners are
+    exact whatever ``texels`` is (it only sets how finely the markers' bits are drawn)."""
+    cols, rows = board.squares
+    face = board.cv_board.generateImage(
+        ((cols + 2) * texels, (rows + 2) * texels), marginSize=texels, borderBits=1
+    )
+    face = np.where(face > 127, 245.0, 15.0)
+    bx, by, front = _board_plane(camera, size, rvec, tvec, rays)
+    scale = texels / board.square
+    with np.errstate(invalid="ignore"):
+        u, v = np.floor(bx * scale) + texels, np.floor(by * scale) + texels
+    on = front & (u >= 0) & (u < face.shape[1]) & (v >= 0) & (v < face.shape[0])
+    value = np.full(u.shape, background)
+    value[on] = face[v[on].astype(np.intp), u[on].astype(np.intp)]
     return np.clip(value.mean(axis=-1) + 0.5, 0, 255).astype(np.uint8)
 
 
@@ -309,4 +350,44 @@ def board_poses(
             poses.append((cv2.Rodrigues(R)[0].ravel(), t))
     if len(poses) < n:
         raise InputError(f"could not place {n} boards in view: make the board smaller")
+    return poses
+
+
+def charuco_poses(
+    n: int,
+    camera: Camera,
+    size: tuple[int, int],
+    board: Charuco,
+    seed: int = 0,
+    partial: int = 0,
+) -> list[tuple[np.ndarray, np.ndarray]]:
+    """``n`` poses (rvec, tvec) of a ChArUco board in its own frame (origin one square before
+    the first inner corner), as :func:`board_poses` places them; then ``partial`` more, slid
+    sideways until only 30-70 % of the inner corners (with both their markers) are in the
+    image: a board held near an edge or a corner of the frame, which only ChArUco can use."""
+    cols, rows = board.squares
+    offset = np.array([board.square, board.square, 0.0])
+    poses = board_poses(n + partial, camera, size, (cols - 1, rows - 1), board.square, seed)
+    poses = [(rv, tv - cv2.Rodrigues(rv)[0] @ offset) for rv, tv in poses]
+    rng = np.random.default_rng(seed + 1)
+    corners = board.cv_board.getChessboardCorners().astype(np.float64)
+    # A corner counts as seen when both markers beside it are: its diagonal neighbours at one
+    # square are in the image.
+    d = board.square * np.array([[1, 1, 0], [-1, -1, 0], [1, -1, 0], [-1, 1, 0]])
+    around = (corners[:, None] + d).reshape(-1, 3)
+    W, H = size
+    for k in range(n, n + partial):
+        rv, tv = poses[k]
+        R = cv2.Rodrigues(rv)[0]
+        for _ in range(500):
+            # Slide in the image plane by (du, dv) px at the board's depth.
+            du, dv = rng.uniform(-0.7, 0.7) * W, rng.uniform(-0.7, 0.7) * H
+            t = tv + tv[2] * np.array([du / camera.fx, dv / camera.fy, 0.0])
+            uv = project(around @ R.T + t, camera).reshape(len(corners), 4, 2)
+            seen = ((uv >= 0) & (uv < (W, H))).all(axis=(1, 2)).mean()
+            if 0.3 <= seen <= 0.7:
+                poses[k] = (rv, t)
+                break
+        else:
+            raise InputError("could not place a partial board view: make the board larger")
     return poses
