@@ -21,12 +21,15 @@ from posefit.config import parse_config
 from posefit.metrics import mpjpe_mm
 from posefit.model import Camera, Tracks
 from posefit.pipeline import solve
+from posefit.video.boards import Charuco
 from posefit.video.calibrate import calibrate_camera
 from posefit.video.detect import detect_markers
 from posefit.video.render import (
     board_poses,
+    charuco_poses,
     marker_truth,
     pixel_rays,
+    render_charuco,
     render_chessboard,
     render_markers,
     write_video,
@@ -223,21 +226,53 @@ def count_swaps(
 
 
 def bench_calibration(quick: bool) -> None:
+    """Chessboard and ChArUco (the same 9x6 inner corners, 4 cm squares) through one camera:
+    15 whole-board views each, then ChArUco with 5 of them replaced by partial views (30-70 %
+    of the corners in the image, the board cut by an edge)."""
     rows = []
     rays = pixel_rays(CAMERA, SIZE, 3)
+    charuco = Charuco((10, 7), 0.04, 0.03, "DICT_4X4_50")
+    kinds = ("chessboard", "charuco", "charuco 10+5 partial")
     for seed in range(2 if quick else 5):
-        poses = board_poses(15, CAMERA, SIZE, (9, 6), 0.04, seed=seed)
-        images = [render_chessboard(CAMERA, SIZE, (9, 6), 0.04, rv, tv, rays) for rv, tv in poses]
-        t0 = time.perf_counter()
-        res = calibrate_camera(images, (9, 6), 0.04)
-        dt = time.perf_counter() - t0
-        c = res.camera
-        errs = [100 * (getattr(c, k) / getattr(CAMERA, k) - 1) for k in ("fx", "fy", "cx", "cy")]
-        rows.append([seed, res.views_used, *errs, res.rms, c.distortion[0], dt])
+        for kind in kinds:
+            if kind == "chessboard":
+                poses = board_poses(15, CAMERA, SIZE, (9, 6), 0.04, seed=seed)
+                images = [render_chessboard(CAMERA, SIZE, (9, 6), 0.04, *p, rays) for p in poses]
+                board = None
+            else:
+                partial = 5 if "partial" in kind else 0
+                poses = charuco_poses(15 - partial, CAMERA, SIZE, charuco, seed, partial)
+                images = [render_charuco(CAMERA, SIZE, charuco, *p, rays) for p in poses]
+                board = charuco
+            t0 = time.perf_counter()
+            res = calibrate_camera(images, (9, 6), 0.04) if board is None else (
+                calibrate_camera(images, board)
+            )  # fmt: skip
+            dt = time.perf_counter() - t0
+            c = res.camera
+            errs = [
+                100 * (getattr(c, k) / getattr(CAMERA, k) - 1) for k in ("fx", "fy", "cx", "cy")
+            ]
+            rows.append(
+                [kind, seed, res.views_used, sum(res.points), *errs, res.rms, c.distortion[0], dt]
+            )
+    header = ["board", "seed", "views", "corners", "fx %", "fy %", "cx %", "cy %", "RMS px", "k1",
+              "time s"]  # fmt: skip
     table(
-        "Calibration, 15 rendered 9x6 boards at 1280x720 (true k1 = -0.12); errors in %",
-        ["seed", "views", "fx %", "fy %", "cx %", "cy %", "RMS px", "k1", "time s"],
+        "Calibration, 15 rendered views at 1280x720 (true k1 = -0.12), 9x6 inner corners: "
+        "chessboard, ChArUco 10x7 squares DICT_4X4_50; errors in %",
+        header,
         rows,
+    )
+    summary = []
+    for kind in kinds:
+        mine = np.array([r[4:9] for r in rows if r[0] == kind], float)
+        summary.append([kind, *np.median(np.abs(mine[:, :4]), axis=0), np.abs(mine[:, :4]).max(),
+                        float(np.median(mine[:, 4]))])  # fmt: skip
+    table(
+        "Calibration summary over seeds: median |error| % and the worst of the four",
+        ["board", "|fx| %", "|fy| %", "|cx| %", "|cy| %", "worst %", "RMS px"],
+        summary,
     )
 
 

@@ -128,6 +128,18 @@ def test_too_few_boards_is_a_clear_error(views):
         calibrate_camera(images[:3] + blank, BOARD)
 
 
+def test_legacy_layout_is_found_only_when_asked_for(rays):
+    legacy = Charuco((7, 6), 0.04, 0.03, "DICT_5X5_100", legacy=True)
+    today = Charuco((7, 6), 0.04, 0.03, "DICT_5X5_100")
+    pose = charuco_poses(1, TRUE, SIZE, legacy, seed=2)[0]
+    image = render_charuco(TRUE, SIZE, legacy, *pose, rays)
+    found = legacy.find(image)
+    assert found is not None and len(found[0]) == 30
+    assert today.find(image) is None  # the markers are there, the corners are not
+    with pytest.raises(CalibrationError, match="needs --legacy"):
+        calibrate_camera([image] * 5, today)
+
+
 @pytest.mark.parametrize(
     ("kwargs", "message"),
     [
@@ -179,7 +191,8 @@ def test_command_writes_a_camera_table(board_folder, tmp_path, capsys):
     [
         (["--charuco", "DICT_5X5_99"], "--charuco: unknown ArUco dictionary 'DICT_5X5_99'"),
         (["--charuco", "DICT_5X5_100", "--marker", "0.05"], "--marker: the marker side"),
-        (["--marker", "0.03"], "give --charuco DICT too"),
+        (["--marker", "0.03"], "--marker is for a ChArUco board: give --charuco DICT too"),
+        (["--legacy"], "--legacy is for a ChArUco board"),
         (["--charuco", "DICT_6X6_250"], "found in only 0 of 7 views"),
     ],
 )
@@ -190,3 +203,20 @@ def test_command_mistakes_are_one_line_and_exit_2(board_folder, tmp_path, capsys
     lines = capsys.readouterr().err.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("posefit: error: ") and message in lines[0]
     assert not out.exists()
+
+
+def test_synth_renders_charuco_boards(tmp_path, capsys):
+    video = tmp_path / "arm.avi"
+    argv = ["synth", "arm", "-o", str(video), "--frames", "3", "--size", "640x480", "--focal",
+            "600", "--boards", "3", "--board", "7x5", "--charuco", "DICT_5X5_100"]  # fmt: skip
+    assert main(argv) == 0
+    assert "3 ChArUco boards 7x5 squares (1 partial)" in capsys.readouterr().out
+    board = Charuco((7, 5), 0.04, 0.03, "DICT_5X5_100")
+    counts = [
+        len(board.find(cv2.imread(str(p), cv2.IMREAD_GRAYSCALE))[0])
+        for p in sorted((tmp_path / "arm_boards").glob("board_*.png"))
+    ]
+    assert min(counts) >= 6 and counts[2] < 24  # the last third is partial
+    # A mistake in the board is caught before any video is written.
+    assert main([*argv[:-1], "DICT_5X5_99", "-o", str(tmp_path / "b.avi")]) == 2
+    assert not (tmp_path / "b.avi").exists()

@@ -28,7 +28,12 @@ MIN_CHARUCO_CORNERS = 6
 
 #: OpenCV's predefined ArUco dictionaries, by the names ``cv2.aruco`` gives them (upper case
 #: only: the AprilTag ones also have a lower-case alias).
-DICTIONARIES = tuple(sorted(n for n in dir(cv2.aruco) if n.startswith("DICT_") and n.isupper()))
+DICTIONARIES = tuple(
+    sorted(
+        (n for n in dir(cv2.aruco) if n.startswith("DICT_") and n.isupper()),
+        key=lambda n: getattr(cv2.aruco, n),
+    )
+)
 
 
 def board_points(board: tuple[int, int], square: float) -> np.ndarray:
@@ -83,6 +88,8 @@ class Chessboard:
 class Charuco:
     """A ChArUco board of ``squares`` = (cols, rows) squares of side ``square`` m, with ArUco
     markers of side ``marker`` m from the predefined ``dictionary`` (e.g. ``"DICT_5X5_100"``).
+    ``legacy``: the layout of OpenCV before 4.6 and of calib.io, which differs from today's
+    only for an even number of rows (a mismatch finds the markers but no corners).
 
     Raises :class:`InputError` for an unknown dictionary, a marker not smaller than the square,
     or a board with fewer than :data:`MIN_CHARUCO_CORNERS` inner corners or more white squares
@@ -93,6 +100,7 @@ class Charuco:
     square: float
     marker: float
     dictionary: str
+    legacy: bool = False
 
     def __post_init__(self) -> None:
         if self.dictionary not in DICTIONARIES:
@@ -129,7 +137,9 @@ class Charuco:
     @cached_property
     def cv_board(self) -> cv2.aruco.CharucoBoard:
         """The OpenCV board (for ``generateImage``, ``matchImagePoints``)."""
-        return cv2.aruco.CharucoBoard(self.squares, self.square, self.marker, self._dictionary)
+        board = cv2.aruco.CharucoBoard(self.squares, self.square, self.marker, self._dictionary)
+        board.setLegacyPattern(self.legacy)
+        return board
 
     @cached_property
     def _detector(self) -> cv2.aruco.CharucoDetector:
@@ -137,14 +147,21 @@ class Charuco:
 
     @property
     def label(self) -> str:
-        return f"{self.squares[0]}x{self.squares[1]} ChArUco board (squares, {self.dictionary})"
+        cols, rows = self.squares
+        layout = ", legacy layout" if self.legacy else ""
+        return f"{cols}x{rows} ChArUco board (squares, {self.dictionary}{layout})"
 
     @property
     def advice(self) -> str:
-        return (
+        text = (
             "Check --board (count squares, not inner corners), --charuco (the dictionary the "
             f"board was printed with) and --marker; a view needs {MIN_CHARUCO_CORNERS} corners"
         )
+        if self.squares[1] % 2 == 0 and not self.legacy:
+            text += (
+                "; a board with an even number of rows from OpenCV < 4.6 or calib.io needs --legacy"
+            )
+        return text
 
     def find(self, gray: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
         """``obj`` (N, 3) m and ``img`` (N, 2) px of the ChArUco corners found in ``gray``

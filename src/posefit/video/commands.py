@@ -65,6 +65,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         metavar="METRES",
         help="ChArUco marker side in metres (default 0.75 x --square)",
     )
+    p.add_argument(
+        "--legacy",
+        action="store_true",
+        help="ChArUco board in the layout of OpenCV < 4.6 and calib.io (differs from today's "
+        "only for an even number of rows)",
+    )
     p.add_argument("-o", "--output", required=True, help="TOML file to write ([camera] table)")
     p.add_argument("--max-views", type=int, default=40, help="frames sampled from a video")
     p.add_argument("--min-views", type=int, default=5, help="boards needed (default 5)")
@@ -74,10 +80,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
     p = subparsers.add_parser(
         "synth",
-        help="render a synthetic marker video (and chessboards) with known 3D truth",
+        help="render a synthetic marker video (and calibration boards) with known 3D truth",
         description="Render round markers moving in 3D through a pinhole camera with "
         "distortion; write the video, the 3D truth (root-relative CSV), the true 2D tracks "
-        "and a config; --boards N also renders chessboard images through the same camera.",
+        "and a config; --boards N also renders chessboard (or, with --charuco, ChArUco) images "
+        "through the same camera.",
     )
     add_synth_arguments(p)
 
@@ -150,12 +157,13 @@ def run_calibrate(args: argparse.Namespace) -> int:
     if not args.square > 0:
         raise InputError(f"--square must be a positive length in metres, got {args.square}")
     if args.charuco is None:
-        if args.marker is not None:
-            raise InputError("--marker is the ChArUco marker side: give --charuco DICT too")
+        if args.marker is not None or args.legacy:
+            flag = "--marker" if args.marker is not None else "--legacy"
+            raise InputError(f"{flag} is for a ChArUco board: give --charuco DICT too")
         board: Chessboard | Charuco = Chessboard(cols_rows, args.square)
     else:
         marker = 0.75 * args.square if args.marker is None else args.marker
-        board = Charuco(cols_rows, args.square, marker, args.charuco)
+        board = Charuco(cols_rows, args.square, marker, args.charuco, args.legacy)
     _refuse_overwrite([args.source], [args.output])
     images, names = read_images(args.source, args.max_views)
     result = calibrate_camera(images, board, names=names, min_views=args.min_views)

@@ -12,12 +12,15 @@ from ..errors import InputError
 from ..io import write_poses, write_tracks
 from ..io.atomic import atomic_text
 from ..model import Camera, Poses, Skeleton, Tracks
+from .boards import Charuco
 from .calibrate import camera_toml
 from .render import (
     Occluder,
     board_poses,
+    charuco_poses,
     marker_truth,
     pixel_rays,
+    render_charuco,
     render_chessboard,
     render_markers,
     write_video,
@@ -45,9 +48,19 @@ def add_synth_arguments(p: argparse.ArgumentParser) -> None:
         action="store_true",
         help="a bar hides the last marker during the middle fifth of the frames",
     )
-    p.add_argument("--boards", type=int, default=0, help="also render N chessboard images")
-    p.add_argument("--board", default="9x6", help="chessboard inner corners COLSxROWS")
-    p.add_argument("--square", type=float, default=0.04, help="chessboard square, metres")
+    p.add_argument("--boards", type=int, default=0, help="also render N board images")
+    p.add_argument(
+        "--board",
+        default="9x6",
+        help="chessboard inner corners COLSxROWS; with --charuco, squares (e.g. 10x7)",
+    )
+    p.add_argument("--square", type=float, default=0.04, help="board square, metres")
+    p.add_argument(
+        "--charuco",
+        metavar="DICT",
+        help="render ChArUco boards with this OpenCV dictionary instead (a third of them "
+        "partly outside the image)",
+    )
     p.add_argument("--seed", type=int, default=0)
     p.set_defaults(func=run_synth)
 
@@ -100,6 +113,7 @@ def run_synth(args: argparse.Namespace) -> int:
     elif len(dist) not in (4, 5, 8, 12, 14):
         raise InputError("--distortion: OpenCV takes 4, 5, 8, 12 or 14 coefficients")
     camera = synth_camera(size, args.focal, dist)
+    board = _board_kind(args) if args.boards > 0 else None  # a mistake stops us before the video
     skeleton, points = SCENES[args.scene](args.frames, args.fps)
     out = Path(args.output)
     stem = out.with_suffix("")
@@ -135,18 +149,45 @@ def run_synth(args: argparse.Namespace) -> int:
     print(f"{args.scene}: {n} frames {size[0]}x{size[1]} -> {out}")
     print(f"  truth {stem}.truth.csv, true 2D tracks {stem}.true_tracks.csv, config {stem}.toml")
     if args.boards > 0:
-        from .commands import _board
-
-        board = _board(args.board)
-        folder = Path(f"{stem}_boards")
-        folder.mkdir(parents=True, exist_ok=True)
-        rays = pixel_rays(camera, size, 2)
-        poses = board_poses(args.boards, camera, size, board, args.square, seed=args.seed)
-        import cv2
-
-        for i, (rv, tv) in enumerate(poses):
-            img = render_chessboard(camera, size, board, args.square, rv, tv, rays)
-            if not cv2.imwrite(str(folder / f"board_{i:02d}.png"), img):
-                raise InputError("cannot write an image", path=folder / f"board_{i:02d}.png")
-        print(f"  {len(poses)} chessboards {board[0]}x{board[1]} -> {folder}/")
+        _write_boards(args, board, camera, size, Path(f"{stem}_boards"))
     return 0
+
+
+def _board_kind(args: argparse.Namespace) -> tuple[int, int] | Charuco:
+    """The boards to render: chessboard inner corners (cols, rows), or a ChArUco board."""
+    from .commands import _board
+
+    cols_rows = _board(args.board)
+    if args.charuco is None:
+        return cols_rows
+    return Charuco(cols_rows, args.square, 0.75 * args.square, args.charuco)
+
+
+def _write_boards(
+    args: argparse.Namespace,
+    board: tuple[int, int] | Charuco,
+    camera: Camera,
+    size: tuple[int, int],
+    folder: Path,
+) -> None:
+    """``args.boards`` views of ``board`` through ``camera`` as ``folder/board_NN.png``."""
+    import cv2
+
+    rays = pixel_rays(camera, size, 2)
+    if isinstance(board, Charuco):
+        partial = args.boards // 3
+        poses = charuco_poses(args.boards - partial, camera, size, board, args.seed, partial)
+        images = (render_charuco(camera, size, board, rv, tv, rays) for rv, tv in poses)
+        cols, rows = board.squares
+        kind = f"ChArUco boards {cols}x{rows} squares ({partial} partial)"
+    else:
+        poses = board_poses(args.boards, camera, size, board, args.square, seed=args.seed)
+        images = (
+            render_chessboard(camera, size, board, args.square, rv, tv, rays) for rv, tv in poses
+        )
+        kind = f"chessboards {board[0]}x{board[1]}"
+    folder.mkdir(parents=True, exist_ok=True)
+    for i, img in enumerate(images):
+        if not cv2.imwrite(str(folder / f"board_{i:02d}.png"), img):
+            raise InputError("cannot write an image", path=folder / f"board_{i:02d}.png")
+    print(f"  {len(poses)} {kind} -> {folder}/")
