@@ -270,8 +270,9 @@ def bench_calibration(quick: bool) -> None:
         summary.append([kind, *np.median(np.abs(mine[:, :4]), axis=0), np.abs(mine[:, :4]).max(),
                         float(np.median(mine[:, 4]))])  # fmt: skip
     table(
-        "Calibration summary over seeds: median |error| % and the worst of the four",
-        ["board", "|fx| %", "|fy| %", "|cx| %", "|cy| %", "worst %", "RMS px"],
+        "Calibration summary over seeds: median absolute error % of each, the worst of all four "
+        "over seeds, median RMS",
+        ["board", "fx %", "fy %", "cx %", "cy %", "worst %", "RMS px"],
         summary,
     )
 

@@ -7,8 +7,9 @@ Two kinds with one interface, ``find(gray) -> (obj (N, 3) m, img (N, 2) px) | No
 - :class:`Charuco`: ``squares`` = (cols, rows) **squares**, an ArUco marker in each white one
   (OpenCV's objdetect ``CharucoDetector``). The markers name the corners around them, so a
   view that shows only part of the board, or has a hand over it, still gives the corners it
-  shows; it counts when at least :data:`MIN_CHARUCO_CORNERS` of them, not all on one line, are
-  found. Board frame: OpenCV's, origin at the outer top-left corner of the board.
+  shows; it counts with at least :data:`MIN_CHARUCO_CORNERS` of them, two or more off the
+  line through most of the others. Board frame: OpenCV's, origin at the outer top-left corner
+  of the board.
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ from ..errors import InputError
 
 _SUBPIX = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, 50, 1e-4)
 
-#: Fewest ChArUco corners a view must give (not all collinear) to enter the calibration.
+#: Fewest ChArUco corners a view must give to enter the calibration.
 MIN_CHARUCO_CORNERS = 6
 
 #: OpenCV's predefined ArUco dictionaries, by the names ``cv2.aruco`` gives them (upper case

@@ -65,8 +65,8 @@ def calibrate_camera(
     with squares ``square`` metres.
 
     A view enters when its board is found (a chessboard whole; a ChArUco board by at least six
-    corners, not all on one line). Raises :class:`CalibrationError` if fewer than ``min_views``
-    views enter.
+    corners, two of them off the line through the rest). Raises :class:`CalibrationError` if
+    fewer than ``min_views`` views enter.
     """
     if isinstance(board, tuple):
         if square is None:
