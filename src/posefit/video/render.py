@@ -204,7 +204,7 @@ def write_video(path: str | Path, frames: Iterable[np.ndarray], fps: float) -> i
     return n
 
 
-# --- boards --------------------------------------------------------------------------
+# --- boards ------------------------------------------------------------------------------
 
 
 def pixel_rays(camera: Camera, size: tuple[int, int], supersample: int = 3) -> np.ndarray:
