@@ -18,6 +18,7 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 
 from .detect import Detections
+from .separation import smoothest
 
 NEVER = 10**6  # "missed" count of a marker not yet placed
 BIG = 1e9
@@ -57,14 +58,29 @@ class Tracker:
 
     def __init__(self, dets: Sequence[Detections], parent: np.ndarray, opts) -> None:
         self.dets, self.parent, self.opts = dets, parent, opts
+        # Each marker's skeleton neighbours, parent and children, as lists of indices.
+        self.nbrs = [
+            [int(q) for q in np.flatnonzero((parent == m) | (np.arange(len(parent)) == parent[m]))]
+            for m in range(len(parent))
+        ]
 
     def run(self, frames: list[int], start: np.ndarray, uv: np.ndarray, weight: np.ndarray):
         """Track over ``frames`` in order from ``start`` (M, 2) px, writing ``uv`` (F, M, 2)
         and ``weight`` (F, M) at those frames."""
         st = State.start(start, self.opts.gate)
+        M = st.pos.shape[0]
+        # What the pass has seen, by pass index: positions (detections and halves of merged
+        # blobs), which other marker a position's blob was shared with, and when each pair
+        # last shared one (and when that was last settled).
+        self.hist = np.full((len(frames), M, 2), np.nan)
+        self.partner = np.full((len(frames), M), -1)
+        self.shared = np.full((M, M), -NEVER)
+        self.settled = np.full((M, M), -NEVER)
         for i, f in enumerate(frames):
+            self._i = i
             pred, cost_fn, matched = self._assign(st, f)
             matched = self._resolve(st, frames, i, pred, cost_fn, matched)
+            matched = self._separate(st, frames, i, pred, matched, uv, weight)
             self._update(st, f, matched, pred, uv, weight)
 
     # -- one frame --------------------------------------------------------------------
@@ -155,6 +171,100 @@ class Tracker:
                 best, best_cost = hyp, total
         return best
 
+    def _separate(self, st, frames, i, pred, matched, uv, weight):
+        """Two markers that shared a blob within ``window`` frames and are now matched to
+        blobs of their own: keep the pairing whose paths run smoother through the episode
+        (see :mod:`posefit.video.separation`)."""
+        opts = self.opts
+        if opts.window <= 0:
+            return matched
+        recent = (i - self.shared <= opts.window) & (self.settled < self.shared)
+        if not recent.any():
+            return matched
+        d = self.dets[frames[i]]
+        merged = self._merged(st, d, matched, pred)
+        own = (matched >= 0) & ~merged[np.maximum(matched, 0)]
+        for m, n in zip(*np.nonzero(np.triu(recent, 1)), strict=True):
+            if not (own[m] and own[n]):
+                continue
+            self.settled[m, n] = self.settled[n, m] = self.shared[m, n]
+            swapped = matched.copy()
+            swapped[m], swapped[n] = matched[n], matched[m]
+            # The swap either undoes this frame's assignment (the tracker had them right so
+            # far) or the tracker had had each on the other's path for a while: then their
+            # states change places too.
+            relabelled = st.copy()
+            for v in vars(relabelled).values():
+                v[[m, n]] = v[[n, m]]
+            keep = self._episode_cost(st, frames, i, pred, matched, m, n)
+            swap = self._episode_cost(st, frames, i, pred, swapped, m, n)
+            both = self._episode_cost(relabelled, frames, i, pred, swapped, m, n)
+            if min(swap[0], both[0]) < keep[0]:
+                matched = swapped
+                if both[0] < swap[0]:
+                    for k, v in vars(relabelled).items():
+                        setattr(st, k, v)
+                    self._relabel(frames, both[1], m, n, uv, weight)
+                else:
+                    self._relabel(frames, swap[1], m, n, uv, weight)
+        return matched
+
+    def _relabel(self, frames, flipped, m, n, uv, weight) -> None:
+        """m and n's past positions at the pass indices ``flipped`` change places, in the
+        pass's history and in the output."""
+        for h in flipped:
+            for arr in (self.hist, self.partner):
+                arr[h, [m, n]] = arr[h, [n, m]]
+            f = frames[h]
+            uv[f, [m, n]] = uv[f, [n, m]]
+            weight[f, [m, n]] = weight[f, [n, m]]
+
+    def _episode_cost(self, st, frames, i, pred, hyp, m, n) -> float:
+        """Mean squared acceleration of m's and n's paths over the last ``window`` +
+        ``lookahead`` frames and the next ``lookahead`` frames with the pairing ``hyp``."""
+        opts = self.opts
+        lo = max(i - opts.window - opts.lookahead, 0)
+        # From their first shared frame on, which of the two was which is in question.
+        together = np.flatnonzero(self.partner[lo:i, m] == n)
+        first = lo + together[0] if len(together) else self.shared[m, n]
+        nb = [[q for q in self.nbrs[m] if q != n], [q for q in self.nbrs[n] if q != m]]
+        A = max(len(nb[0]), len(nb[1]))
+        times, pos, free, anchors = [], [], [], []
+        index = []  # pass indices of the past samples
+
+        def anchor(at: np.ndarray) -> np.ndarray:
+            out = np.full((2, A, 2), np.nan)
+            for j in (0, 1):
+                out[j, : len(nb[j])] = at[nb[j]]
+            return out
+
+        for h in range(lo, i):
+            p = self.hist[h, [m, n]]
+            if np.isfinite(p[:, 0]).all():
+                times.append(h)
+                pos.append(p)
+                free.append(h >= first)
+                anchors.append(anchor(self.hist[h]))
+                index.append(h)
+        trial = st.copy()
+        self._update(trial, frames[i], hyp, pred, None, None)
+        for j, g in enumerate([None, *frames[i + 1 : i + 1 + opts.lookahead]]):
+            if g is not None:
+                p2, _, m2 = self._assign(trial, g)
+                self._update(trial, g, m2, p2, None, None)
+            if (trial.missed[[m, n]] == 0).all():
+                times.append(i + j)
+                pos.append(trial.pos[[m, n]].copy())
+                free.append(False)
+                at = np.where((trial.missed == 0)[:, None], trial.pos, np.nan)
+                anchors.append(anchor(at))
+        cost, order = smoothest(
+            np.array(times, float), np.array(pos), np.array(free, bool), np.array(anchors)
+        )
+        past = order[: len(index)]
+        # Under the swap, m has been on n's path since the last frame the DP keeps in order.
+        return cost, np.array(index, int)[past == 1]
+
     def _update(self, st, f, matched, pred, uv, weight) -> None:
         opts, d, parent = self.opts, self.dets[f], self.parent
         M = st.pos.shape[0]
@@ -198,6 +308,15 @@ class Tracker:
             if uv is not None:
                 uv[f, m] = d.xy[k]
                 weight[f, m] = max(float(d.quality[k]), 1e-3)
+        if uv is not None:  # the real pass, not a trial: keep the history
+            i = self._i
+            now = st.missed == 0
+            self.hist[i, now] = st.pos[now]
+            for m, n in self._sharing:
+                self.shared[m, n] = self.shared[n, m] = i
+            ks = list(split)
+            for m, n in zip(ks[::2], ks[1::2], strict=True):
+                self.partner[i, m], self.partner[i, n] = n, m
         ok = (parent >= 0) & np.isfinite(seen[:, 0])
         ok &= np.isfinite(seen[np.maximum(parent, 0), 0])
         st.seg[ok] = np.linalg.norm(seen[ok] - seen[parent[ok]], axis=-1)
@@ -243,6 +362,7 @@ class Tracker:
         """(N,) bool: detections that are two markers' blobs run together: ``merge_ratio``
         times the usual area with the prediction of a marker not found elsewhere nearby."""
         out = np.zeros(len(d), bool)
+        self._sharing: list[tuple[int, int]] = []  # (m, n): n may be inside m's blob
         unmatched = np.flatnonzero((matched < 0) & np.isfinite(pred[:, 0]))
         for m in np.flatnonzero(matched >= 0):
             k = matched[m]
@@ -253,4 +373,6 @@ class Tracker:
             reach = np.sqrt(d.area[k] / np.pi) + self.opts.gate
             dist = np.linalg.norm(pred[unmatched] - d.xy[k], axis=-1)
             out[k] = bool(np.any(dist < reach))
+            if out[k]:
+                self._sharing.append((int(m), int(unmatched[np.argmin(dist)])))
         return out

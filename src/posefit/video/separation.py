@@ -1,0 +1,73 @@
+"""Which way two markers leave a blob they shared: the pairing with the smoother paths.
+
+While two markers run together in the image, the tracker only has the halves of their merged
+blob, and at every frame of the merge which half is which is a guess; where they pass within
+a pixel or two, motion alone hardly tells them apart. Where they come apart, both pairings
+are followed a few frames on, and each is scored by how smoothly the two markers run through
+the whole episode: before, inside (where the order of the two positions is free: a small
+dynamic programme picks the smoothest order frame by frame) and after. Smoothness is the
+mean squared acceleration, px²/frame⁴, of the two paths and of their image distances to
+their skeleton neighbours (parent and children): a segment turns and foreshortens smoothly,
+so a swap shows as a jump in a neighbour distance even where the paths themselves cross
+smoothly (a wrist passing over the pelvis, both moving alike).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def smoothest(
+    times: np.ndarray, pos: np.ndarray, free: np.ndarray, anchors: np.ndarray | None = None
+) -> tuple[float, np.ndarray]:
+    """The least mean squared acceleration of two paths through the samples, and the order
+    (K,) int (1: the two taken the other way round) that achieves it.
+
+    ``times``: (K,) frame numbers, increasing; ``pos``: (K, 2, 2) px, the two markers'
+    positions at each time; ``free``: (K,) bool, where the two may be taken in either order;
+    ``anchors``: (K, 2, A, 2) px, each marker's skeleton neighbours (NaN where unknown),
+    whose distances to the marker must change smoothly too. The cost is inf with fewer than
+    3 samples.
+    """
+    K = len(times)
+    if K < 3:
+        return float("inf"), np.zeros(K, int)
+    both = np.stack([pos, pos[:, ::-1]], axis=1)  # (K, 2 orders, 2 markers, 2)
+    if anchors is None:
+        anchors = np.full((K, 2, 0, 2), np.nan)
+    # dist[k, o, j, a]: marker j's distance to its anchor a at time k with order o.
+    dist = np.linalg.norm(both[:, :, :, None, :] - anchors[:, None], axis=-1)
+    allowed = np.stack([np.ones(K, bool), free], axis=1)  # (K, 2)
+    # best[o1, o2]: the least cost of a path whose last two samples have orders o1, o2.
+    best = np.where(allowed[0][:, None] & allowed[1][None, :], 0.0, np.inf)
+    back = np.zeros((K, 2, 2), int)  # back[k, o1, o2]: the best order o0 at k - 2
+    for k in range(2, K):
+        t0, t1, t2 = times[k - 2], times[k - 1], times[k]
+        nxt = np.full((2, 2), np.inf)
+        for o2 in (0, 1):
+            if not allowed[k, o2]:
+                continue
+            for o1 in (0, 1):
+                for o0 in (0, 1):
+                    if not np.isfinite(best[o0, o1]):
+                        continue
+                    x0, x1, x2 = both[k - 2, o0], both[k - 1, o1], both[k, o2]
+                    acc = _second(x0, x1, x2, t0, t1, t2)
+                    c = float(np.sum(acc * acc))
+                    la = _second(dist[k - 2, o0], dist[k - 1, o1], dist[k, o2], t0, t1, t2)
+                    c += float(np.nansum(la * la))
+                    if best[o0, o1] + c < nxt[o1, o2]:
+                        nxt[o1, o2] = best[o0, o1] + c
+                        back[k, o1, o2] = o0
+        best = nxt
+    o1, o2 = np.unravel_index(int(np.argmin(best)), best.shape)
+    order = np.zeros(K, int)
+    order[K - 2], order[K - 1] = o1, o2
+    for k in range(K - 1, 1, -1):
+        order[k - 2] = back[k, order[k - 1], order[k]]
+    return float(best[o1, o2]) / (K - 2), order
+
+
+def _second(x0, x1, x2, t0: float, t1: float, t2: float):
+    """The second derivative through three samples at uneven times."""
+    return 2 * ((x2 - x1) / (t2 - t1) - (x1 - x0) / (t1 - t0)) / (t2 - t0)
