@@ -43,23 +43,21 @@ def smoothest(
     back = np.zeros((K, 2, 2), int)  # back[k, o1, o2]: the best order o0 at k - 2
     for k in range(2, K):
         t0, t1, t2 = times[k - 2], times[k - 1], times[k]
-        nxt = np.full((2, 2), np.inf)
-        for o2 in (0, 1):
-            if not allowed[k, o2]:
-                continue
-            for o1 in (0, 1):
-                for o0 in (0, 1):
-                    if not np.isfinite(best[o0, o1]):
-                        continue
-                    x0, x1, x2 = both[k - 2, o0], both[k - 1, o1], both[k, o2]
-                    acc = _second(x0, x1, x2, t0, t1, t2)
-                    c = float(np.sum(acc * acc))
-                    la = _second(dist[k - 2, o0], dist[k - 1, o1], dist[k, o2], t0, t1, t2)
-                    c += float(np.nansum(la * la))
-                    if best[o0, o1] + c < nxt[o1, o2]:
-                        nxt[o1, o2] = best[o0, o1] + c
-                        back[k, o1, o2] = o0
-        best = nxt
+        # c[o0, o1, o2]: the cost of the triple with orders o0, o1, o2.
+        acc = _second(
+            both[k - 2][:, None, None], both[k - 1][None, :, None], both[k][None, None, :],
+            t0, t1, t2,
+        )  # fmt: skip
+        c = np.sum(acc * acc, axis=(-2, -1))
+        la = _second(
+            dist[k - 2][:, None, None], dist[k - 1][None, :, None], dist[k][None, None, :],
+            t0, t1, t2,
+        )  # fmt: skip
+        c = c + np.nansum(la * la, axis=(-2, -1))
+        total = best[:, :, None] + c  # (o0, o1, o2)
+        total[:, :, ~allowed[k]] = np.inf
+        back[k] = np.argmin(total, axis=0)
+        best = np.min(total, axis=0)
     o1, o2 = np.unravel_index(int(np.argmin(best)), best.shape)
     order = np.zeros(K, int)
     order[K - 2], order[K - 1] = o1, o2

@@ -121,13 +121,13 @@ class Tracker:
         return pred, cost_fn, matched
 
     def _length_change(self, st: State, ms: np.ndarray, xy: np.ndarray, pred: np.ndarray):
-        out = np.zeros((len(ms), len(xy)))
-        for i, m in enumerate(ms):
-            p = self.parent[m]
-            if p < 0 or not np.isfinite(st.seg[m]) or not np.isfinite(pred[p, 0]):
-                continue
-            out[i] = np.abs(np.linalg.norm(xy - pred[p], axis=-1) - st.seg[m])
-        return out
+        p = self.parent[ms]
+        at = pred[np.maximum(p, 0)]
+        ok = (p >= 0) & np.isfinite(st.seg[ms]) & np.isfinite(at[:, 0])
+        if not ok.any():
+            return np.zeros((len(ms), len(xy)))
+        dist = np.sqrt(np.sum((xy[None, :, :] - at[:, None, :]) ** 2, axis=-1))
+        return np.where(ok[:, None], np.abs(dist - np.nan_to_num(st.seg[ms])[:, None]), 0.0)
 
     def _frame_cost(self, st: State, matched: np.ndarray, cost_fn) -> float:
         alive = np.flatnonzero(st.missed < NEVER)
