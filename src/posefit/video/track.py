@@ -8,8 +8,8 @@ the assignment of detections to markers by total distance (Hungarian method, sci
 ``gate`` px of their prediction, then the lost ones, with a gate that widens by half of
 ``gate`` per missed frame up to ``reacquire`` px. A marker with no detection inside its gate is
 a missing observation (NaN), never a jump to another blob. The per-frame step, with the
-skeleton's length cue, the lookahead at near-ties and the splitting of merged blobs, is in
-:mod:`posefit.video.tracker`.
+skeleton's length cue, the lookahead at near-ties, the splitting of merged blobs and the
+settling of two markers that part after sharing a blob, is in :mod:`posefit.video.tracker`.
 """
 
 from __future__ import annotations
@@ -48,7 +48,10 @@ class TrackOptions(DetectorOptions):
     - ``length_weight``: the weight, against the distance to the prediction, of the change
       in the marker's image distance to its parent (the skeleton's cue at crossings);
     - ``ambiguity``: where swapping two markers costs less extra than this, both ways are
-      followed ``lookahead`` frames on and the one that explains them better is kept.
+      followed ``lookahead`` frames on and the one that explains them better is kept;
+    - ``window``: frames; two markers that shared a blob this recently are settled when they
+      part by the smoother of the two pairings over the episode (0: frame by frame only;
+      see :mod:`posefit.video.separation`).
     """
 
     gate: float = 30.0

@@ -6,7 +6,10 @@ gate), then update. The cost of giving detection k to marker m is its distance t
 prediction plus ``length_weight`` times the change it would make to m's distance from its
 parent in the image (segments turn about their parent far more than they change length).
 Where two markers could swap detections for little extra cost (they cross at similar
-speeds), both ways are followed ``lookahead`` frames on and the cheaper one is kept.
+speeds), both ways are followed ``lookahead`` frames on and the cheaper one is kept. Where two
+markers that shared a blob part again, the pairing with the smoother paths through the whole
+episode is kept (:mod:`posefit.video.separation`), and the episode's frames that were the
+wrong way round are swapped in the output.
 """
 
 from __future__ import annotations
