@@ -62,7 +62,7 @@ class TrackOptions(DetectorOptions):
     length_weight: float = 1.0
     ambiguity: float = 10.0
     lookahead: int = 4
-    window: int = 8
+    window: int = 10
 
     def detector(self) -> DetectorOptions:
         return DetectorOptions(**{f.name: getattr(self, f.name) for f in fields(DetectorOptions)})

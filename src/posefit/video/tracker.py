@@ -26,6 +26,9 @@ from .separation import smoothest
 NEVER = 10**6  # "missed" count of a marker not yet placed
 BIG = 1e9
 GATE_SIGMAS = 4.0  # a seen marker's gate: this many RMS prediction errors (within limits)
+# Frames followed on, and looked back on before the window, when two markers part: on the
+# walk bench 3 did best (2 to 6 tried); further on, other markers' crossings blur the score.
+PART_AHEAD = 3
 
 
 @dataclass
@@ -224,9 +227,9 @@ class Tracker:
 
     def _episode_cost(self, st, frames, i, pred, hyp, m, n) -> float:
         """Mean squared acceleration of m's and n's paths over the last ``window`` +
-        ``lookahead`` frames and the next ``lookahead`` frames with the pairing ``hyp``."""
+        ``PART_AHEAD`` frames and the next ``PART_AHEAD`` frames with the pairing ``hyp``."""
         opts = self.opts
-        lo = max(i - opts.window - opts.lookahead, 0)
+        lo = max(i - opts.window - PART_AHEAD, 0)
         # From their first shared frame on, which of the two was which is in question.
         together = np.flatnonzero(self.partner[lo:i, m] == n)
         first = lo + together[0] if len(together) else self.shared[m, n]
@@ -251,7 +254,7 @@ class Tracker:
                 index.append(h)
         trial = st.copy()
         self._update(trial, frames[i], hyp, pred, None, None)
-        for j, g in enumerate([None, *frames[i + 1 : i + 1 + opts.lookahead]]):
+        for j, g in enumerate([None, *frames[i + 1 : i + 1 + PART_AHEAD]]):
             if g is not None:
                 p2, _, m2 = self._assign(trial, g)
                 self._update(trial, g, m2, p2, None, None)
