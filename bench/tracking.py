@@ -1,7 +1,9 @@
 """Video front end benchmark: tracking speed, centroid accuracy, identity keeping on the CMU
 walk, calibration accuracy, and video -> 3D against tracks from the truth.
 
-Run: PYTHONPATH=src /work/venv/bin/python bench/tracking.py [--quick]
+Run: PYTHONPATH=src /work/venv/bin/python bench/tracking.py [--quick] [--window N]
+(``--window 0``: identities settled frame by frame only, as before parting markers were
+settled over an episode).
 Prints tables (medians over repeats where timed). Targets (issue 5): >= 100 frames/s at
 1280x720, centroid RMS < 0.3 px, no identity swaps on the walk, fx/fy/cx/cy within 0.5 %,
 reprojection RMS < 0.3 px, video -> 3D MPJPE within 10 % of the tracks-from-truth result.
@@ -121,7 +123,7 @@ def isolated(uv: np.ndarray, r: np.ndarray, visible: np.ndarray, clear: float = 
 RADIUS = 0.015  # m: 3 cm markers, 3 to 5 px in radius here
 
 
-def bench_speed_and_accuracy(tmp: Path, quick: bool) -> None:
+def bench_speed_and_accuracy(tmp: Path, quick: bool, options: TrackOptions) -> None:
     rows_acc, rows_speed = [], []
     radius = RADIUS
     for yaw, noise, blur in (
@@ -146,12 +148,13 @@ def bench_speed_and_accuracy(tmp: Path, quick: bool) -> None:
         t_detect = time.perf_counter() - t0
         labels = Tracks(skeleton.markers, np.array([0]), uv[:1], np.ones((1, M)))
         t0 = time.perf_counter()
-        tracks, _summary = associate(dets, skeleton, TrackOptions(), labels)
+        tracks, _summary = associate(dets, skeleton, options, labels)
         t_assoc = time.perf_counter() - t0
         ok = np.isfinite(tracks.uv[..., 0])
         rms = detection_rms(dets, uv, iso)
         swaps, episodes = count_swaps(tracks.uv, uv, vis)
         gaps = int((vis & ~ok).sum())
+        own = int((ok & (np.linalg.norm(tracks.uv - uv, axis=-1) < 3.0)).sum())
         invented = int((~vis & ok).sum())
         rows_acc.append(
             [
@@ -162,6 +165,7 @@ def bench_speed_and_accuracy(tmp: Path, quick: bool) -> None:
                 rms,
                 f"{swaps} ({episodes})",
                 int((ok & vis).sum()),
+                own,
                 int(vis.sum()),
                 gaps,
                 invented,
@@ -178,9 +182,9 @@ def bench_speed_and_accuracy(tmp: Path, quick: bool) -> None:
         "Tracking the CMU walk 131_01 (body17, 3 cm markers, 1280x720, labels at frame 0): "
         "centroid error of the detections of isolated markers; swaps: marker-frames on "
         "another marker's spot "
-        "(episodes)",
+        "(episodes); on own spot: tracked within 3 px of the marker's own true centre",
         ["view yaw", "noise", "blur px", "frames x markers", "centroid RMS px", "swaps", "tracked",
-         "visible", "visible not tracked", "tracked not visible"],
+         "on own spot", "visible", "visible not tracked", "tracked not visible"],
         rows_acc,
     )  # fmt: skip
     table(
@@ -197,7 +201,7 @@ def bench_speed_and_accuracy(tmp: Path, quick: bool) -> None:
         times = []
         for _ in range(3):
             t0 = time.perf_counter()
-            tracks, _ = track_video(str(video), skeleton, TrackOptions(), labels)
+            tracks, _ = track_video(str(video), skeleton, options, labels)
             times.append(time.perf_counter() - t0)
         rows.append([video.suffix, F / float(np.median(times))])
     table("End to end, decode included (posefit track), median of 3", ["file", "frames/s"], rows)
@@ -298,10 +302,14 @@ def bench_video_to_3d(tmp: Path, quick: bool) -> None:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer frames and seeds")
+    parser.add_argument(
+        "--window", type=int, default=TrackOptions.window, help="[track] window (0: off)"
+    )
     args = parser.parse_args()
+    options = TrackOptions(window=args.window)
     with tempfile.TemporaryDirectory() as tmp:
         if MOCAP.exists():
-            bench_speed_and_accuracy(Path(tmp), args.quick)
+            bench_speed_and_accuracy(Path(tmp), args.quick, options)
         else:
             print(f"(CMU clip not found at {MOCAP}: walk benchmarks skipped)", file=sys.stderr)
         bench_calibration(args.quick)
