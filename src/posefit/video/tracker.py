@@ -202,6 +202,9 @@ class Tracker:
             relabelled = st.copy()
             for v in vars(relabelled).values():
                 v[[m, n]] = v[[n, m]]
+            # Their image distances to parent and children were measured on the other path.
+            relabelled.seg[[m, n]] = np.nan
+            relabelled.seg[np.isin(self.parent, [m, n])] = np.nan
             keep = self._episode_cost(st, frames, i, pred, matched, m, n)
             swap = self._episode_cost(st, frames, i, pred, swapped, m, n)
             both = self._episode_cost(relabelled, frames, i, pred, swapped, m, n)
@@ -225,9 +228,11 @@ class Tracker:
             uv[f, [m, n]] = uv[f, [n, m]]
             weight[f, [m, n]] = weight[f, [n, m]]
 
-    def _episode_cost(self, st, frames, i, pred, hyp, m, n) -> float:
-        """Mean squared acceleration of m's and n's paths over the last ``window`` +
-        ``PART_AHEAD`` frames and the next ``PART_AHEAD`` frames with the pairing ``hyp``."""
+    def _episode_cost(self, st, frames, i, pred, hyp, m, n) -> tuple[float, np.ndarray]:
+        """Mean squared acceleration of m's and n's paths (and of their distances to their
+        neighbours) over the last ``window`` + ``PART_AHEAD`` frames and the next
+        ``PART_AHEAD`` frames with the pairing ``hyp``; and the pass indices of the past
+        frames that the smoothest paths take the other way round from the history."""
         opts = self.opts
         lo = max(i - opts.window - PART_AHEAD, 0)
         # From their first shared frame on, which of the two was which is in question.
@@ -267,9 +272,7 @@ class Tracker:
         cost, order = smoothest(
             np.array(times, float), np.array(pos), np.array(free, bool), np.array(anchors)
         )
-        past = order[: len(index)]
-        # Under the swap, m has been on n's path since the last frame the DP keeps in order.
-        return cost, np.array(index, int)[past == 1]
+        return cost, np.array(index, int)[order[: len(index)] == 1]
 
     def _update(self, st, f, matched, pred, uv, weight) -> None:
         opts, d, parent = self.opts, self.dets[f], self.parent
