@@ -126,3 +126,20 @@ def test_gate_stops_jumps_to_a_far_blob():
     dets = [_dets([a[f]]) for f in range(5)] + [_dets([(400.0, 400.0)]) for _ in range(5)]
     tracks, _ = associate(dets, make_skeleton("a", []), TrackOptions(reacquire=100.0))
     assert np.isfinite(tracks.uv[:5, 0, 0]).all() and np.isnan(tracks.uv[5:, 0, 0]).all()
+
+
+def test_lost_marker_is_not_found_again_far_from_its_parent():
+    # b hangs 20 px below a; it vanishes at frame 10, and a stray blob appears where b's
+    # gate reaches (b's own last motion pointed that way) but 105 px from a.
+    t = np.arange(25.0)
+    a = np.stack([100 + 2 * t, 100 + 0 * t], 1)
+    b = a + np.array([0.0, 20.0])
+    b[5:10, 1] += np.arange(5.0) * 3  # b swinging down before it vanishes
+    stray = np.array([130.0, 205.0])
+    dets = []
+    for f in range(25):
+        pts = [a[f], b[f]] if f < 10 else ([a[f], stray] if f >= 13 else [a[f]])
+        dets.append(_dets(pts))
+    tracks, _ = associate(dets, _chain("a", "b"))
+    assert np.isfinite(tracks.uv[:10, 1, 0]).all()
+    assert np.isnan(tracks.uv[10:, 1, 0]).all()  # a gap, not a jump to the stray blob

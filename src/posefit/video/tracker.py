@@ -105,10 +105,18 @@ class Tracker:
             np.minimum(opts.gate * (1 + 0.5 * st.missed), opts.reacquire),
         )
 
+        # A lost marker is found again only where its image distance to its parent has
+        # changed by less than a gate plus that distance: a segment turns and foreshortens
+        # while hidden, but a hip 20 px from the pelvis does not reappear 130 px from it on
+        # a shoulder's blob.
+        stretch = np.where(st.missed > 0, opts.gate + np.nan_to_num(st.seg, nan=np.inf), np.inf)
+
         def cost_fn(ms: np.ndarray, ks: np.ndarray) -> np.ndarray:
             dist = np.linalg.norm(pred[ms, None, :] - d.xy[None, ks, :], axis=-1)
-            cost = dist + opts.length_weight * self._length_change(st, ms, d.xy[ks], pred)
-            return np.where(dist <= gates[ms, None], cost, BIG)
+            change = self._length_change(st, ms, d.xy[ks], pred)
+            cost = dist + opts.length_weight * change
+            ok = (dist <= gates[ms, None]) & (change <= stretch[ms, None])
+            return np.where(ok, cost, BIG)
 
         matched = np.full(M, -1)
         taken = np.zeros(len(d), bool)
