@@ -6,8 +6,9 @@ backward from it to frame 0. Each step predicts every marker at constant velocit
 the assignment of detections to markers by total distance (Hungarian method, scipy's
 ``linear_sum_assignment``) in two rounds: first the markers seen in the previous frame, within
 ``gate`` px of their prediction, then the lost ones, with a gate that widens by half of
-``gate`` per missed frame up to ``reacquire`` px. A marker with no detection inside its gate is
-a missing observation (NaN), never a jump to another blob. The per-frame step, with the
+``gate`` per missed frame up to ``reacquire`` px (and only where its image distance to its
+parent changed by less than ``gate`` plus that distance). A marker with no detection inside
+its gate is a missing observation (NaN), never a jump to another blob. The per-frame step, with the
 skeleton's length cue, the lookahead at near-ties, the splitting of merged blobs and the
 settling of two markers that part after sharing a blob, is in :mod:`posefit.video.tracker`.
 """
