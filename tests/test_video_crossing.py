@@ -8,7 +8,7 @@ import pytest
 from posefit.model import Segment, Tracks
 from posefit.skeleton import make_skeleton
 from posefit.video.detect import Detections
-from posefit.video.separation import smoothest
+from posefit.video.separation import orders, smoothest
 from posefit.video.track import TrackOptions, associate
 
 AREA = 50.0  # px², one marker's disc
@@ -130,3 +130,24 @@ def test_smoothest_counts_a_jump_in_a_neighbour_distance():
     keep, _ = smoothest(t, pos, no_free, anchors)
     swap, _ = smoothest(t, swapped, no_free, anchors)
     assert keep == pytest.approx(0.0, abs=1e-9) and swap > keep + 1
+
+
+def test_smoothest_reorders_three_paths_at_a_free_frame():
+    t = np.arange(9.0)
+    paths = np.stack(
+        [
+            np.stack([4 * t, 0 * t], 1),
+            np.stack([40 - 4 * t, t], 1),
+            np.stack([0 * t + 16, 2 * t], 1),
+        ],
+        axis=1,
+    )  # (9, 3, 2)
+    pos = paths.copy()
+    pos[4] = paths[4, [2, 0, 1]]  # recorded as a cycle of the three at one frame
+    free = np.zeros(9, bool)
+    free[3:6] = True
+    cost, order = smoothest(t, pos, free)
+    perm = orders(3)[order[4]]
+    assert np.allclose(pos[4, list(perm)], paths[4])  # that frame put back in order
+    assert (order[np.arange(9) != 4] == 0).all()
+    assert cost == pytest.approx(0.0, abs=1e-9)

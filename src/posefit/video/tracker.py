@@ -229,9 +229,10 @@ class Tracker:
     def _relabel(self, frames, flipped, m, n, uv, weight) -> None:
         """m and n's past positions at the pass indices ``flipped`` change places, in the
         pass's history and in the output."""
+        rename = {m: n, n: m}
         for h in flipped:
-            for arr in (self.hist, self.partner):
-                arr[h, [m, n]] = arr[h, [n, m]]
+            self.hist[h, [m, n]] = self.hist[h, [n, m]]
+            self.partner[h, [m, n]] = [rename.get(int(v), int(v)) for v in self.partner[h, [n, m]]]
             f = frames[h]
             uv[f, [m, n]] = uv[f, [n, m]]
             weight[f, [m, n]] = weight[f, [n, m]]
