@@ -6,10 +6,11 @@ backward from it to frame 0. Each step predicts every marker at constant velocit
 the assignment of detections to markers by total distance (Hungarian method, scipy's
 ``linear_sum_assignment``) in two rounds: first the markers seen in the previous frame, within
 ``gate`` px of their prediction, then the lost ones, with a gate that widens by half of
-``gate`` per missed frame up to ``reacquire`` px. A marker with no detection inside its gate is
-a missing observation (NaN), never a jump to another blob. The per-frame step, with the
-skeleton's length cue, the lookahead at near-ties and the splitting of merged blobs, is in
-:mod:`posefit.video.tracker`.
+``gate`` per missed frame up to ``reacquire`` px (and only where its image distance to its
+parent changed by less than ``gate`` plus that distance). A marker with no detection inside
+its gate is a missing observation (NaN), never a jump to another blob. The per-frame step, with the
+skeleton's length cue, the lookahead at near-ties, the splitting of merged blobs and the
+settling of two markers that part after sharing a blob, is in :mod:`posefit.video.tracker`.
 """
 
 from __future__ import annotations
@@ -48,7 +49,10 @@ class TrackOptions(DetectorOptions):
     - ``length_weight``: the weight, against the distance to the prediction, of the change
       in the marker's image distance to its parent (the skeleton's cue at crossings);
     - ``ambiguity``: where swapping two markers costs less extra than this, both ways are
-      followed ``lookahead`` frames on and the one that explains them better is kept.
+      followed ``lookahead`` frames on and the one that explains them better is kept;
+    - ``window``: frames; two markers that shared a blob this recently are settled when they
+      part by the smoother of the two pairings over the episode (0: frame by frame only;
+      see :mod:`posefit.video.separation`).
     """
 
     gate: float = 30.0
@@ -59,6 +63,7 @@ class TrackOptions(DetectorOptions):
     length_weight: float = 1.0
     ambiguity: float = 10.0
     lookahead: int = 4
+    window: int = 10
 
     def detector(self) -> DetectorOptions:
         return DetectorOptions(**{f.name: getattr(self, f.name) for f in fields(DetectorOptions)})

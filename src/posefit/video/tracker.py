@@ -6,7 +6,10 @@ gate), then update. The cost of giving detection k to marker m is its distance t
 prediction plus ``length_weight`` times the change it would make to m's distance from its
 parent in the image (segments turn about their parent far more than they change length).
 Where two markers could swap detections for little extra cost (they cross at similar
-speeds), both ways are followed ``lookahead`` frames on and the cheaper one is kept.
+speeds), both ways are followed ``lookahead`` frames on and the cheaper one is kept. Where two
+markers that shared a blob part again, the pairing with the smoother paths through the whole
+episode is kept (:mod:`posefit.video.separation`), and the episode's frames that were the
+wrong way round are swapped in the output.
 """
 
 from __future__ import annotations
@@ -18,10 +21,14 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 
 from .detect import Detections
+from .separation import smoothest
 
 NEVER = 10**6  # "missed" count of a marker not yet placed
 BIG = 1e9
 GATE_SIGMAS = 4.0  # a seen marker's gate: this many RMS prediction errors (within limits)
+# Frames followed on, and looked back on before the window, when two markers part: on the
+# walk bench 3 did best (2 to 6 tried); further on, other markers' crossings blur the score.
+PART_AHEAD = 3
 
 
 @dataclass
@@ -57,14 +64,29 @@ class Tracker:
 
     def __init__(self, dets: Sequence[Detections], parent: np.ndarray, opts) -> None:
         self.dets, self.parent, self.opts = dets, parent, opts
+        # Each marker's skeleton neighbours, parent and children, as lists of indices.
+        self.nbrs = [
+            [int(q) for q in np.flatnonzero((parent == m) | (np.arange(len(parent)) == parent[m]))]
+            for m in range(len(parent))
+        ]
 
     def run(self, frames: list[int], start: np.ndarray, uv: np.ndarray, weight: np.ndarray):
         """Track over ``frames`` in order from ``start`` (M, 2) px, writing ``uv`` (F, M, 2)
         and ``weight`` (F, M) at those frames."""
         st = State.start(start, self.opts.gate)
+        M = st.pos.shape[0]
+        # What the pass has seen, by pass index: positions (detections and halves of merged
+        # blobs), which other marker a position's blob was shared with, and when each pair
+        # last shared one (and when that was last settled).
+        self.hist = np.full((len(frames), M, 2), np.nan)
+        self.partner = np.full((len(frames), M), -1)
+        self.shared = np.full((M, M), -NEVER)
+        self.settled = np.full((M, M), -NEVER)
         for i, f in enumerate(frames):
+            self._i = i
             pred, cost_fn, matched = self._assign(st, f)
             matched = self._resolve(st, frames, i, pred, cost_fn, matched)
+            matched = self._separate(st, frames, i, pred, matched, uv, weight)
             self._update(st, f, matched, pred, uv, weight)
 
     # -- one frame --------------------------------------------------------------------
@@ -83,10 +105,18 @@ class Tracker:
             np.minimum(opts.gate * (1 + 0.5 * st.missed), opts.reacquire),
         )
 
+        # A lost marker is found again only where its image distance to its parent has
+        # changed by less than a gate plus that distance: a segment turns and foreshortens
+        # while hidden, but a hip 20 px from the pelvis does not reappear 130 px from it on
+        # a shoulder's blob.
+        stretch = np.where(st.missed > 0, opts.gate + np.nan_to_num(st.seg, nan=np.inf), np.inf)
+
         def cost_fn(ms: np.ndarray, ks: np.ndarray) -> np.ndarray:
             dist = np.linalg.norm(pred[ms, None, :] - d.xy[None, ks, :], axis=-1)
-            cost = dist + opts.length_weight * self._length_change(st, ms, d.xy[ks], pred)
-            return np.where(dist <= gates[ms, None], cost, BIG)
+            change = self._length_change(st, ms, d.xy[ks], pred)
+            cost = dist + opts.length_weight * change
+            ok = (dist <= gates[ms, None]) & (change <= stretch[ms, None])
+            return np.where(ok, cost, BIG)
 
         matched = np.full(M, -1)
         taken = np.zeros(len(d), bool)
@@ -105,13 +135,13 @@ class Tracker:
         return pred, cost_fn, matched
 
     def _length_change(self, st: State, ms: np.ndarray, xy: np.ndarray, pred: np.ndarray):
-        out = np.zeros((len(ms), len(xy)))
-        for i, m in enumerate(ms):
-            p = self.parent[m]
-            if p < 0 or not np.isfinite(st.seg[m]) or not np.isfinite(pred[p, 0]):
-                continue
-            out[i] = np.abs(np.linalg.norm(xy - pred[p], axis=-1) - st.seg[m])
-        return out
+        p = self.parent[ms]
+        at = pred[np.maximum(p, 0)]
+        ok = (p >= 0) & np.isfinite(st.seg[ms]) & np.isfinite(at[:, 0])
+        if not ok.any():
+            return np.zeros((len(ms), len(xy)))
+        dist = np.sqrt(np.sum((xy[None, :, :] - at[:, None, :]) ** 2, axis=-1))
+        return np.where(ok[:, None], np.abs(dist - np.nan_to_num(st.seg[ms])[:, None]), 0.0)
 
     def _frame_cost(self, st: State, matched: np.ndarray, cost_fn) -> float:
         alive = np.flatnonzero(st.missed < NEVER)
@@ -154,6 +184,104 @@ class Tracker:
             if total < best_cost:
                 best, best_cost = hyp, total
         return best
+
+    def _separate(self, st, frames, i, pred, matched, uv, weight):
+        """Two markers that shared a blob within ``window`` frames and are now matched to
+        blobs of their own: keep the pairing whose paths run smoother through the episode
+        (see :mod:`posefit.video.separation`)."""
+        opts = self.opts
+        if opts.window <= 0:
+            return matched
+        recent = (i - self.shared <= opts.window) & (self.settled < self.shared)
+        if not recent.any():
+            return matched
+        d = self.dets[frames[i]]
+        merged = self._merged(st, d, matched, pred)
+        own = (matched >= 0) & ~merged[np.maximum(matched, 0)]
+        for m, n in zip(*np.nonzero(np.triu(recent, 1)), strict=True):
+            if not (own[m] and own[n]):
+                continue
+            self.settled[m, n] = self.settled[n, m] = self.shared[m, n]
+            swapped = matched.copy()
+            swapped[m], swapped[n] = matched[n], matched[m]
+            # The swap either undoes this frame's assignment (the tracker had them right so
+            # far) or the tracker had had each on the other's path for a while: then their
+            # states change places too.
+            relabelled = st.copy()
+            for v in vars(relabelled).values():
+                v[[m, n]] = v[[n, m]]
+            # Their image distances to parent and children were measured on the other path.
+            relabelled.seg[[m, n]] = np.nan
+            relabelled.seg[np.isin(self.parent, [m, n])] = np.nan
+            keep = self._episode_cost(st, frames, i, pred, matched, m, n)
+            swap = self._episode_cost(st, frames, i, pred, swapped, m, n)
+            both = self._episode_cost(relabelled, frames, i, pred, swapped, m, n)
+            if min(swap[0], both[0]) < keep[0]:
+                matched = swapped
+                if both[0] < swap[0]:
+                    for k, v in vars(relabelled).items():
+                        setattr(st, k, v)
+                    self._relabel(frames, both[1], m, n, uv, weight)
+                else:
+                    self._relabel(frames, swap[1], m, n, uv, weight)
+        return matched
+
+    def _relabel(self, frames, flipped, m, n, uv, weight) -> None:
+        """m and n's past positions at the pass indices ``flipped`` change places, in the
+        pass's history and in the output."""
+        rename = {m: n, n: m}
+        for h in flipped:
+            self.hist[h, [m, n]] = self.hist[h, [n, m]]
+            self.partner[h, [m, n]] = [rename.get(int(v), int(v)) for v in self.partner[h, [n, m]]]
+            f = frames[h]
+            uv[f, [m, n]] = uv[f, [n, m]]
+            weight[f, [m, n]] = weight[f, [n, m]]
+
+    def _episode_cost(self, st, frames, i, pred, hyp, m, n) -> tuple[float, np.ndarray]:
+        """Mean squared acceleration of m's and n's paths (and of their distances to their
+        neighbours) over the last ``window`` + ``PART_AHEAD`` frames and the next
+        ``PART_AHEAD`` frames with the pairing ``hyp``; and the pass indices of the past
+        frames that the smoothest paths take the other way round from the history."""
+        opts = self.opts
+        lo = max(i - opts.window - PART_AHEAD, 0)
+        # From their first shared frame on, which of the two was which is in question.
+        together = np.flatnonzero(self.partner[lo:i, m] == n)
+        first = lo + together[0] if len(together) else self.shared[m, n]
+        nb = [[q for q in self.nbrs[m] if q != n], [q for q in self.nbrs[n] if q != m]]
+        A = max(len(nb[0]), len(nb[1]))
+        times, pos, free, anchors = [], [], [], []
+        index = []  # pass indices of the past samples
+
+        def anchor(at: np.ndarray) -> np.ndarray:
+            out = np.full((2, A, 2), np.nan)
+            for j in (0, 1):
+                out[j, : len(nb[j])] = at[nb[j]]
+            return out
+
+        for h in range(lo, i):
+            p = self.hist[h, [m, n]]
+            if np.isfinite(p[:, 0]).all():
+                times.append(h)
+                pos.append(p)
+                free.append(h >= first)
+                anchors.append(anchor(self.hist[h]))
+                index.append(h)
+        trial = st.copy()
+        self._update(trial, frames[i], hyp, pred, None, None)
+        for j, g in enumerate([None, *frames[i + 1 : i + 1 + PART_AHEAD]]):
+            if g is not None:
+                p2, _, m2 = self._assign(trial, g)
+                self._update(trial, g, m2, p2, None, None)
+            if (trial.missed[[m, n]] == 0).all():
+                times.append(i + j)
+                pos.append(trial.pos[[m, n]].copy())
+                free.append(False)
+                at = np.where((trial.missed == 0)[:, None], trial.pos, np.nan)
+                anchors.append(anchor(at))
+        cost, order = smoothest(
+            np.array(times, float), np.array(pos), np.array(free, bool), np.array(anchors)
+        )
+        return cost, np.array(index, int)[order[: len(index)] == 1]
 
     def _update(self, st, f, matched, pred, uv, weight) -> None:
         opts, d, parent = self.opts, self.dets[f], self.parent
@@ -198,6 +326,15 @@ class Tracker:
             if uv is not None:
                 uv[f, m] = d.xy[k]
                 weight[f, m] = max(float(d.quality[k]), 1e-3)
+        if uv is not None:  # the real pass, not a trial: keep the history
+            i = self._i
+            now = st.missed == 0
+            self.hist[i, now] = st.pos[now]
+            for m, n in self._sharing:
+                self.shared[m, n] = self.shared[n, m] = i
+            ks = list(split)
+            for m, n in zip(ks[::2], ks[1::2], strict=True):
+                self.partner[i, m], self.partner[i, n] = n, m
         ok = (parent >= 0) & np.isfinite(seen[:, 0])
         ok &= np.isfinite(seen[np.maximum(parent, 0), 0])
         st.seg[ok] = np.linalg.norm(seen[ok] - seen[parent[ok]], axis=-1)
@@ -243,6 +380,7 @@ class Tracker:
         """(N,) bool: detections that are two markers' blobs run together: ``merge_ratio``
         times the usual area with the prediction of a marker not found elsewhere nearby."""
         out = np.zeros(len(d), bool)
+        self._sharing: list[tuple[int, int]] = []  # (m, n): n may be inside m's blob
         unmatched = np.flatnonzero((matched < 0) & np.isfinite(pred[:, 0]))
         for m in np.flatnonzero(matched >= 0):
             k = matched[m]
@@ -253,4 +391,6 @@ class Tracker:
             reach = np.sqrt(d.area[k] / np.pi) + self.opts.gate
             dist = np.linalg.norm(pred[unmatched] - d.xy[k], axis=-1)
             out[k] = bool(np.any(dist < reach))
+            if out[k]:
+                self._sharing.append((int(m), int(unmatched[np.argmin(dist)])))
         return out
