@@ -135,3 +135,32 @@ def test_crossings_just_before_the_sequence_ends_are_taken():
     config = dataclasses.replace(config, hints=first_frame_hints(xyz, sk))
     result = solve_fit(tracks, config)
     assert [int(result.signs[-1, k]) for k in late] == [int(truth[-1, k]) for k in late]
+
+
+def test_body17_hinges_resolve_the_reflection_on_a_real_walk():
+    """No hints: the knee and elbow limits of configs/body17.toml decide the hips' and
+    shoulders' signs (the hinge axes) and halve the error on the CMU walk."""
+    import os
+    from pathlib import Path
+
+    from posefit.metrics import mpjpe_mm
+    from posefit.mocap import load_clip
+    from posefit.synthetic import mocap_scene
+
+    repo = Path(__file__).resolve().parents[1]
+    folder = Path(os.environ.get("POSEFIT_MOCAP", repo.parent / "shared" / "mocap"))
+    path = folder / "scaled_131_02.bvh"
+    if not path.exists():
+        pytest.skip(f"{path} not present")
+    clip = load_clip(path)
+    errors = {}
+    for limits in (False, True):
+        sc = mocap_scene(clip, "side_ortho", sigma=1.0, start=240, seed=0, limits=limits)
+        result = solve_fit(sc.tracks, sc.config(given=True))
+        errors[limits] = mpjpe_mm(sc.truth.xyz, result.poses.xyz)
+        decided = {k: v["decided_by"] for k, v in result.info["signs"].items()}
+        if limits:
+            assert decided["pelvis-left_hip"] == decided["pelvis-right_hip"] == "joint_limit"
+        else:
+            assert set(decided.values()) == {"unresolved"}
+    assert errors[True] < 0.5 * errors[False]

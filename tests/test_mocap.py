@@ -13,9 +13,11 @@ from posefit.io.bvh import parse_bvh
 from posefit.mocap import (
     ARM,
     BODY17,
+    BODY17_HINGES,
     CMU_BODY17,
     clip_config,
     clip_from_bvh,
+    hinge_limits,
     length_stats,
     load_clip,
 )
@@ -65,6 +67,33 @@ def test_body17_config_matches_the_code():
     assert config.skeleton.n_markers == 17
     assert {(s.parent, s.child) for s in config.skeleton.segments} == set(BODY17)
     assert set(CMU_BODY17) == set(config.skeleton.markers)
+    assert config.options["limits"] == list(BODY17_HINGES)
+
+
+def test_hinge_limits_keep_only_what_the_markers_allow():
+    assert hinge_limits(CMU_BODY17) == list(BODY17_HINGES)
+    # the right arm alone has no left shoulder for the elbow's axis
+    assert hinge_limits(["right_shoulder", "right_elbow", "right_wrist"]) == []
+
+
+@pytest.mark.parametrize("name", ["131_01", "131_02"])
+def test_cmu_walks_obey_the_hinges(name):
+    """The hinge signs of configs/body17.toml hold on real motion: where a limb bends the
+    other way at all it is held straight (131_01's left knee standing still at the end,
+    |triple| < 1e-3; its right elbow up to sin 13°, beyond sin 6° in 2 % of frames)."""
+    from posefit.solvers.limits import hinge_cost, parse_limits
+
+    clip = load_clip(clip_path(name))
+    config = clip_config(clip)
+    sk = config.skeleton
+    order = [clip.markers.index(m) for m in sk.markers]
+    xyz = clip.world[:, order] - clip.world[:, order[:1]]
+    seg = xyz[:, 1:] - xyz[:, sk.parents]
+    d = seg / np.linalg.norm(seg, axis=-1, keepdims=True)
+    for hinge in parse_limits(config.options["limits"], sk):
+        bend_the_wrong_way = np.sqrt(hinge_cost(hinge, sk, d) / hinge.weight)  # sin of it
+        assert (bend_the_wrong_way > 0.1).mean() < 0.05, hinge.name
+        assert bend_the_wrong_way.max() < 0.3, hinge.name
 
 
 def test_arm_from_a_hand_written_bvh():

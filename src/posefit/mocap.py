@@ -10,6 +10,7 @@ collar) is not, and :func:`length_stats` measures by how much.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -77,6 +78,29 @@ ARM: tuple[tuple[str, str], ...] = (
     ("right_elbow", "right_wrist"),
 )
 MARKER_SETS: dict[str, tuple[tuple[str, str], ...]] = {"body17": BODY17, "arm": ARM}
+
+# Knees and elbows are hinges: against the body's left-right axis each bends one way only, so
+# a depth reflection of the limb (its mirror image) is what they rule out. Checked on the
+# CMU walks 131_01/131_02: (thigh x shank) . (right hip - left hip) < 0 in every frame, and
+# (upper arm x forearm) . (right shoulder - left shoulder) > 0 in 96-100 % of frames (an arm
+# held straight is the rest). The same tables are in configs/body17.toml.
+BODY17_HINGES: tuple[dict, ...] = (
+    {"joint": "left_knee", "child": "left_ankle", "axis": ["left_hip", "right_hip"],
+     "sign": "negative"},
+    {"joint": "right_knee", "child": "right_ankle", "axis": ["left_hip", "right_hip"],
+     "sign": "negative"},
+    {"joint": "left_elbow", "child": "left_wrist", "axis": ["left_shoulder", "right_shoulder"],
+     "sign": "positive"},
+    {"joint": "right_elbow", "child": "right_wrist",
+     "axis": ["left_shoulder", "right_shoulder"], "sign": "positive"},
+)  # fmt: skip
+
+
+def hinge_limits(markers: Sequence[str]) -> list[dict]:
+    """The ``[[limits]]`` tables of :data:`BODY17_HINGES` whose markers are all in
+    ``markers`` (the right arm alone has no left shoulder for the elbow's axis: none)."""
+    have = set(markers)
+    return [dict(h) for h in BODY17_HINGES if {h["joint"], h["child"], *h["axis"]} <= have]
 
 
 @dataclass(frozen=True)
@@ -199,14 +223,19 @@ def clip_config(
     scale: ScaleSpec | None = None,
     hints: tuple[Hint, ...] = (),
     options: dict | None = None,
+    limits: bool = True,
 ) -> Config:
     """A Config whose segment lengths are the clip's mean lengths (what a user measuring the
     subject once would write). ``scale`` defaults to ``given`` when the camera carries a
-    scale or root depth, else ``min_feasible``."""
+    scale or root depth, else ``min_feasible``. ``limits``: add the knee and elbow hinges
+    (:data:`BODY17_HINGES`, as configs/body17.toml has them) unless ``options`` has some."""
     camera = Camera() if camera is None else camera
     if scale is None:
         given = camera.scale is not None or camera.root_depth is not None
         scale = ScaleSpec("given" if given else "min_feasible")
     means = [s.mean for s in length_stats(clip)]
     skeleton = skeleton_with_lengths(clip.pairs, means)
-    return Config(skeleton, camera, scale, tuple(hints), dict(options or {}), clip.name)
+    options = dict(options or {})
+    if limits and "limits" not in options and hinge_limits(skeleton.markers):
+        options["limits"] = hinge_limits(skeleton.markers)
+    return Config(skeleton, camera, scale, tuple(hints), options, clip.name)

@@ -24,6 +24,7 @@ from .camera import project_orthographic, project_pinhole
 from .mocap import (
     MARKER_SETS,
     Clip,
+    hinge_limits,
     marker_order,
     segment_lengths,
     skeleton_with_lengths,
@@ -139,7 +140,8 @@ class Scene:
     root-relative, camera frame; ``skeleton``: the markers' tree with the lengths a user would
     configure; ``camera``: intrinsics only (scale and root depth left to be estimated);
     ``true_scale``: px/m at the root (orthographic: exact; pinhole: f / median root depth);
-    ``root_depth``: (F,) m, the root's camera Z (pinhole), or None.
+    ``root_depth``: (F,) m, the root's camera Z (pinhole), or None; ``limits``: the
+    ``[[limits]]`` tables its configs carry (joint hinges the motion obeys).
     """
 
     tracks: Tracks
@@ -150,6 +152,7 @@ class Scene:
     root_depth: np.ndarray | None
     fps: float
     view: str = ""
+    limits: tuple[dict, ...] = ()
 
     def config(
         self,
@@ -160,7 +163,8 @@ class Scene:
         options: dict | None = None,
     ) -> Config:
         """A Config for this scene: the scale (or the pinhole's root depth, its median) given
-        when ``given``, else ``scale`` or the smallest feasible one."""
+        when ``given``, else ``scale`` or the smallest feasible one; the scene's ``limits``
+        unless ``options`` has its own."""
         camera = self.camera
         if given:
             if camera.model == "pinhole":
@@ -170,7 +174,10 @@ class Scene:
             spec = ScaleSpec("given")
         else:
             spec = scale or ScaleSpec("min_feasible")
-        return Config(self.skeleton, camera, spec, tuple(hints), dict(options or {}), self.view)
+        options = dict(options or {})
+        if self.limits and "limits" not in options:
+            options["limits"] = [dict(x) for x in self.limits]
+        return Config(self.skeleton, camera, spec, tuple(hints), options, self.view)
 
     def true_signs(self) -> np.ndarray:
         """(F, M-1) int: +1 where the child is nearer the camera than its parent in the truth
@@ -261,13 +268,16 @@ def mocap_scene(
     start: int = 0,
     seed: int = 0,
     distance: float = 5.0,
+    limits: bool = True,
 ) -> Scene:
     """A motion-capture clip seen from a standard view, subsampled to ``fps``, ``n_frames``
     frames from BVH frame ``start``.
 
     ``marker_set`` (e.g. ``"arm"``) keeps only those markers of the clip, seen by the camera
     placed for the whole clip. The skeleton's lengths are the clip's means over all its frames
-    (so non-rigid segments are slightly off in most frames, as on a real body).
+    (so non-rigid segments are slightly off in most frames, as on a real body). ``limits``:
+    its configs carry the knee and elbow hinges (:data:`posefit.mocap.BODY17_HINGES`) whose
+    markers the set has, as configs/body17.toml does.
     """
     world = subsample(clip.world, clip.fps, to_fps=fps, start=start, n=n_frames)
     if view == "side":
@@ -288,7 +298,8 @@ def mocap_scene(
         world, full = world[:, idx], full[:, idx]
     skeleton = skeleton_with_lengths(pairs, segment_lengths(full, pairs).mean(axis=0))
     scene = observe(world, skeleton, v, fps=fps, sigma=sigma, rng=np.random.default_rng(seed))
-    return replace(scene, view=f"{clip.name} {v.name}")
+    hinges = tuple(hinge_limits(skeleton.markers)) if limits else ()
+    return replace(scene, view=f"{clip.name} {v.name}", limits=hinges)
 
 
 def pendulum_motion(
