@@ -4,7 +4,9 @@ Scenes: the CMU clips 131_01 and 131_02 (from ``../shared/mocap`` or $POSEFIT_MO
 frames at 30 fps, seen by a side-on pinhole at 5 m, the same view orthographic, and a top-down
 orthographic view; the whole body (body17, thorax at shoulder height as in Human3.6M, so the
 thorax-shoulder segments stretch by up to ±7 % like a real collarbone; body17-rigid, every segment
-one BVH bone, where exact recovery is possible) and the right arm alone; a spherical pendulum
+one BVH bone, where exact recovery is possible; both with the knee and elbow hinges of
+configs/body17.toml as ``[[limits]]`` unless ``--no-limits``) and the right arm alone (no
+hinge: its elbow's axis needs the left shoulder); a spherical pendulum
 filmed from above. Gaussian pixel noise σ ∈ {0, 0.5, 1, 2} px. Every method that imports is run:
 the naive closed form (tree-depth sign rule; first-frame hints; the TRUE per-frame signs from
 an oracle) and the optimize fit (when ``posefit.solvers.fit`` exists), each with the scale
@@ -159,6 +161,7 @@ def build(spec: dict[str, Any], clips: dict[str, Any], seed: int, args) -> Scene
         fps=args.fps,
         start=CLIP_START.get(spec["clip"], 0),
         seed=seed,
+        limits=args.limits,
     )
 
 
@@ -309,6 +312,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seeds", type=int, default=1, help="noise draws per noisy row (median)")
     p.add_argument("--no-pendulum", dest="pendulum", action="store_false")
     p.add_argument("--no-facts", dest="facts", action="store_false", help="skip scene stats")
+    p.add_argument(
+        "--no-limits",
+        dest="limits",
+        action="store_false",
+        help="body17 configs without the knee and elbow hinges of configs/body17.toml",
+    )
     args = p.parse_args(argv)
     if args.quick:
         args.clips = args.clips[-1:]
@@ -359,7 +368,8 @@ def main(argv: list[str] | None = None) -> int:
         + (f"; not available: {', '.join(missing)}" if missing else ""),
         f"{args.frames} frames at {args.fps:g} fps from BVH frame "
         + ", ".join(f"{c} {CLIP_START.get(c, 0)}" for c in args.clips)
-        + f"; noise draws per noisy row: {args.seeds} (median).",
+        + f"; noise draws per noisy row: {args.seeds} (median); body17 limits: "
+        + ("knee and elbow hinges." if args.limits else "none (--no-limits)."),
         "scale est: the smallest feasible scale (pinhole: the root depth it implies); given: the"
         " true orthographic scale, or the pinhole root depth's median over the window.",
         "body17: thorax at the CMU Neck joint (thorax-shoulder non-rigid, ±7 %);"

@@ -16,7 +16,7 @@ determinant -1), so a hinge decides between a pose and its mirror image. Example
     joint = "right_knee"
     child = "right_ankle"            # optional when the joint has one child
     axis = ["left_hip", "right_hip"]
-    sign = "positive"
+    sign = "negative"                # a human knee, seen against the hips' left-to-right axis
     weight = 10.0                    # optional: cost of a violation, relative to smoothness
 """
 

@@ -1,0 +1,93 @@
+"""The fit over many windows of the CMU walks: how often it meets the target, not one draw.
+
+``bench/accuracy.py`` scores one 150-frame window per clip, and one wrong plane-passing
+decision flips a segment for the rest of its window, so a single row swings by tens of
+millimetres with the noise draw or the window. Here every row is 18 solves: 150-frame windows
+(30 fps) starting at BVH frames 0, 130, 260, 395 of 131_01 and 0, 160, 320, 480, 648 of 131_02,
+two noise draws each; body17 (thorax-shoulder non-rigid), scale or root depth given. Rows: the
+view, first-frame hints or none, and the knee and elbow hinges of configs/body17.toml or none.
+Table: median and mean MPJPE (mm), mean wrong depth signs (%), share of windows ≤ 50 mm.
+
+    PYTHONPATH=src python bench/windows.py [--jobs 2] [--views side_ortho top side]
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import os
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+import posefit
+from posefit.metrics import mpjpe_mm, wrong_sign_fraction
+from posefit.mocap import load_clip
+from posefit.synthetic import mocap_scene
+
+REPO = Path(__file__).resolve().parents[1]
+STARTS = {"131_01": (0, 130, 260, 395), "131_02": (0, 160, 320, 480, 648)}
+_CLIPS: dict[str, object] = {}
+
+
+def _solve(args: tuple) -> tuple[float, float]:
+    folder, clip_name, start, view, sigma, seed, hints, limits = args
+    logging.getLogger("posefit").setLevel(logging.ERROR)
+    if clip_name not in _CLIPS:
+        _CLIPS[clip_name] = load_clip(Path(folder) / f"scaled_{clip_name}.bvh")
+    sc = mocap_scene(_CLIPS[clip_name], view, sigma=sigma, start=start, seed=seed, limits=limits)
+    config = sc.config(given=True, hints=sc.truth_hints(0) if hints else ())
+    est = posefit.solve(sc.tracks, config, method="optimize").poses.xyz
+    wrong = wrong_sign_fraction(sc.truth.xyz, est, sc.skeleton.parents).fraction
+    return mpjpe_mm(sc.truth.xyz, est), 100.0 * wrong
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--views", nargs="+", default=["side_ortho", "side", "top"])
+    p.add_argument("--sigma", type=float, default=1.0)
+    p.add_argument("--seeds", type=int, default=2)
+    p.add_argument("--jobs", type=int, default=2, help="worker processes")
+    args = p.parse_args(argv)
+    folder = Path(os.environ.get("POSEFIT_MOCAP", REPO.parent / "shared" / "mocap"))
+    names = [n for n in STARTS if (folder / f"scaled_{n}.bvh").exists()]
+    if not names:
+        print(f"no CMU clips in {folder}: set POSEFIT_MOCAP", file=sys.stderr)
+        return 1
+    rows = [
+        (view, hints, limits)
+        for view in args.views
+        for hints in (True, False)
+        for limits in (True, False)
+    ]
+    jobs = [
+        (row, (str(folder), n, st, row[0], args.sigma, seed, row[1], row[2]))
+        for row in rows
+        for n in names
+        for st in STARTS[n]
+        for seed in range(args.seeds)
+    ]
+    t0 = time.perf_counter()
+    with ProcessPoolExecutor(args.jobs) as ex:
+        results = list(ex.map(_solve, [a for _, a in jobs], chunksize=4))
+    print(
+        f"\nbody17, σ {args.sigma:g} px, scale/root depth given; {len(jobs) // len(rows)} "
+        f"windows x draws per row ({time.perf_counter() - t0:.0f} s)\n"
+    )
+    print("| view | hints | limits | MPJPE median mm | MPJPE mean mm | wrong signs % | ≤ 50 mm |")
+    print("|---|---|---|---:|---:|---:|---:|")
+    for row in rows:
+        r = np.array([res for (rw, _), res in zip(jobs, results, strict=True) if rw == row])
+        print(
+            f"| {row[0]} | {'frame 0' if row[1] else 'none'} | "
+            f"{'knees, elbows' if row[2] else 'none'} | {np.median(r[:, 0]):.1f} | "
+            f"{r[:, 0].mean():.1f} | {r[:, 1].mean():.1f} | {100 * (r[:, 0] <= 50).mean():.0f} % |"
+        )
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
