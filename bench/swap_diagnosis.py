@@ -19,7 +19,7 @@ from posefit.model import Tracks
 from posefit.video.detect import Detections, detect_markers
 from posefit.video.render import marker_truth, render_markers
 from posefit.video.track import TrackOptions, associate
-from tracking import CAMERA, RADIUS, SIZE, count_swaps, walk_scene
+from tracking import CAMERA, RADIUS, SIZE, count_swaps, on_other, walk_scene
 
 VIEWS = ((45, 0.0, 0.0), (45, 2.0, 0.0), (45, 5.0, 1.0), (30, 2.0, 0.0), (60, 2.0, 0.0),
          (90, 2.0, 0.0), (0, 2.0, 0.0))  # fmt: skip
@@ -43,22 +43,6 @@ def detections(pts, noise, blur, cache: Path | None, key: str) -> list[Detection
                for k in ("xy", "area", "roundness", "contrast", "quality", "spread")},
         )  # fmt: skip
     return dets
-
-
-def on_other(uv_tr, uv_true, tol=3.0):
-    """(F, M) index of the marker whose true spot track m sits on (not its own), else -1."""
-    F, M = uv_tr.shape[:2]
-    out = np.full((F, M), -1)
-    for f in range(F):
-        for m in range(M):
-            if not np.isfinite(uv_tr[f, m, 0]):
-                continue
-            d = np.linalg.norm(uv_true[f] - uv_tr[f, m], axis=-1)
-            own = d[m] if np.isfinite(d[m]) else np.inf
-            d[m] = np.inf
-            if own > tol and np.nanmin(d) < tol:
-                out[f, m] = int(np.nanargmin(d))
-    return out
 
 
 def main() -> int:

@@ -210,13 +210,10 @@ def bench_speed_and_accuracy(tmp: Path, quick: bool, options: TrackOptions) -> N
     table("End to end, decode included (posefit track), median of 3", ["file", "frames/s"], rows)
 
 
-def count_swaps(
-    uv_tr: np.ndarray, uv_true: np.ndarray, vis: np.ndarray, tol: float = 3.0
-) -> tuple[int, int]:
-    """Marker-frames where a track sits on another marker's true position, not its own, and
-    the number of such episodes (a swap that lasts counts once)."""
-    F, M = vis.shape
-    on = np.zeros((F, M), bool)
+def on_other(uv_tr: np.ndarray, uv_true: np.ndarray, tol: float = 3.0) -> np.ndarray:
+    """(F, M) index of the marker whose true spot track m sits on (not its own), else -1."""
+    F, M = uv_tr.shape[:2]
+    out = np.full((F, M), -1)
     for f in range(F):
         for m in range(M):
             if not np.isfinite(uv_tr[f, m, 0]):
@@ -224,7 +221,17 @@ def count_swaps(
             d = np.linalg.norm(uv_true[f] - uv_tr[f, m], axis=-1)
             own = d[m] if np.isfinite(d[m]) else np.inf
             d[m] = np.inf
-            on[f, m] = own > tol and np.nanmin(d) < tol
+            if own > tol and np.nanmin(d) < tol:
+                out[f, m] = int(np.nanargmin(d))
+    return out
+
+
+def count_swaps(
+    uv_tr: np.ndarray, uv_true: np.ndarray, vis: np.ndarray, tol: float = 3.0
+) -> tuple[int, int]:
+    """Marker-frames where a track sits on another marker's true position, not its own, and
+    the number of such episodes (a swap that lasts counts once)."""
+    on = on_other(uv_tr, uv_true, tol) >= 0
     episodes = int(on[0].sum() + (on[1:] & ~on[:-1]).sum())
     return int(on.sum()), episodes
 
