@@ -81,9 +81,11 @@ MARKER_SETS: dict[str, tuple[tuple[str, str], ...]] = {"body17": BODY17, "arm": 
 
 # Knees and elbows are hinges: against the body's left-right axis each bends one way only, so
 # a depth reflection of the limb (its mirror image) is what they rule out. Checked on the
-# CMU walks 131_01/131_02: (thigh x shank) . (right hip - left hip) < 0 in every frame, and
-# (upper arm x forearm) . (right shoulder - left shoulder) > 0 in 96-100 % of frames (an arm
-# held straight is the rest). The same tables are in configs/body17.toml.
+# whole CMU walks 131_01/131_02 (tests/test_mocap.py): (thigh x shank) . (right hip - left
+# hip) is never positive beyond 1e-3 of the unit vectors' product (a leg standing straight),
+# and (upper arm x forearm) . (right shoulder - left shoulder) is negative beyond sin 6° in
+# at most 2 % of frames (an arm held about straight). The same tables are in
+# configs/body17.toml.
 BODY17_HINGES: tuple[dict, ...] = (
     {"joint": "left_knee", "child": "left_ankle", "axis": ["left_hip", "right_hip"],
      "sign": "negative"},
@@ -236,6 +238,7 @@ def clip_config(
     means = [s.mean for s in length_stats(clip)]
     skeleton = skeleton_with_lengths(clip.pairs, means)
     options = dict(options or {})
-    if limits and "limits" not in options and hinge_limits(skeleton.markers):
-        options["limits"] = hinge_limits(skeleton.markers)
+    hinges = hinge_limits(skeleton.markers) if limits else []
+    if hinges and "limits" not in options:
+        options["limits"] = hinges
     return Config(skeleton, camera, scale, tuple(hints), options, clip.name)
