@@ -10,7 +10,9 @@ hinge: its elbow's axis needs the left shoulder); a spherical pendulum
 filmed from above. Gaussian pixel noise σ ∈ {0, 0.5, 1, 2} px. Every method that imports is run:
 the naive closed form (tree-depth sign rule; first-frame hints; the TRUE per-frame signs from
 an oracle) and the optimize fit (when ``posefit.solvers.fit`` exists), each with the scale
-estimated (smallest feasible) and given. A failing row is reported, not fatal.
+estimated (smallest feasible) and given; and the per-frame least-squares baseline
+(``bench/baseline.py``: Ipopt per frame warm-started from the previous one, scale given).
+A failing row is reported, not fatal.
 
 Metrics (posefit.metrics): MPJPE (mm, root-relative, camera frame, over reconstructed
 non-root markers), the same allowing one global depth reflection, wrong depth signs (% of
@@ -52,6 +54,9 @@ from posefit.model import ScaleSpec
 from posefit.scale import closed_form_scale
 from posefit.synthetic import Scene, mocap_scene, pendulum_scene
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from baseline import per_frame_fit
+
 REPO = Path(__file__).resolve().parents[1]
 # BVH frame each 150-frame window (600 frames at 120 fps) starts at: where the walks are.
 CLIP_START = {"131_01": 300, "131_02": 240}
@@ -81,13 +86,16 @@ class Variant:
 def available_methods() -> list[str]:
     methods = ["naive"] if importlib.util.find_spec("posefit.solvers.naive") else []
     if importlib.util.find_spec("posefit.solvers.fit"):
-        methods.append("optimize")
+        methods += ["optimize", "per-frame"]
     return methods
 
 
 def variants(methods: list[str], quick: bool) -> list[Variant]:
     out = []
     for method in methods:
+        if method == "per-frame":  # the baseline needs the scale given
+            out += [Variant(method, "given", False), Variant(method, "given", True)]
+            continue
         for scale in ("est", "given"):
             for hints in (False, True):
                 if quick and method == "naive" and scale == "est" and hints:
@@ -106,6 +114,18 @@ def run(scene: Scene, variant: Variant) -> dict[str, Any]:
     if variant.oracle:
         options["signs"] = scene.true_signs()
     start = time.perf_counter()
+    if variant.method == "per-frame":
+        est = per_frame_fit(scene.tracks, config)
+        wall = time.perf_counter() - start
+        signs = wrong_sign_fraction(scene.truth.xyz, est, scene.skeleton.parents)
+        return {
+            "mpjpe": mpjpe_mm(scene.truth.xyz, est),
+            "mpjpe_refl": mpjpe_reflected_mm(scene.truth.xyz, est),
+            "wrong": 100.0 * signs.fraction,
+            "failed": 100.0 * failed_fraction(est),
+            "scale_ratio": 1.0,
+            "time": wall,
+        }
     result = posefit.solve(scene.tracks, config, method=variant.method, **options)
     wall = time.perf_counter() - start
     truth = scene.truth.xyz
@@ -237,6 +257,12 @@ def targets(records) -> str:
          dict(kind="pendulum", sigma=1.0, method="optimize", scale="given")),
         ("naive + oracle signs, σ 1, side views, body17 (issue: about 100-130 mm)", "mpjpe", None,
          dict(kind="mocap", view=side, sigma=1.0, markers="body17", oracle=True, scale="est")),
+        ("per-frame least squares, σ 1, side views, body17, hints (issue: 110-350 mm)", "mpjpe",
+         None, dict(kind="mocap", view=side, sigma=1.0, markers="body17", method="per-frame",
+                    hints=True)),
+        ("the same: wrong signs (issue: 40-50 %)", "wrong", None,
+         dict(kind="mocap", view=side, sigma=1.0, markers="body17", method="per-frame",
+              hints=True)),
     ]  # fmt: skip
     lines = ["| target | rows | median | worst | verdict |", "|---|---|---|---|---|"]
     for label, key, limit, want in checks:

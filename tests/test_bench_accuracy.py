@@ -40,3 +40,15 @@ def test_bench_reports_a_failing_method_per_row(capsys):
     assert bench.main(args) == 0
     rows = [r for r in capsys.readouterr().out.splitlines() if r.startswith("| pendulum")]
     assert len(rows) == 4 and all("ValueError: unknown method 'bogus'" in r for r in rows)
+
+
+def test_bench_per_frame_baseline_recovers_a_noise_free_pendulum(capsys):
+    """The per-frame least-squares baseline (bench/baseline.py) with the true scale and the
+    frame-0 hint: each frame alone is exact without noise (the bob never reaches the plane)."""
+    bench = load_bench()
+    args = ["--clips", "--sigmas", "0", "--frames", "20", "--methods", "per-frame", "--no-facts"]
+    assert bench.main(args) == 0
+    rows = [r for r in capsys.readouterr().out.splitlines() if r.startswith("| pendulum")]
+    assert len(rows) == 2  # scale given, without and with the frame-0 hint
+    hinted = next(r for r in rows if "| per-frame | given | frame 0 |" in r)
+    assert "| 0.0 | 0.0 | 0.0 | 0.0 | 1.000 |" in hinted
