@@ -17,7 +17,7 @@ from posefit.camera import backproject_pinhole
 from posefit.model import Config, Tracks
 from posefit.skeleton import forward_kinematics
 from posefit.solvers import nlp
-from posefit.solvers.fit import PIN, PRIOR
+from posefit.solvers.fit import PIN, start_prior_weights
 
 TILT = 0.3  # |z| of the first frame's start directions (unit vectors), the hint's side
 
@@ -46,20 +46,12 @@ def per_frame_fit(tracks: Tracks, config: Config) -> np.ndarray:
     start[:, 2] *= sign
     v = (start / np.linalg.norm(start, axis=1, keepdims=True))[None]
     out = np.full((tracks.n_frames, sk.n_markers, 3), np.nan)
-    root = None
-    # the fit's own pull toward the start (posefit.solvers.fit._refine): tiny, per unknown
-    pw = np.concatenate(
-        [
-            np.full(layout.R, PRIOR * (s**2 if pinhole else 1.0)),
-            np.repeat(PRIOR * (s * sk.lengths) ** 2, 3),
-        ]
-    )
+    pw = start_prior_weights(layout, s, sk.lengths)  # the fit's own, tiny
     for i in range(tracks.n_frames):
         if not np.isfinite(uv[i, 0]).all():
             continue
-        here = backproject_pinhole(uv[i, 0], cam.root_depth, cam) if pinhole else uv[i, 0]
-        root = here[None] if root is None else np.where(np.isfinite(here), here, root[0])[None]
-        x0 = nlp.pack_x(root, v)
+        root = backproject_pinhole(uv[i, 0], cam.root_depth, cam) if pinhole else uv[i, 0]
+        x0 = nlp.pack_x(root[None], v)
         p = nlp.pack_p(
             layout,
             uv=np.nan_to_num(uv[i : i + 1]),
@@ -82,7 +74,7 @@ def per_frame_fit(tracks: Tracks, config: Config) -> np.ndarray:
             continue
         if not np.isfinite(x).all():
             continue
-        r, vv = nlp.unpack_x(x, layout)
-        root, v = r, vv / np.linalg.norm(vv, axis=-1, keepdims=True)
+        _, vv = nlp.unpack_x(x, layout)
+        v = vv / np.linalg.norm(vv, axis=-1, keepdims=True)
         out[i] = forward_kinematics(sk, v[0])
     return out

@@ -404,6 +404,15 @@ def _windows(n: int, W: int, overlap: int) -> list[tuple[int, int, int, int]]:
     return out
 
 
+def start_prior_weights(layout: nlp.Layout, scale: float, lengths: np.ndarray) -> np.ndarray:
+    """(nx,) weights of the window problem's pull toward its start: PRIOR per px² of the root
+    (orthographic, px) or of its position seen at ``scale`` px per metre (pinhole), and per
+    px² of each segment's child moving (``scale * L`` px per unit of direction)."""
+    root = PRIOR * (scale**2 if layout.pinhole else 1.0)
+    seg = np.repeat(PRIOR * (scale * np.asarray(lengths)) ** 2, 3)
+    return np.concatenate([np.full(layout.W * layout.R, root), np.tile(seg, layout.W)])
+
+
 def _refine(sub, seen, root0, d0, scale, lengths, parents, camera, opts, zp, wp):
     n = d0.shape[0]
     pinhole = camera.model == "pinhole"
@@ -425,12 +434,7 @@ def _refine(sub, seen, root0, d0, scale, lengths, parents, camera, opts, zp, wp)
         prob = nlp.get_problem(layout, opts.max_iter, opts.tol)
         x0 = nlp.pack_x(root0[a:b], d0[a:b])
         coef = accel_coefficients(sub.frames[a:b])
-        pw = np.concatenate(
-            [
-                np.full(W * layout.R, PRIOR * (s_smooth**2 if pinhole else 1.0)),
-                np.repeat(PRIOR * (s_smooth * lengths) ** 2, 3)[None].repeat(W, 0).ravel(),
-            ]
-        )
+        pw = start_prior_weights(layout, s_smooth, lengths)
         p = nlp.pack_p(
             layout,
             uv=uv_all[a:b],
