@@ -5,10 +5,12 @@ decision flips a segment for the rest of its window, so a single row swings by t
 millimetres with the noise draw or the window. Here every row is 18 solves: 150-frame windows
 (30 fps) starting at BVH frames 0, 130, 260, 395 of 131_01 and 0, 160, 320, 480, 648 of 131_02,
 two noise draws each; body17 (thorax-shoulder non-rigid), scale or root depth given. Rows: the
-view, first-frame hints or none, and the knee and elbow hinges of configs/body17.toml or none.
+view, first-frame hints or none, and the limits: ``all`` (the knee and elbow hinges and the
+hip and shoulder distances of configs/body17.toml), ``hinges`` (the hinges only) or ``none``.
 Table: median and mean MPJPE (mm), mean wrong depth signs (%), share of windows ≤ 50 mm.
 
     PYTHONPATH=src python bench/windows.py [--jobs 2] [--views side_ortho top side]
+        [--limits all hinges none]
 """
 
 from __future__ import annotations
@@ -31,6 +33,7 @@ from posefit.synthetic import mocap_scene
 REPO = Path(__file__).resolve().parents[1]
 STARTS = {"131_01": (0, 130, 260, 395), "131_02": (0, 160, 320, 480, 648)}
 _CLIPS: dict[str, object] = {}
+LIMITS = {"all": "knees, elbows, distances", "hinges": "knees, elbows", "none": "none"}
 
 
 def _solve(args: tuple) -> tuple[float, float]:
@@ -38,7 +41,15 @@ def _solve(args: tuple) -> tuple[float, float]:
     logging.getLogger("posefit").setLevel(logging.ERROR)
     if clip_name not in _CLIPS:
         _CLIPS[clip_name] = load_clip(Path(folder) / f"scaled_{clip_name}.bvh")
-    sc = mocap_scene(_CLIPS[clip_name], view, sigma=sigma, start=start, seed=seed, limits=limits)
+    sc = mocap_scene(
+        _CLIPS[clip_name],
+        view,
+        sigma=sigma,
+        start=start,
+        seed=seed,
+        limits=limits != "none",
+        distances=limits == "all",
+    )
     config = sc.config(given=True, hints=sc.truth_hints(0) if hints else ())
     est = posefit.solve(sc.tracks, config, method="optimize").poses.xyz
     wrong = wrong_sign_fraction(sc.truth.xyz, est, sc.skeleton.parents).fraction
@@ -51,6 +62,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--sigma", type=float, default=1.0)
     p.add_argument("--seeds", type=int, default=2)
     p.add_argument("--jobs", type=int, default=2, help="worker processes")
+    p.add_argument("--limits", nargs="+", choices=LIMITS, default=list(LIMITS))
     args = p.parse_args(argv)
     folder = Path(os.environ.get("POSEFIT_MOCAP", REPO.parent / "shared" / "mocap"))
     names = [n for n in STARTS if (folder / f"scaled_{n}.bvh").exists()]
@@ -61,7 +73,7 @@ def main(argv: list[str] | None = None) -> int:
         (view, hints, limits)
         for view in args.views
         for hints in (True, False)
-        for limits in (True, False)
+        for limits in args.limits
     ]
     jobs = [
         (row, (str(folder), n, st, row[0], args.sigma, seed, row[1], row[2]))
@@ -83,7 +95,7 @@ def main(argv: list[str] | None = None) -> int:
         r = np.array([res for (rw, _), res in zip(jobs, results, strict=True) if rw == row])
         print(
             f"| {row[0]} | {'frame 0' if row[1] else 'none'} | "
-            f"{'knees, elbows' if row[2] else 'none'} | {np.median(r[:, 0]):.1f} | "
+            f"{LIMITS[row[2]]} | {np.median(r[:, 0]):.1f} | "
             f"{r[:, 0].mean():.1f} | {r[:, 1].mean():.1f} | {100 * (r[:, 0] <= 50).mean():.0f} % |"
         )
     return 0

@@ -115,6 +115,60 @@ def test_limits_with_marker_axes_and_errors_naming_the_key():
             parse_limits([item], sk, source="skel.toml")
 
 
+def test_distance_limits_parse_and_errors_name_the_key():
+    sk = skeleton_of(TREE)
+    ok = parse_limits([{"type": "distance", "between": ["hip_l", "hip_r"], "distance": 0.2}], sk)
+    assert ok[0].name == "hip_l<->hip_r" and ok[0].distance == 0.2 and ok[0].weight == 10.0
+    bad = [
+        ({"type": "distance", "between": ["hip_l"], "distance": 0.2}, "between"),
+        ({"type": "distance", "between": ["hip_l", "nose"], "distance": 0.2}, "between"),
+        ({"type": "distance", "between": ["hip_l", "hip_l"], "distance": 0.2}, "between"),
+        # the ends of one segment: its length already fixes their distance
+        ({"type": "distance", "between": ["pelvis", "hip_l"], "distance": 0.1}, "between"),
+        ({"type": "distance", "between": ["hip_l", "hip_r"], "distance": -1}, "distance"),
+        ({"type": "distance", "between": ["hip_l", "hip_r"]}, "distance"),
+        # two 0.12 m segments cannot put their ends 0.3 m apart
+        ({"type": "distance", "between": ["hip_l", "hip_r"], "distance": 0.3}, "distance"),
+        ({"type": "distance", "between": ["hip_l", "hip_r"], "distance": 0.2, "sign": 1}, "sign"),
+        (
+            {"type": "distance", "between": ["hip_l", "hip_r"], "distance": 0.2, "weight": 0},
+            "weight",
+        ),
+        ({"type": "elastic", "between": ["hip_l", "hip_r"], "distance": 0.2}, "type"),
+    ]
+    for item, key in bad:
+        with pytest.raises(ConfigError, match=re.escape(f"skel.toml:limits[1].{key}")):
+            parse_limits([item], sk, source="skel.toml")
+
+
+def test_a_distance_ties_a_hip_to_its_clearly_seen_sibling_on_a_real_walk():
+    """131_01 from the side (the subject turning at the start): alone, the right hip's
+    plane passing is misjudged and it points the wrong way for about 38 frames; the fixed hip
+    distance of configs/body17.toml lets the left hip, seen clearly, decide it."""
+    import os
+    from pathlib import Path
+
+    from posefit.mocap import load_clip
+    from posefit.synthetic import mocap_scene
+
+    repo = Path(__file__).resolve().parents[1]
+    folder = Path(os.environ.get("POSEFIT_MOCAP", repo.parent / "shared" / "mocap"))
+    path = folder / "scaled_131_01.bvh"
+    if not path.exists():
+        pytest.skip(f"{path} not present")
+    clip = load_clip(path)
+    wrong = {}
+    for distances in (False, True):
+        sc = mocap_scene(clip, "side_ortho", sigma=1.0, start=300, seed=0, distances=distances)
+        result = solve_fit(sc.tracks, sc.config(given=True, hints=sc.truth_hints(0)))
+        k = sc.skeleton.markers.index("right_hip") - 1
+        v = segment_vectors(sc.skeleton, sc.truth.xyz)[:, k]
+        tilted = np.abs(v[:, 2]) > 0.1 * np.linalg.norm(v, axis=-1)
+        wrong[distances] = int((result.signs[tilted, k] != sc.true_signs()[tilted, k]).sum())
+    assert wrong[False] > 20  # the case this limit is for
+    assert wrong[True] < 0.25 * wrong[False]
+
+
 def test_crossings_just_before_the_sequence_ends_are_taken():
     # segments crossing the image plane in the last 15 frames and clearly out of it at the
     # end: with the event's context cut by the end, these were judged touches (the flip
@@ -155,7 +209,9 @@ def test_body17_hinges_resolve_the_reflection_on_a_real_walk():
     clip = load_clip(path)
     errors = {}
     for limits in (False, True):
-        sc = mocap_scene(clip, "side_ortho", sigma=1.0, start=240, seed=0, limits=limits)
+        sc = mocap_scene(
+            clip, "side_ortho", sigma=1.0, start=240, seed=0, limits=limits, distances=False
+        )
         result = solve_fit(sc.tracks, sc.config(given=True))
         errors[limits] = mpjpe_mm(sc.truth.xyz, result.poses.xyz)
         decided = {k: v["decided_by"] for k, v in result.info["signs"].items()}

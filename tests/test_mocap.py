@@ -13,10 +13,12 @@ from posefit.io.bvh import parse_bvh
 from posefit.mocap import (
     ARM,
     BODY17,
+    BODY17_DISTANCES,
     BODY17_HINGES,
     CMU_BODY17,
     clip_config,
     clip_from_bvh,
+    distance_limits,
     hinge_limits,
     length_stats,
     load_clip,
@@ -67,7 +69,10 @@ def test_body17_config_matches_the_code():
     assert config.skeleton.n_markers == 17
     assert {(s.parent, s.child) for s in config.skeleton.segments} == set(BODY17)
     assert set(CMU_BODY17) == set(config.skeleton.markers)
-    assert config.options["limits"] == list(BODY17_HINGES)
+    hinges = [x for x in config.options["limits"] if x.get("type", "hinge") == "hinge"]
+    assert hinges == list(BODY17_HINGES)
+    distances = [x for x in config.options["limits"] if x.get("type") == "distance"]
+    assert [tuple(x["between"]) for x in distances] == list(BODY17_DISTANCES)
 
 
 def test_hinge_limits_keep_only_what_the_markers_allow():
@@ -81,19 +86,57 @@ def test_cmu_walks_obey_the_hinges(name):
     """The hinge signs of configs/body17.toml hold on real motion: where a limb bends the
     other way at all it is held straight (131_01's left knee standing still at the end,
     |triple| < 1e-3; its right elbow up to sin 13°, beyond sin 6° in 2 % of frames)."""
-    from posefit.solvers.limits import hinge_cost, parse_limits
+    from posefit.solvers.limits import Hinge, hinge_cost, parse_limits
 
     clip = load_clip(clip_path(name))
     config = clip_config(clip)
     sk = config.skeleton
-    order = [clip.markers.index(m) for m in sk.markers]
-    xyz = clip.world[:, order] - clip.world[:, order[:1]]
-    seg = xyz[:, 1:] - xyz[:, sk.parents]
-    d = seg / np.linalg.norm(seg, axis=-1, keepdims=True)
-    for hinge in parse_limits(config.options["limits"], sk):
+    d = _truth_directions(clip, sk)
+    hinges = [h for h in parse_limits(config.options["limits"], sk) if isinstance(h, Hinge)]
+    assert len(hinges) == 4
+    for hinge in hinges:
         bend_the_wrong_way = np.sqrt(hinge_cost(hinge, sk, d) / hinge.weight)  # sin of it
         assert (bend_the_wrong_way > 0.1).mean() < 0.05, hinge.name
         assert bend_the_wrong_way.max() < 0.3, hinge.name
+
+
+def _truth_directions(clip, sk):
+    order = [clip.markers.index(m) for m in sk.markers]
+    xyz = clip.world[:, order] - clip.world[:, order[:1]]
+    seg = xyz[:, 1:] - xyz[:, sk.parents]
+    return seg / np.linalg.norm(seg, axis=-1, keepdims=True)
+
+
+@pytest.mark.parametrize("name", ["131_01", "131_02"])
+def test_cmu_walks_keep_the_hip_and_shoulder_distances(name):
+    """The distance limits are body facts on real motion: the hip joints and the shoulders
+    keep their clip-mean distance in every frame, through the skeleton's mean segment
+    lengths too (what the fit sees), and reflecting one hip in depth breaks it."""
+    from posefit.solvers.limits import Distance, limit_cost, parse_limits
+
+    clip = load_clip(clip_path(name))
+    tables = distance_limits(clip.world, clip.markers)
+    assert [tuple(t["between"]) for t in tables] == list(BODY17_DISTANCES)
+    for t in tables:
+        a, b = (clip.markers.index(m) for m in t["between"])
+        gap = np.linalg.norm(clip.world[:, a] - clip.world[:, b], axis=-1)
+        assert gap.std() / gap.mean() < 0.005, t["between"]
+        assert 0.1 < t["distance"] < 0.4  # metres: a pelvis, a shoulder girdle
+    sk = clip_config(clip).skeleton
+    d = _truth_directions(clip, sk)
+    limits = [x for x in parse_limits(tables, sk) if isinstance(x, Distance)]
+    assert len(limits) == 2
+    for limit in limits:
+        off = np.sqrt(limit_cost(limit, sk, d) / limit.weight)  # relative distance error
+        assert off.max() < 0.01, limit.name
+    left, right = (sk.markers.index(m) - 1 for m in ("left_hip", "right_hip"))
+    mirrored = d.copy()
+    mirrored[:, right, 2] *= -1
+    off = np.sqrt(limit_cost(limits[0], sk, mirrored) / limits[0].weight)
+    # the distance moves by 4 L_l L_r z_l z_r / D² (relative, squared): both hips tilted
+    tilted = np.abs(d[:, left, 2] * d[:, right, 2]) > 0.1
+    assert tilted.sum() > 50
+    assert (off[tilted] > 0.05).all()
 
 
 def test_arm_from_a_hand_written_bvh():

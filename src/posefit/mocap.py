@@ -98,6 +98,29 @@ BODY17_HINGES: tuple[dict, ...] = (
 )  # fmt: skip
 
 
+# Marker pairs a body holds a fixed distance apart though the tree does not: the hip joints
+# (one bone, the pelvis) and the shoulders. On the CMU walks both distances are constant to
+# 0.1 % (tests/test_mocap.py; a real shoulder girdle shrugs a little). Their values are the
+# subject's, measured: :func:`distance_limits` takes them from a clip.
+BODY17_DISTANCES: tuple[tuple[str, str], ...] = (
+    ("left_hip", "right_hip"),
+    ("left_shoulder", "right_shoulder"),
+)
+
+
+def distance_limits(world: np.ndarray, markers: Sequence[str]) -> list[dict]:
+    """``[[limits]]`` tables (``type = "distance"``) for the pairs of
+    :data:`BODY17_DISTANCES` among ``markers`` (M,), each at its mean distance (metres) in
+    ``world`` (F, M, 3) m."""
+    index = {m: i for i, m in enumerate(markers)}
+    out = []
+    for a, b in BODY17_DISTANCES:
+        if a in index and b in index:
+            gap = np.linalg.norm(world[:, index[a]] - world[:, index[b]], axis=-1)
+            out.append({"type": "distance", "between": [a, b], "distance": float(gap.mean())})
+    return out
+
+
 def hinge_limits(markers: Sequence[str]) -> list[dict]:
     """The ``[[limits]]`` tables of :data:`BODY17_HINGES` whose markers are all in
     ``markers`` (the right arm alone has no left shoulder for the elbow's axis: none)."""
@@ -226,11 +249,13 @@ def clip_config(
     hints: tuple[Hint, ...] = (),
     options: dict | None = None,
     limits: bool = True,
+    distances: bool = True,
 ) -> Config:
     """A Config whose segment lengths are the clip's mean lengths (what a user measuring the
     subject once would write). ``scale`` defaults to ``given`` when the camera carries a
     scale or root depth, else ``min_feasible``. ``limits``: add the knee and elbow hinges
-    (:data:`BODY17_HINGES`, as configs/body17.toml has them) unless ``options`` has some."""
+    (:data:`BODY17_HINGES`, as configs/body17.toml has them) unless ``options`` has some;
+    ``distances``: add the fixed distances of :func:`distance_limits` too."""
     camera = Camera() if camera is None else camera
     if scale is None:
         given = camera.scale is not None or camera.root_depth is not None
@@ -238,7 +263,8 @@ def clip_config(
     means = [s.mean for s in length_stats(clip)]
     skeleton = skeleton_with_lengths(clip.pairs, means)
     options = dict(options or {})
-    hinges = hinge_limits(skeleton.markers) if limits else []
-    if hinges and "limits" not in options:
-        options["limits"] = hinges
+    tables = hinge_limits(skeleton.markers) if limits else []
+    tables += distance_limits(clip.world, clip.markers) if distances else []
+    if tables and "limits" not in options:
+        options["limits"] = tables
     return Config(skeleton, camera, scale, tuple(hints), options, clip.name)

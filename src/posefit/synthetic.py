@@ -24,6 +24,7 @@ from .camera import project_orthographic, project_pinhole
 from .mocap import (
     MARKER_SETS,
     Clip,
+    distance_limits,
     hinge_limits,
     marker_order,
     segment_lengths,
@@ -269,6 +270,7 @@ def mocap_scene(
     seed: int = 0,
     distance: float = 5.0,
     limits: bool = True,
+    distances: bool = True,
 ) -> Scene:
     """A motion-capture clip seen from a standard view, subsampled to ``fps``, ``n_frames``
     frames from BVH frame ``start``.
@@ -277,7 +279,8 @@ def mocap_scene(
     placed for the whole clip. The skeleton's lengths are the clip's means over all its frames
     (so non-rigid segments are slightly off in most frames, as on a real body). ``limits``:
     its configs carry the knee and elbow hinges (:data:`posefit.mocap.BODY17_HINGES`) whose
-    markers the set has, as configs/body17.toml does.
+    markers the set has, as configs/body17.toml does; ``distances``: and the fixed hip and
+    shoulder distances (:func:`posefit.mocap.distance_limits`, the clip's means).
     """
     world = subsample(clip.world, clip.fps, to_fps=fps, start=start, n=n_frames)
     if view == "side":
@@ -298,8 +301,10 @@ def mocap_scene(
         world, full = world[:, idx], full[:, idx]
     skeleton = skeleton_with_lengths(pairs, segment_lengths(full, pairs).mean(axis=0))
     scene = observe(world, skeleton, v, fps=fps, sigma=sigma, rng=np.random.default_rng(seed))
-    hinges = tuple(hinge_limits(skeleton.markers)) if limits else ()
-    return replace(scene, view=f"{clip.name} {v.name}", limits=hinges)
+    tables = list(hinge_limits(skeleton.markers)) if limits else []
+    if distances:
+        tables += distance_limits(full, marker_order(pairs))
+    return replace(scene, view=f"{clip.name} {v.name}", limits=tuple(tables))
 
 
 def pendulum_motion(

@@ -31,7 +31,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..model import Skeleton
-from .limits import Hinge, hinge_cost, involved_segments
+from .limits import Limit, involved_segments, limit_cost
 
 MIN_RUN = 3
 FLIP_COST = 3.0  # prior cost of a sign change, in the events' χ² units
@@ -309,7 +309,7 @@ def choose_branches(
     frames: np.ndarray,
     skeleton: Skeleton,
     hints: list[tuple[int, int, int]],
-    hinges: list[Hinge],
+    hinges: list[Limit],
     tau: np.ndarray,
     cos_obs: np.ndarray,
     cos_w: np.ndarray,
@@ -349,7 +349,7 @@ def choose_branches(
 
     def limits_cost(s: np.ndarray, per_frame: bool = False):
         d = np.where((s > 0)[:, :, None], D[:, :, 0], D[:, :, 1])
-        c = sum((hinge_cost(h, skeleton, d) for h in hinges), np.zeros(F))
+        c = sum((limit_cost(h, skeleton, d) for h in hinges), np.zeros(F))
         return c if per_frame else float(c.sum())
 
     decided = ["hint" if hinted[k] else "unresolved" for k in range(K)]

@@ -18,6 +18,18 @@ determinant -1), so a hinge decides between a pose and its mirror image. Example
     axis = ["left_hip", "right_hip"]
     sign = "negative"                # a human knee, seen against the hips' left-to-right axis
     weight = 10.0                    # optional: cost of a violation, relative to smoothness
+
+A limit of ``type = "distance"`` holds two markers a fixed distance apart, a rigid part of
+the body that the tree does not make rigid: the two hip joints (the pelvis is one bone), the
+two shoulders. Reflecting one of two sibling segments in depth changes the distance between
+their ends, so a distance ties their depth signs: the one seen clearly decides the other,
+which alone may be near the image plane or too foreshortened to judge. The cost per frame is
+``weight * ((|p_a - p_b| - distance) / distance)^2``::
+
+    [[limits]]
+    type = "distance"
+    between = ["left_hip", "right_hip"]
+    distance = 0.26                  # metres, measured on the subject
 """
 
 from __future__ import annotations
@@ -31,6 +43,7 @@ from ..errors import ConfigError
 from ..model import Skeleton
 
 _KEYS = {"type", "joint", "child", "axis", "sign", "weight"}
+_DISTANCE_KEYS = {"type", "between", "distance", "weight"}
 DEFAULT_WEIGHT = 10.0
 
 
@@ -48,8 +61,23 @@ class Hinge:
     axis_vector: tuple[float, float, float] | None = None
 
 
-def parse_limits(items: Any, skeleton: Skeleton, *, source: str | None = None) -> list[Hinge]:
-    """``[[limits]]`` (a list of dicts, or None) -> hinges; errors name ``limits[k].key``."""
+@dataclass(frozen=True)
+class Distance:
+    """A parsed distance limit: markers ``a``, ``b`` (indices) kept ``distance`` m apart."""
+
+    name: str
+    a: int
+    b: int
+    distance: float
+    weight: float
+
+
+Limit = Hinge | Distance
+
+
+def parse_limits(items: Any, skeleton: Skeleton, *, source: str | None = None) -> list[Limit]:
+    """``[[limits]]`` (a list of dicts, or None) -> hinges and distances; errors name
+    ``limits[k].key``."""
     if items is None:
         return []
     if not isinstance(items, list):
@@ -64,11 +92,16 @@ def parse_limits(items: Any, skeleton: Skeleton, *, source: str | None = None) -
 
         if not isinstance(item, dict):
             raise fail("", "must be a table with joint, axis, sign")
-        unknown = sorted(set(item) - _KEYS)
+        kind = item.get("type", "hinge")
+        if kind not in ("hinge", "distance"):
+            raise fail("type", f'must be "hinge" or "distance", got {kind!r}')
+        keys = _KEYS if kind == "hinge" else _DISTANCE_KEYS
+        unknown = sorted(set(item) - keys)
         if unknown:
-            raise fail(unknown[0], f"unknown key; expected {', '.join(sorted(_KEYS))}")
-        if item.get("type", "hinge") != "hinge":
-            raise fail("type", f'only "hinge" limits exist, got {item.get("type")!r}')
+            raise fail(unknown[0], f"unknown key; expected {', '.join(sorted(keys))}")
+        if kind == "distance":
+            hinges.append(_parse_distance(item, skeleton, fail))
+            continue
         joint = item.get("joint")
         if joint not in markers or joint == skeleton.root:
             raise fail("joint", f"{joint!r} is not a marker with a parent segment")
@@ -110,9 +143,7 @@ def parse_limits(items: Any, skeleton: Skeleton, *, source: str | None = None) -
         sign = item.get("sign")
         if sign not in ("positive", "negative"):
             raise fail("sign", 'must be "positive" or "negative"')
-        weight = item.get("weight", DEFAULT_WEIGHT)
-        if isinstance(weight, bool) or not isinstance(weight, int | float) or weight <= 0:
-            raise fail("weight", f"must be a positive number, got {weight!r}")
+        weight = _weight(item, fail)
         hinges.append(
             Hinge(
                 name=f"{joint}->{child}",
@@ -125,6 +156,44 @@ def parse_limits(items: Any, skeleton: Skeleton, *, source: str | None = None) -
             )
         )
     return hinges
+
+
+def _weight(item: dict, fail) -> float:
+    weight = item.get("weight", DEFAULT_WEIGHT)
+    if isinstance(weight, bool) or not isinstance(weight, int | float) or weight <= 0:
+        raise fail("weight", f"must be a positive number, got {weight!r}")
+    return float(weight)
+
+
+def _parse_distance(item: dict, skeleton: Skeleton, fail) -> Distance:
+    markers = skeleton.markers
+    between = item.get("between")
+    if not (
+        isinstance(between, list) and len(between) == 2 and all(isinstance(m, str) for m in between)
+    ):
+        raise fail("between", 'must be two markers ["a", "b"]')
+    for m in between:
+        if m not in markers:
+            raise fail("between", f"marker {m!r} is not in the skeleton")
+    if between[0] == between[1]:
+        raise fail("between", "the two markers coincide")
+    a, b = markers.index(between[0]), markers.index(between[1])
+    path = path_segments(skeleton, a, b)
+    if len(path) < 2:
+        raise fail("between", "the two markers are the ends of one segment: its length fixes that")
+    distance = item.get("distance")
+    if isinstance(distance, bool) or not isinstance(distance, int | float) or distance <= 0:
+        raise fail("distance", f"must be a positive number of metres, got {distance!r}")
+    lengths = skeleton.lengths[path]
+    reach = float(lengths.sum())
+    shortest = max(0.0, 2 * float(lengths.max()) - reach)
+    if not shortest - 1e-9 <= distance <= reach + 1e-9:
+        raise fail(
+            "distance",
+            f"{distance} m cannot be: the segments between {between[0]!r} and {between[1]!r} "
+            f"put them {shortest:.4g} to {reach:.4g} m apart",
+        )
+    return Distance(f"{between[0]}<->{between[1]}", a, b, float(distance), _weight(item, fail))
 
 
 def path_segments(skeleton: Skeleton, a: int, b: int) -> list[int]:
@@ -142,12 +211,27 @@ def path_segments(skeleton: Skeleton, a: int, b: int) -> list[int]:
     return sorted(set(ca) ^ set(cb))
 
 
-def involved_segments(hinge: Hinge, skeleton: Skeleton) -> list[int]:
-    """Every segment whose depth sign changes the hinge's triple product."""
+def involved_segments(hinge: Limit, skeleton: Skeleton) -> list[int]:
+    """Every segment whose depth sign changes the limit's cost."""
+    if isinstance(hinge, Distance):
+        return path_segments(skeleton, hinge.a, hinge.b)
     segs = {hinge.seg_in, hinge.seg_out}
     if hinge.axis_markers is not None:
         segs |= set(path_segments(skeleton, *hinge.axis_markers))
     return sorted(segs)
+
+
+def limit_cost(limit: Limit, skeleton: Skeleton, directions: np.ndarray) -> np.ndarray:
+    """Cost per frame (..., F) of a hinge or a distance on poses with unit ``directions``
+    (..., F, M-1, 3); 0 where it holds."""
+    if isinstance(limit, Hinge):
+        return hinge_cost(limit, skeleton, directions)
+    lengths = skeleton.lengths
+    gap = _marker(skeleton, directions, lengths, limit.b) - _marker(
+        skeleton, directions, lengths, limit.a
+    )
+    rel = np.linalg.norm(gap, axis=-1) / limit.distance - 1.0
+    return limit.weight * rel**2
 
 
 def hinge_cost(hinge: Hinge, skeleton: Skeleton, directions: np.ndarray) -> np.ndarray:
