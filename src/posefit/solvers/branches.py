@@ -229,13 +229,15 @@ def event_costs(
     D2 = np.zeros((E, N - 2, N))
     r = np.arange(N - 2)
     D2[:, r, r], D2[:, r, r + 1], D2[:, r, r + 2] = sc / h1, -sc * (1 / h1 + 1 / h2), sc / h2
-    # an event cut short by the sequence's end is padded to N with unobserved frames; its
-    # spline must not pay for them: the flip's straight line ran into the ±0.99 clip there
-    # and real crossings a few frames before the end were judged touches (body17 at 1 px:
-    # 26.7 -> 22.0 mm). Not at the start: freeing it there made the CMU arm worse (131_01
-    # side, 1 px, scale estimated: 105 -> 169 mm), probably via the frame-0 hints' events
-    cut_end = np.array([idx[-1] == t.size - 1 for idx, _ in windows])
-    n_free = np.where(cut_end, [idx.size for idx, _ in windows], N)
+    # every event is padded to the batch's longest with unobserved frames; its spline must
+    # not pay for them: a straight continuation runs into the ±0.99 clip there, so an
+    # event's cost depended on the other events' lengths, and real crossings a few frames
+    # before the sequence's end were judged touches (body17 at 1 px: 26.7 -> 22.0 mm when
+    # this was done for those only; for all events, bench/windows.py's means moved 0.2-1.2
+    # mm down, 131_01's side orthographic window with hints 51 -> 57 mm). Not at the start:
+    # freeing the frames before an event cut by the sequence's start made the CMU arm worse
+    # (131_01 side, 1 px, scale estimated: 105 -> 169 mm), probably via the frame-0 hints
+    n_free = np.array([idx.size for idx, _ in windows])
     D2 = D2 * (r[None, :] + 2 < n_free[:, None])[..., None]
     S = np.einsum("eki,ekj->eij", D2, D2) / acc_var
     out = np.zeros((E, 2))
