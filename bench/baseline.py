@@ -51,7 +51,8 @@ def per_frame_fit(tracks: Tracks, config: Config) -> np.ndarray:
         if not np.isfinite(uv[i, 0]).all():
             continue
         root = backproject_pinhole(uv[i, 0], cam.root_depth, cam) if pinhole else uv[i, 0]
-        x0 = nlp.pack_x(root[None], v)
+        x0 = nlp.pack_x(root[None], np.zeros((1, K, 2)))  # the chart centred on v
+        e1, e2 = nlp.chart_basis(v)
         p = nlp.pack_p(
             layout,
             uv=np.nan_to_num(uv[i : i + 1]),
@@ -67,14 +68,17 @@ def per_frame_fit(tracks: Tracks, config: Config) -> np.ndarray:
             xref=x0,
             pw=pw,
             delta=5.0,
+            d0=v,
+            e1=e1,
+            e2=e2,
         )
         try:
-            x = np.asarray(prob.solver(x0=x0, p=p, lbg=0.0, ubg=0.0)["x"]).ravel()
+            x = np.asarray(prob.solver(x0=x0, p=p)["x"]).ravel()
         except RuntimeError:  # an evaluation error: the frame stays empty
             continue
         if not np.isfinite(x).all():
             continue
-        _, vv = nlp.unpack_x(x, layout)
-        v = vv / np.linalg.norm(vv, axis=-1, keepdims=True)
+        _, ab = nlp.unpack_x(x, layout)
+        v = nlp.chart_directions(v, ab)
         out[i] = forward_kinematics(sk, v[0])
     return out

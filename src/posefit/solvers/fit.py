@@ -407,9 +407,10 @@ def _windows(n: int, W: int, overlap: int) -> list[tuple[int, int, int, int]]:
 def start_prior_weights(layout: nlp.Layout, scale: float, lengths: np.ndarray) -> np.ndarray:
     """(nx,) weights of the window problem's pull toward its start: PRIOR per px² of the root
     (orthographic, px) or of its position seen at ``scale`` px per metre (pinhole), and per
-    px² of each segment's child moving (``scale * L`` px per unit of direction)."""
+    px² of each segment's child moving (``scale * L`` px per unit of chart coordinate, which
+    is a unit of direction at the chart's centre)."""
     root = PRIOR * (scale**2 if layout.pinhole else 1.0)
-    seg = np.repeat(PRIOR * (scale * np.asarray(lengths)) ** 2, 3)
+    seg = np.repeat(PRIOR * (scale * np.asarray(lengths)) ** 2, 2)
     return np.concatenate([np.full(layout.W * layout.R, root), np.tile(seg, layout.W)])
 
 
@@ -432,7 +433,8 @@ def _refine(sub, seen, root0, d0, scale, lengths, parents, camera, opts, zp, wp)
         W = b - a
         layout = nlp.Layout(W, tuple(int(p) for p in parents), pinhole, opts.loss == "huber")
         prob = nlp.get_problem(layout, opts.max_iter, opts.tol)
-        x0 = nlp.pack_x(root0[a:b], d0[a:b])
+        x0 = nlp.pack_x(root0[a:b], np.zeros((W, len(parents), 2)))
+        e1, e2 = nlp.chart_basis(d0[a:b])
         coef = accel_coefficients(sub.frames[a:b])
         pw = start_prior_weights(layout, s_smooth, lengths)
         p = nlp.pack_p(
@@ -450,6 +452,9 @@ def _refine(sub, seen, root0, d0, scale, lengths, parents, camera, opts, zp, wp)
             xref=x0,
             pw=pw,
             delta=opts.huber_px,
+            d0=d0[a:b],
+            e1=e1,
+            e2=e2,
         )
         attempts = []
         x, facts = nlp.run(prob.solver, x0, p)
@@ -465,8 +470,8 @@ def _refine(sub, seen, root0, d0, scale, lengths, parents, camera, opts, zp, wp)
         if x is None:
             status[keep_from:keep_to] = "fallback"
             continue
-        r, v = nlp.unpack_x(x, layout)
-        v = v / np.linalg.norm(v, axis=-1, keepdims=True)
+        r, ab = nlp.unpack_x(x, layout)
+        v = nlp.chart_directions(d0[a:b], ab)
         root[keep_from:keep_to] = r[keep_from - a : keep_to - a]
         d[keep_from:keep_to] = v[keep_from - a : keep_to - a]
         if attempt == "retry":

@@ -65,7 +65,7 @@ class Layout:
 
     @property
     def nx(self) -> int:
-        return self.W * (self.R + 3 * self.K)
+        return self.W * (self.R + 2 * self.K)
 
     @property
     def param_sizes(self) -> dict[str, int]:
@@ -85,26 +85,52 @@ class Layout:
             "xref": self.nx,
             "pw": self.nx,
             "delta": 1,
+            "d0": 3 * K * W,
+            "e1": 3 * K * W,
+            "e2": 3 * K * W,
         }
 
 
-def pack_x(root: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """Unknowns of a window, ``root`` (W, R), ``v`` (W, K, 3) -> (nx,); row-major here is
-    casadi's column-major (R, W) and (3, K W) matrices."""
-    return np.concatenate([root.ravel(), v.ravel()])
+def chart_basis(d0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Two unit vectors ``e1``, ``e2`` (..., 3) completing the unit directions ``d0`` (..., 3)
+    to a right-handed orthonormal frame: the axes of each segment's chart."""
+    d0 = np.asarray(d0, dtype=float)
+    # cross with the world axis least aligned with d0, so the product never degenerates
+    helper = np.zeros_like(d0)
+    helper[..., 0] = np.abs(d0[..., 0]) < 0.6
+    helper[..., 1] = ~(np.abs(d0[..., 0]) < 0.6)
+    e1 = np.cross(d0, helper)
+    e1 /= np.linalg.norm(e1, axis=-1, keepdims=True)
+    return e1, np.cross(d0, e1)
+
+
+def chart_directions(d0: np.ndarray, ab: np.ndarray) -> np.ndarray:
+    """Unit directions (W, K, 3) at chart coordinates ``ab`` (W, K, 2) around ``d0``
+    (W, K, 3, unit): ``(d0 + a e1 + b e2) / sqrt(1 + a² + b²)``, as in the problem."""
+    e1, e2 = chart_basis(d0)
+    v = d0 + ab[..., :1] * e1 + ab[..., 1:] * e2
+    return v / np.linalg.norm(v, axis=-1, keepdims=True)
+
+
+def pack_x(root: np.ndarray, ab: np.ndarray) -> np.ndarray:
+    """Unknowns of a window, ``root`` (W, R), chart coordinates ``ab`` (W, K, 2) -> (nx,);
+    row-major here is casadi's column-major (R, W) and (2, K W) matrices. The start of a
+    window is ``ab = 0``: its chart is centred on the start directions."""
+    return np.concatenate([root.ravel(), ab.ravel()])
 
 
 def unpack_x(x: np.ndarray, layout: Layout) -> tuple[np.ndarray, np.ndarray]:
-    """Inverse of :func:`pack_x`: (nx,) -> root (W, R), v (W, K, 3)."""
+    """Inverse of :func:`pack_x`: (nx,) -> root (W, R), ab (W, K, 2)."""
     W, R, K = layout.W, layout.R, layout.K
     root = x[: R * W].reshape(W, R)
-    v = x[R * W :].reshape(W, K, 3)
-    return root, v
+    ab = x[R * W :].reshape(W, K, 2)
+    return root, ab
 
 
 def pack_p(layout: Layout, **values: np.ndarray) -> np.ndarray:
     """Parameters in the problem's order; arrays are flattened row-major except ``uv``
-    (W, M, 2) and ``w`` (W, M), which are laid out like the unknowns (marker-major)."""
+    (W, M, 2) and ``w`` (W, M), which are laid out like the unknowns (marker-major).
+    ``d0``, ``e1``, ``e2`` (W, K, 3): each segment's chart (:func:`chart_basis`)."""
     parts = []
     for name, size in layout.param_sizes.items():
         a = np.asarray(values[name], dtype=float)
@@ -129,7 +155,14 @@ def _objective(layout: Layout):
         P[name] = p[at : at + size]
         at += size
     root = ca.reshape(x[: R * W], R, W)
-    V = ca.reshape(x[R * W :], 3, K * W)
+    A = ca.reshape(x[R * W :], 2, K * W)
+    d0 = ca.reshape(P["d0"], 3, K * W)
+    e1 = ca.reshape(P["e1"], 3, K * W)
+    e2 = ca.reshape(P["e2"], 3, K * W)
+    # gnomonic chart: |d0 + a e1 + b e2|² = 1 + a² + b² since (d0, e1, e2) is orthonormal
+    V = (d0 + e1 * ca.repmat(A[0, :], 3, 1) + e2 * ca.repmat(A[1, :], 3, 1)) / ca.repmat(
+        ca.sqrt(1 + ca.sum1(A**2)), 3, 1
+    )
     uv = ca.reshape(P["uv"], W, 2 * M)  # column 2m is u of marker m, 2m+1 its v
     w = ca.reshape(P["w"], W, M)
     s = P["s"]
@@ -141,11 +174,9 @@ def _objective(layout: Layout):
 
     pos = [ca.SX.zeros(3, W)]
     units = []
-    norms = []
     for k in range(K):
-        unit = V[:, k::K]  # (3, W): segment k in every frame, a unit vector by constraint
+        unit = V[:, k::K]  # (3, W): segment k in every frame, a unit vector by construction
         units.append(unit)
-        norms.append(ca.sum1(unit**2) - 1)
         pos.append(pos[layout.parents[k]] + P["L"][k] * unit)
 
     data = 0
@@ -182,8 +213,7 @@ def _objective(layout: Layout):
     if layout.pinhole:
         prior += s**2 * ca.dot(P["wp"], (root[2, :].T - P["zp"]) ** 2)
     f = data + smooth + prior
-    g = ca.vec(ca.vertcat(*norms)) if K else ca.SX.zeros(0)
-    return x, p, f, g, ca.vertcat(data, smooth)
+    return x, p, f, ca.vertcat(data, smooth)
 
 
 class WindowProblem:
@@ -192,8 +222,8 @@ class WindowProblem:
 
     def __init__(self, layout: Layout, max_iter: int, tol: float):
         self.layout = layout
-        x, p, f, g, terms = _objective(layout)
-        self._nlp = {"x": x, "p": p, "f": f, "g": g}
+        x, p, f, terms = _objective(layout)
+        self._nlp = {"x": x, "p": p, "f": f}
         self.terms = ca.Function("terms", [x, p], [terms])
         self.solver = self._make(max_iter, tol, "adaptive")
         self._tol = tol
@@ -227,7 +257,7 @@ def run(solver: ca.Function, x0: np.ndarray, p: np.ndarray) -> tuple[np.ndarray 
     """One Ipopt call; returns (x or None when it failed, facts). Never raises for a
     numerical failure: casadi's errors (e.g. NaN in an evaluation) become a failed status."""
     try:
-        sol = solver(x0=x0, p=p, lbg=0.0, ubg=0.0)
+        sol = solver(x0=x0, p=p)
     except RuntimeError as exc:  # casadi raises on evaluation errors
         return None, {"status": f"error: {str(exc).splitlines()[0][:120]}", "iterations": 0}
     stats = solver.stats()
