@@ -112,8 +112,9 @@ def test_ipopt_giving_up_is_retried_and_reported():
     assert set(result.status) == {"recovered"}
     first = result.info["windows"][0]
     assert first["attempt"] == "retry"
-    assert first["ipopt"][0]["status"] == "Maximum_Iterations_Exceeded"
-    assert first["ipopt"][1]["status"] in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+    assert first["attempts"][0]["status"] == "Maximum_Iterations_Exceeded"
+    assert first["attempts"][1]["solver"] == "ipopt"
+    assert first["attempts"][1]["status"] in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 
 
 def test_ipopt_failing_twice_keeps_the_branch_solution_and_says_so():

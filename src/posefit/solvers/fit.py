@@ -264,7 +264,7 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
         if w["attempt"] == "fallback":
             warnings.append(
                 f"Ipopt failed on frames {w['frames'][0]}..{w['frames'][1]} "
-                f"({w['ipopt'][-1]['status']}): kept the branch solution there"
+                f"({w['attempts'][-1]['status']}): kept the branch solution there"
             )
 
     rel = forward_kinematics(skeleton, d)
@@ -457,7 +457,7 @@ def _refine(sub, seen, root0, d0, scale, lengths, parents, camera, opts, zp, wp)
             e2=e2,
         )
         attempts = []
-        x, facts = nlp.run(prob.solver, x0, p)
+        x, facts = prob.newton(x0, p)
         attempts.append(facts)
         attempt = "first"
         if x is None:
@@ -465,7 +465,7 @@ def _refine(sub, seen, root0, d0, scale, lengths, parents, camera, opts, zp, wp)
             attempts.append(facts)
             attempt = "retry" if x is not None else "fallback"
         frames = (int(sub.frames[a]), int(sub.frames[b - 1]))
-        info.append({"frames": frames, "attempt": attempt, "ipopt": attempts})
+        info.append({"frames": frames, "attempt": attempt, "attempts": attempts})
         log.debug("window %s: %s %s", frames, attempt, attempts)
         if x is None:
             status[keep_from:keep_to] = "fallback"

@@ -39,7 +39,12 @@ from functools import lru_cache
 import casadi as ca
 import numpy as np
 
+from .newton import BandedNewton, frame_order
+
 log = logging.getLogger("posefit")
+
+MAX_STEP = 0.3
+PIVOT_ORDER = 6  # MUMPS ordering: 0 AMD, 2 AMF, 3 SCOTCH, 4 PORD, 5 METIS, 6 QAMD, 7 automatic
 
 
 @dataclass(frozen=True)
@@ -217,17 +222,38 @@ def _objective(layout: Layout):
 
 
 class WindowProblem:
-    """One Ipopt solver for windows of ``layout.W`` frames, plus a more patient second one
-    (built on first need) for windows the first fails on."""
+    """The problem for windows of ``layout.W`` frames and its solvers, each built on first
+    need: the banded Newton method (the fit's first attempt), Ipopt with an adaptive barrier
+    (``solver``, the per-frame baseline's) and Ipopt with a monotone one and more iterations
+    (``retry_solver``, for windows the first attempt fails on)."""
 
     def __init__(self, layout: Layout, max_iter: int, tol: float):
         self.layout = layout
         x, p, f, terms = _objective(layout)
         self._nlp = {"x": x, "p": p, "f": f}
         self.terms = ca.Function("terms", [x, p], [terms])
-        self.solver = self._make(max_iter, tol, "adaptive")
+        self._max_iter = max_iter
         self._tol = tol
+        self._solver: ca.Function | None = None
+        self._newton: BandedNewton | None = None
         self._retry: dict[int, ca.Function] = {}
+
+    @property
+    def solver(self) -> ca.Function:
+        if self._solver is None:
+            self._solver = self._make(self._max_iter, self._tol, "adaptive")
+        return self._solver
+
+    def newton(self, x0: np.ndarray, p: np.ndarray) -> tuple[np.ndarray | None, dict]:
+        """One banded Newton solve (:mod:`posefit.solvers.newton`): (x or None, facts)."""
+        if self._newton is None:
+            lay = self.layout
+            order = frame_order(lay.W, lay.R, 2 * lay.K)
+            capped = np.arange(lay.nx) >= lay.W * lay.R  # the chart coordinates
+            self._newton = BandedNewton(
+                self._nlp["x"], self._nlp["p"], self._nlp["f"], order, capped, MAX_STEP
+            )
+        return self._newton.solve(x0, p, self._max_iter, self._tol)
 
     def _make(self, max_iter: int, tol: float, mu: str) -> ca.Function:
         opts = {
@@ -243,6 +269,8 @@ class WindowProblem:
                 # the objective is in px² and already well scaled; Ipopt's gradient-based
                 # scaling cost time and changed nothing (body17: 200 -> 286 frames/s)
                 "nlp_scaling_method": "none",
+                # MUMPS' automatic choice of ordering is slower here than plain quasi-AMD
+                "mumps_pivot_order": PIVOT_ORDER,
             },
         }
         return ca.nlpsol("fit", "ipopt", self._nlp, opts)
@@ -259,11 +287,12 @@ def run(solver: ca.Function, x0: np.ndarray, p: np.ndarray) -> tuple[np.ndarray 
     try:
         sol = solver(x0=x0, p=p)
     except RuntimeError as exc:  # casadi raises on evaluation errors
-        return None, {"status": f"error: {str(exc).splitlines()[0][:120]}", "iterations": 0}
+        status = f"error: {str(exc).splitlines()[0][:120]}"
+        return None, {"solver": "ipopt", "status": status, "iterations": 0}
     stats = solver.stats()
     x = np.asarray(sol["x"]).ravel()
     status = str(stats.get("return_status", "unknown"))
-    facts = {"status": status, "iterations": int(stats.get("iter_count", -1))}
+    facts = {"solver": "ipopt", "status": status, "iterations": int(stats.get("iter_count", -1))}
     ok = status in ("Solve_Succeeded", "Solved_To_Acceptable_Level") and np.isfinite(x).all()
     return (x if ok else None), facts
 
