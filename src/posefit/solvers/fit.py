@@ -1,5 +1,5 @@
 """posefit's main solver: exact segment lengths, an explicit scale, depth signs chosen over
-the whole sequence, then one casadi/Ipopt refinement of all frames.
+the whole sequence, then one casadi refinement of all frames (Newton, Ipopt as the retry).
 
 Stages (each in its own module):
 
@@ -13,9 +13,10 @@ Stages (each in its own module):
 3. the depth signs over the sequence (:mod:`posefit.solvers.branches`): a dynamic programme
    on accelerations, hints, joint limits;
 4. the refinement (:mod:`posefit.solvers.nlp`): windows of ``window`` frames overlapping by
-   ``overlap``, each a sparse Ipopt problem started on the chosen branch; a window Ipopt fails
-   on is retried (monotone barrier, more iterations) and otherwise keeps its start, and the
-   frames say so in ``Result.status``.
+   ``overlap``, each an unconstrained sparse problem started on the chosen branch and solved
+   by a banded Newton method (:mod:`posefit.solvers.newton`); a window it fails on is
+   retried by Ipopt (monotone barrier, more iterations) and otherwise keeps its start, and
+   the frames say so in ``Result.status``.
 
 Subjects that move in depth: use the pinhole model (the root depth varies per frame, held
 near the apparent-size curve, so the weak-perspective scale f / Z varies); the orthographic
@@ -67,10 +68,15 @@ class FitOptions:
       (wrists ~ 5 px/frame²) while tying depth across frames.
     - ``loss``: ``"l2"`` or ``"huber"`` (pseudo-Huber, for outlier detections);
       ``huber_px``: where it turns linear.
-    - ``window``, ``overlap``: frames per Ipopt problem and shared by neighbours (the
+    - ``window``, ``overlap``: frames per window problem and shared by neighbours (the
       branch is chosen over the whole sequence first, so windows only refine; 40 frames
-      was the fastest per frame for body17, where MUMPS' cost grows faster than W).
-    - ``max_iter``, ``tol``: Ipopt's; ``retry_max_iter``: the second attempt's limit.
+      was the fastest per frame for body17 with Ipopt, whose MUMPS cost grows faster than
+      W; the banded Newton step costs W times a constant, but windows of 60 or 80 frames
+      took about as many frame-iterations in all: 11.6k, 11.6k, 12.9k for 1,000 frames).
+    - ``max_iter``, ``tol``: iterations and the largest gradient component (px² per unit of
+      the unknowns) of the Newton method (:mod:`posefit.solvers.newton`) and of the Ipopt
+      retry; ``retry_max_iter``: the retry's limit. 1e-4 moves body17 results by 0.0001 mm
+      against 1e-10 (1e-1: 0.2 mm) and saves the last, polishing Newton step.
     - ``scale_smoothing``: half-window (frames) of the temporal smoothing used by the
       ``min_feasible`` scale (0: the plain max of l'/L).
     - ``depth_prior``: pinhole with a free root depth (``min_feasible``): weight per frame of
@@ -85,7 +91,7 @@ class FitOptions:
       segment crossed the image plane there (:mod:`posefit.solvers.branches`).
     - ``flip_cost``: prior cost of a depth-sign change at a plane passing (χ² units of the
       event test): a crossing must be shown by the data, not merely allowed.
-    - ``refine``: False returns the branch solution without Ipopt (for comparisons).
+    - ``refine``: False returns the branch solution unrefined (for comparisons).
     """
 
     smoothness: float = 0.05
@@ -94,7 +100,7 @@ class FitOptions:
     window: int = 40
     overlap: int = 6
     max_iter: int = 50
-    tol: float = 1e-8
+    tol: float = 1e-4
     retry_max_iter: int = 500
     scale_smoothing: int = 4
     depth_prior: float = 0.01
@@ -149,7 +155,7 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
     poses (F, M, 3) m (NaN in frames that show no marker, status ``"failed"``), ``uv_fit``
     (F, M, 2) px, ``scale`` px/m (orthographic; None for pinhole, whose per-frame root depth
     is ``root_depth`` (F,) m), ``signs`` (F, M-1) of the fitted poses (0 in failed frames) and
-    ``info`` with the scale, sign decisions, Ipopt facts per window and the settings used.
+    ``info`` with the scale, sign decisions, solver facts per window and the settings used.
     """
     opts = fit_options(config, **overrides)
     skeleton, camera = config.skeleton, config.camera

@@ -26,7 +26,8 @@ import scipy.linalg as sla
 
 ARMIJO = 1e-4  # sufficient decrease, as a fraction of the step's predicted decrease
 ROUNDOFF = 1e-12  # relative rounding error allowed in the objective's decrease
-DAMP_MIN = 1e-4  # first damping tried when the Hessian is not positive definite
+DAMP_MIN = 1.0  # first damping tried when the Hessian is not positive definite
+DAMP_UP = 8.0  # factor raising the damping while the Hessian is not positive definite
 DAMP_MAX = 1e12  # beyond this the step is steepest descent and hopeless: fail
 
 
@@ -57,6 +58,8 @@ class BandedNewton:
         self._order = pos
         self._capped = np.asarray(capped if capped is not None else np.zeros(self.n, bool))
         self.max_step = max_step
+        self._damp = 0.0  # the last damping that made a Hessian positive definite
+        self.factorizations = 0
         self._buffers = {
             "x": np.zeros(self.n),
             "p": np.zeros(int(p.numel())),
@@ -70,30 +73,47 @@ class BandedNewton:
         for i, k in enumerate(("f", "g", "h")):
             self._buf.set_res(i, memoryview(self._buffers[k]))
 
+    def _facts(self, status: str, iterations: int) -> dict:
+        return {
+            "solver": "newton",
+            "status": status,
+            "iterations": int(iterations),
+            "factorizations": self.factorizations,
+        }
+
     def _evaluate(self, x: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
         b = self._buffers
         b["x"][:] = x
         self._eval()
         return float(b["f"][0]), b["g"].copy(), b["h"].copy()
 
-    def _factor(self, h: np.ndarray, damp: float) -> tuple[np.ndarray | None, float]:
-        """Cholesky factor of the banded Hessian, damped by the smallest multiple of the
-        identity (0, or ``damp`` times powers of 4) that makes it positive definite."""
+    def _factor(self, h: np.ndarray) -> np.ndarray | None:
+        """Cholesky factor of the banded Hessian, plus the smallest multiple of the identity
+        tried (0 first) that makes it positive definite; None if even DAMP_MAX does not."""
         ab = np.zeros((self.bw + 1, self.n))
         ab.flat[self._flat] = h
         extra = 0.0
         while True:
+            self.factorizations += 1
             try:
                 if extra:
                     trial = ab.copy()
                     trial[self.bw] += extra
                 else:
                     trial = ab
-                return sla.cholesky_banded(trial, lower=False, check_finite=False), extra
+                chol = sla.cholesky_banded(trial, lower=False, check_finite=False)
+                if extra:
+                    self._damp = extra
+                return chol
             except np.linalg.LinAlgError:
-                extra = damp if extra == 0.0 else 4.0 * extra
+                # Ipopt's rule: a third of the last damping that worked (else DAMP_MIN),
+                # raised by DAMP_UP until the factor exists
+                if extra == 0.0:
+                    extra = self._damp / 3.0 if self._damp else DAMP_MIN
+                else:
+                    extra *= DAMP_UP
                 if extra > DAMP_MAX:
-                    return None, extra
+                    return None
 
     def solve(
         self, x0: np.ndarray, p: np.ndarray, max_iter: int, tol: float
@@ -103,18 +123,18 @@ class BandedNewton:
         self._buffers["p"][:] = p
         x = np.asarray(x0, dtype=float).copy()
         f, g, h = self._evaluate(x)
-        damp = DAMP_MIN
+        self.factorizations = 0
+        self._damp = 0.0  # per solve, so that a window's result does not depend on history
         for it in range(max_iter + 1):
             if not (np.isfinite(f) and np.isfinite(g).all() and np.isfinite(h).all()):
-                return None, _facts("Invalid_Number_Detected", it)
+                return None, self._facts("Invalid_Number_Detected", it)
             if np.abs(g).max(initial=0.0) <= tol:
-                return x, _facts("Solve_Succeeded", it)
+                return x, self._facts("Solve_Succeeded", it)
             if it == max_iter:
                 break
-            chol, used = self._factor(h, damp)
+            chol = self._factor(h)
             if chol is None:
-                return None, _facts("Error_In_Step_Computation", it)
-            damp = max(DAMP_MIN, used / 3.0) if used else damp
+                return None, self._facts("Error_In_Step_Computation", it)
             rhs = np.empty(self.n)
             rhs[self._order] = -g
             step = sla.cho_solve_banded((chol, False), rhs, check_finite=False)[self._order]
@@ -133,14 +153,10 @@ class BandedNewton:
                     break
                 t *= 0.5
                 if t < 1e-10:
-                    return None, _facts("Search_Direction_Becomes_Too_Small", it)
+                    return None, self._facts("Search_Direction_Becomes_Too_Small", it)
             x = x + t * step
             f, g, h = fn, gn, hn
-        return None, _facts("Maximum_Iterations_Exceeded", max_iter)
-
-
-def _facts(status: str, iterations: int) -> dict:
-    return {"solver": "newton", "status": status, "iterations": int(iterations)}
+        return None, self._facts("Maximum_Iterations_Exceeded", max_iter)
 
 
 def frame_order(W: int, R: int, per_frame: int) -> np.ndarray:

@@ -1,13 +1,27 @@
-"""The casadi problem over a window of W frames, built once and solved by Ipopt (MUMPS).
+"""The casadi problem over a window of W frames, built once, solved by the banded Newton
+method of :mod:`posefit.solvers.newton` (Ipopt with MUMPS as the retry).
 
 Unknowns per frame: the root (orthographic: its image position, px, 2 values; pinhole: its
-3D position in camera axes, m, 3 values) and one unit 3-vector ``d`` per segment, its
-direction, held to ``|d|² = 1`` by an equality constraint (so every segment is exactly its
-length and cos α > 1 cannot occur). Why a constraint rather than ``v / |v|``: with the
-constraint the orthographic objective is a convex quadratic in the unknowns and the
-Lagrangian's Hessian is that quadratic plus ``2 λ I`` per segment, which Ipopt factors once
-per iteration; the normalised form has an indefinite Hessian, and the inertia corrections
-made body17 windows take 10x longer.
+3D position in camera axes, m, 3 values) and two chart coordinates ``(a, b)`` per segment:
+its unit direction is ``d = (d0 + a e1 + b e2) / sqrt(1 + a² + b²)``, with ``d0`` the
+start's direction (the sign stage's branch) and ``e1``, ``e2`` completing it to an
+orthonormal frame (parameters, :func:`chart_basis`). Every segment is exactly its length
+and cos α > 1 cannot occur, by construction. This gnomonic chart reaches every direction in
+the open hemisphere around ``d0``: the refinement moves a segment a little from its branch
+(the sign stage chose the hemisphere), and the start is ``a = b = 0``.
+
+Why the chart: the former form, one free unit 3-vector per segment held by ``|d|² = 1``
+equality constraints, had 3K + R unknowns and K multipliers per frame (a 4K + R KKT block);
+the chart has 2K + R unknowns, no constraint and no radial null direction (the trouble of
+``v / |v|``, whose singular Hessian made windows 10x slower). Its exact Hessian was positive
+definite at the start and at the optimum of the body17 windows checked (smallest
+eigenvalue about 2 px² against a largest of 9e4); where it is not, mostly after the first
+steps from a noisy start, the Newton method damps it. Measured on body17 windows of 40
+frames at 1 px noise (2 cores shared with other jobs, same runs): Ipopt with the
+constraints 13.5 ms per iteration, 10 iterations; Ipopt with the chart 9 ms, 12; with
+MUMPS' quasi-AMD ordering instead of its automatic choice another 1.5x; the banded Newton
+method on the chart about 3 ms per iteration (1.5 ms for casadi's gradient and Hessian,
+0.9 ms for the banded Cholesky), 9 to 10 iterations, the same optimum as Ipopt to 1e-13.
 
 Objective, in px²:
 
@@ -18,12 +32,13 @@ Objective, in px²:
   three-point weights; ``s L_k`` turns a direction into the pixels its child moves), which
   ties frames together so that pixel noise does not all go into depth. Penalising each
   segment's own acceleration rather than every marker's (a sum along the chain) keeps the
-  Hessian block-sparse: one 3x3 block per segment and frame pair instead of a dense block
+  Hessian block-sparse: one 2x2 block per segment and frame pair instead of a dense block
   per chain, which made body17 windows 50x slower;
 - pinhole depth prior: ``Σ wp (s (Z_root - z_p))²`` (pins the root depth where it is known,
   and holds it weakly near the apparent-size curve elsewhere, :mod:`posefit.solvers.depth`);
-- a prior toward the start ``Σ pw (x - x_ref)²`` with tiny weights, so that a frame or
-  segment that nothing observes stays put instead of making the Hessian singular.
+- a prior toward the start ``Σ pw (x - x_ref)²`` with tiny weights (``x_ref``: the start's
+  root and ``a = b = 0``), so that a frame or segment that nothing observes stays put
+  instead of making the Hessian singular.
 
 Every quantity that varies between calls (observations, weights, lengths, scale, camera,
 weights of the terms, the start) is a parameter, so one problem per window length and
