@@ -20,9 +20,12 @@ non-finite value) returns None, and the caller retries with Ipopt.
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import casadi as ca
 import numpy as np
 import scipy.linalg as sla
+from threadpoolctl import ThreadpoolController
 
 ARMIJO = 1e-4  # sufficient decrease, as a fraction of the step's predicted decrease
 ROUNDOFF = 1e-12  # relative rounding error allowed in the objective's decrease
@@ -119,7 +122,15 @@ class BandedNewton:
         self, x0: np.ndarray, p: np.ndarray, max_iter: int, tol: float
     ) -> tuple[np.ndarray | None, dict]:
         """Minimise from ``x0`` (nx,) with parameters ``p``; returns (x or None, facts) with
-        facts ``status`` (Ipopt's words for the same outcomes) and ``iterations``."""
+        facts ``status`` (Ipopt's words for the same outcomes), ``iterations`` and
+        ``factorizations``."""
+        # One BLAS thread: at a half bandwidth of 69 OpenBLAS' threads gain nothing, and on
+        # a machine whose cores are busy with other work they spin-wait: body17 went from
+        # about 700 frames/s to 15-85 (2 cores shared with two other benchmarks).
+        with _blas().limit(limits=1, user_api="blas"):
+            return self._solve(x0, p, max_iter, tol)
+
+    def _solve(self, x0, p, max_iter, tol):
         self._buffers["p"][:] = p
         x = np.asarray(x0, dtype=float).copy()
         f, g, h = self._evaluate(x)
@@ -157,6 +168,11 @@ class BandedNewton:
             x = x + t * step
             f, g, h = fn, gn, hn
         return None, self._facts("Maximum_Iterations_Exceeded", max_iter)
+
+
+@lru_cache(maxsize=1)
+def _blas() -> ThreadpoolController:
+    return ThreadpoolController()
 
 
 def frame_order(W: int, R: int, per_frame: int) -> np.ndarray:
