@@ -33,7 +33,8 @@ def per_frame_fit(tracks: Tracks, config: Config) -> np.ndarray:
         raise ValueError("per_frame_fit needs [camera] scale (or root_depth for a pinhole)")
     K = len(sk.segments)
     parents = np.asarray(sk.parents)
-    layout = nlp.Layout(1, tuple(int(p) for p in parents), pinhole, False)
+    # the constrained form, not the fit's chart: the baseline's numbers stay those of record
+    layout = nlp.Layout(1, tuple(int(p) for p in parents), pinhole, False, chart=False)
     prob = nlp.get_problem(layout, 50, 1e-8)
     s = cam.fx / cam.root_depth if pinhole else cam.scale  # px per metre at the root
     uv = tracks.uv
@@ -51,8 +52,7 @@ def per_frame_fit(tracks: Tracks, config: Config) -> np.ndarray:
         if not np.isfinite(uv[i, 0]).all():
             continue
         root = backproject_pinhole(uv[i, 0], cam.root_depth, cam) if pinhole else uv[i, 0]
-        x0 = nlp.pack_x(root[None], np.zeros((1, K, 2)))  # the chart centred on v
-        e1, e2 = nlp.chart_basis(v)
+        x0 = nlp.pack_x(root[None], v)
         p = nlp.pack_p(
             layout,
             uv=np.nan_to_num(uv[i : i + 1]),
@@ -68,17 +68,17 @@ def per_frame_fit(tracks: Tracks, config: Config) -> np.ndarray:
             xref=x0,
             pw=pw,
             delta=5.0,
-            d0=v,
-            e1=e1,
-            e2=e2,
+            d0=np.zeros((1, K, 3)),  # the chart's parameters, unused without it
+            e1=np.zeros((1, K, 3)),
+            e2=np.zeros((1, K, 3)),
         )
         try:
-            x = np.asarray(prob.solver(x0=x0, p=p)["x"]).ravel()
+            x = np.asarray(prob.solver(x0=x0, p=p, lbg=0.0, ubg=0.0)["x"]).ravel()
         except RuntimeError:  # an evaluation error: the frame stays empty
             continue
         if not np.isfinite(x).all():
             continue
-        _, ab = nlp.unpack_x(x, layout)
-        v = nlp.chart_directions(v, ab)
+        _, vv = nlp.unpack_x(x, layout)
+        v = vv / np.linalg.norm(vv, axis=-1, keepdims=True)
         out[i] = forward_kinematics(sk, v[0])
     return out

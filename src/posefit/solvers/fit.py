@@ -416,7 +416,7 @@ def start_prior_weights(layout: nlp.Layout, scale: float, lengths: np.ndarray) -
     px² of each segment's child moving (``scale * L`` px per unit of chart coordinate, which
     is a unit of direction at the chart's centre)."""
     root = PRIOR * (scale**2 if layout.pinhole else 1.0)
-    seg = np.repeat(PRIOR * (scale * np.asarray(lengths)) ** 2, 2)
+    seg = np.repeat(PRIOR * (scale * np.asarray(lengths)) ** 2, layout.per_segment)
     return np.concatenate([np.full(layout.W * layout.R, root), np.tile(seg, layout.W)])
 
 

@@ -64,12 +64,20 @@ PIVOT_ORDER = 6  # MUMPS ordering: 0 AMD, 2 AMF, 3 SCOTCH, 4 PORD, 5 METIS, 6 QA
 
 @dataclass(frozen=True)
 class Layout:
-    """Sizes of one window problem; ``R`` = 2 (orthographic) or 3 (pinhole) root values."""
+    """Sizes of one window problem; ``R`` = 2 (orthographic) or 3 (pinhole) root values.
+    ``chart`` False: the former form, a free 3-vector per segment held by ``|d|² = 1``
+    constraints (Ipopt only), kept so that bench/baseline.py's per-frame loop, the
+    comparison of record, gives the numbers it always gave."""
 
     W: int
     parents: tuple[int, ...]
     pinhole: bool
     robust: bool
+    chart: bool = True
+
+    @property
+    def per_segment(self) -> int:
+        return 2 if self.chart else 3
 
     @property
     def K(self) -> int:  # noqa: N802
@@ -85,7 +93,7 @@ class Layout:
 
     @property
     def nx(self) -> int:
-        return self.W * (self.R + 2 * self.K)
+        return self.W * (self.R + self.per_segment * self.K)
 
     @property
     def param_sizes(self) -> dict[str, int]:
@@ -140,10 +148,11 @@ def pack_x(root: np.ndarray, ab: np.ndarray) -> np.ndarray:
 
 
 def unpack_x(x: np.ndarray, layout: Layout) -> tuple[np.ndarray, np.ndarray]:
-    """Inverse of :func:`pack_x`: (nx,) -> root (W, R), ab (W, K, 2)."""
+    """Inverse of :func:`pack_x`: (nx,) -> root (W, R), ab (W, K, 2) (without the chart:
+    the 3-vectors (W, K, 3))."""
     W, R, K = layout.W, layout.R, layout.K
     root = x[: R * W].reshape(W, R)
-    ab = x[R * W :].reshape(W, K, 2)
+    ab = x[R * W :].reshape(W, K, layout.per_segment)
     return root, ab
 
 
@@ -175,14 +184,19 @@ def _objective(layout: Layout):
         P[name] = p[at : at + size]
         at += size
     root = ca.reshape(x[: R * W], R, W)
-    A = ca.reshape(x[R * W :], 2, K * W)
-    d0 = ca.reshape(P["d0"], 3, K * W)
-    e1 = ca.reshape(P["e1"], 3, K * W)
-    e2 = ca.reshape(P["e2"], 3, K * W)
-    # gnomonic chart: |d0 + a e1 + b e2|² = 1 + a² + b² since (d0, e1, e2) is orthonormal
-    V = (d0 + e1 * ca.repmat(A[0, :], 3, 1) + e2 * ca.repmat(A[1, :], 3, 1)) / ca.repmat(
-        ca.sqrt(1 + ca.sum1(A**2)), 3, 1
-    )
+    if layout.chart:
+        A = ca.reshape(x[R * W :], 2, K * W)
+        d0 = ca.reshape(P["d0"], 3, K * W)
+        e1 = ca.reshape(P["e1"], 3, K * W)
+        e2 = ca.reshape(P["e2"], 3, K * W)
+        # gnomonic chart: |d0 + a e1 + b e2|² = 1 + a² + b² as (d0, e1, e2) is orthonormal
+        V = (d0 + e1 * ca.repmat(A[0, :], 3, 1) + e2 * ca.repmat(A[1, :], 3, 1)) / ca.repmat(
+            ca.sqrt(1 + ca.sum1(A**2)), 3, 1
+        )
+        g = ca.SX.zeros(0)
+    else:
+        V = ca.reshape(x[R * W :], 3, K * W)
+        g = ca.vec(ca.sum1(V**2) - 1)
     uv = ca.reshape(P["uv"], W, 2 * M)  # column 2m is u of marker m, 2m+1 its v
     w = ca.reshape(P["w"], W, M)
     s = P["s"]
@@ -233,7 +247,7 @@ def _objective(layout: Layout):
     if layout.pinhole:
         prior += s**2 * ca.dot(P["wp"], (root[2, :].T - P["zp"]) ** 2)
     f = data + smooth + prior
-    return x, p, f, ca.vertcat(data, smooth)
+    return x, p, f, g, ca.vertcat(data, smooth)
 
 
 class WindowProblem:
@@ -244,8 +258,10 @@ class WindowProblem:
 
     def __init__(self, layout: Layout, max_iter: int, tol: float):
         self.layout = layout
-        x, p, f, terms = _objective(layout)
+        x, p, f, g, terms = _objective(layout)
         self._nlp = {"x": x, "p": p, "f": f}
+        if g.numel():
+            self._nlp["g"] = g
         self.terms = ca.Function("terms", [x, p], [terms])
         self._max_iter = max_iter
         self._tol = tol
@@ -261,6 +277,8 @@ class WindowProblem:
 
     def newton(self, x0: np.ndarray, p: np.ndarray) -> tuple[np.ndarray | None, dict]:
         """One banded Newton solve (:mod:`posefit.solvers.newton`): (x or None, facts)."""
+        if not self.layout.chart:
+            raise ValueError("the Newton method needs the chart (Layout.chart)")
         if self._newton is None:
             lay = self.layout
             order = frame_order(lay.W, lay.R, 2 * lay.K)
@@ -284,8 +302,9 @@ class WindowProblem:
                 # the objective is in px² and already well scaled; Ipopt's gradient-based
                 # scaling cost time and changed nothing (body17: 200 -> 286 frames/s)
                 "nlp_scaling_method": "none",
-                # MUMPS' automatic choice of ordering is slower here than plain quasi-AMD
-                "mumps_pivot_order": PIVOT_ORDER,
+                # MUMPS' automatic choice of ordering is slower on the chart than plain
+                # quasi-AMD (the constrained form keeps its measured default)
+                "mumps_pivot_order": PIVOT_ORDER if self.layout.chart else 7,
             },
         }
         return ca.nlpsol("fit", "ipopt", self._nlp, opts)
@@ -300,7 +319,8 @@ def run(solver: ca.Function, x0: np.ndarray, p: np.ndarray) -> tuple[np.ndarray 
     """One Ipopt call; returns (x or None when it failed, facts). Never raises for a
     numerical failure: casadi's errors (e.g. NaN in an evaluation) become a failed status."""
     try:
-        sol = solver(x0=x0, p=p)
+        bounds = {"lbg": 0.0, "ubg": 0.0} if solver.size1_out("g") else {}
+        sol = solver(x0=x0, p=p, **bounds)
     except RuntimeError as exc:  # casadi raises on evaluation errors
         status = f"error: {str(exc).splitlines()[0][:120]}"
         return None, {"solver": "ipopt", "status": status, "iterations": 0}
