@@ -33,7 +33,8 @@ def per_frame_fit(tracks: Tracks, config: Config) -> np.ndarray:
         raise ValueError("per_frame_fit needs [camera] scale (or root_depth for a pinhole)")
     K = len(sk.segments)
     parents = np.asarray(sk.parents)
-    layout = nlp.Layout(1, tuple(int(p) for p in parents), pinhole, False)
+    # the constrained form, not the fit's chart: the baseline's numbers stay those of record
+    layout = nlp.Layout(1, tuple(int(p) for p in parents), pinhole, False, chart=False)
     prob = nlp.get_problem(layout, 50, 1e-8)
     s = cam.fx / cam.root_depth if pinhole else cam.scale  # px per metre at the root
     uv = tracks.uv
@@ -67,6 +68,9 @@ def per_frame_fit(tracks: Tracks, config: Config) -> np.ndarray:
             xref=x0,
             pw=pw,
             delta=5.0,
+            d0=np.zeros((1, K, 3)),  # the chart's parameters, unused without it
+            e1=np.zeros((1, K, 3)),
+            e2=np.zeros((1, K, 3)),
         )
         try:
             x = np.asarray(prob.solver(x0=x0, p=p, lbg=0.0, ubg=0.0)["x"]).ravel()
