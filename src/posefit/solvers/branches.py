@@ -38,6 +38,7 @@ FLIP_COST = 3.0  # prior cost of a sign change, in the events' χ² units
 ITER = 10  # Gauss-Newton steps of an event's spline
 BIG = 1e12  # cost of a run sign a hint forbids
 EXHAUSTIVE_MAX = 12  # free limited segments up to which all global flips are tried
+BUCKET = 16  # frames: events' splines are solved in groups padded to a multiple of this
 
 
 @dataclass
@@ -210,7 +211,26 @@ def event_costs(
     E = len(windows)
     if E == 0:
         return np.zeros((0, 2)), np.zeros((0, 2, 0))
-    N = max(3, *(idx.size for idx, _ in windows))
+    sizes = np.array([idx.size for idx, _ in windows])
+    N = max(3, int(sizes.max()))
+    out = np.zeros((E, 2))
+    zs = np.zeros((E, 2, N))
+    # events are solved in groups padded to a common length (a multiple of BUCKET frames):
+    # one long near-plane stretch must not make every event's dense solve as large as its
+    # own (10,000 body17 frames: the sign stage took a third of the fit)
+    groups = np.maximum(3, -(-sizes // BUCKET) * BUCKET)
+    for size in np.unique(groups):
+        sel = np.flatnonzero(groups == size)
+        o, z = _event_splines(t, cos_obs, w, mag, [windows[e] for e in sel], int(size), acc_var,
+                              iterations)  # fmt: skip
+        out[sel] = o
+        zs[sel, :, : min(size, N)] = z[:, :, :N]
+    return out, zs
+
+
+def _event_splines(t, cos_obs, w, mag, windows, N: int, acc_var: float, iterations: int):
+    """:func:`event_costs` for events of at most ``N`` frames, padded to ``N``."""
+    E = len(windows)
     tt = np.zeros((E, N))
     cc = np.zeros((E, N))
     ww = np.zeros((E, N))
@@ -229,19 +249,20 @@ def event_costs(
     D2 = np.zeros((E, N - 2, N))
     r = np.arange(N - 2)
     D2[:, r, r], D2[:, r, r + 1], D2[:, r, r + 2] = sc / h1, -sc * (1 / h1 + 1 / h2), sc / h2
-    # every event is padded to the batch's longest with unobserved frames; its spline must
-    # not pay for them: a straight continuation runs into the ±0.99 clip there, so an
-    # event's cost depended on the other events' lengths, and real crossings a few frames
-    # before the sequence's end were judged touches (body17 at 1 px: 26.7 -> 22.0 mm when
-    # this was done for those only; for all events, bench/windows.py's means moved 0.2-1.2
-    # mm down, 131_01's side orthographic window with hints 51 -> 57 mm). Not at the start:
-    # freeing the frames before an event cut by the sequence's start made the CMU arm worse
-    # (131_01 side, 1 px, scale estimated: 105 -> 169 mm), probably via the frame-0 hints
+    # padding frames are outside the event: its spline must not pay for them. (Paid for, a
+    # straight continuation ran into the ±0.99 clip, so an event's cost depended on the
+    # other events' lengths; real crossings a few frames before the sequence's end were
+    # judged touches: body17 at 1 px, 26.7 -> 22.0 mm when this was done for those only;
+    # for all events bench/windows.py's means moved 0.2-1.2 mm down, 131_01's side
+    # orthographic window with hints 51 -> 57 mm.) Not the frames before an event cut by
+    # the sequence's start: freeing those made the CMU arm worse (131_01 side, 1 px, scale
+    # estimated: 105 -> 169 mm), probably via the frame-0 hints
     n_free = np.array([idx.size for idx, _ in windows])
     D2 = D2 * (r[None, :] + 2 < n_free[:, None])[..., None]
-    S = np.einsum("eki,ekj->eij", D2, D2) / acc_var
+    S = np.matmul(D2.transpose(0, 2, 1), D2) / acc_var
     out = np.zeros((E, 2))
     zs = np.zeros((E, 2, N))
+    eye = np.eye(N)
     for col, sign in ((0, 1.0), (1, -1.0)):
         side = np.where(right, sign, 1.0)
         z = side * np.clip(mm, 0, 0.99)
@@ -249,13 +270,12 @@ def event_costs(
             root = np.sqrt(np.clip(1 - z**2, 1e-6, None))
             res = cc - root
             J = z / root
-            A = S + np.eye(N) * 1e-9
-            A = A + np.einsum("ei,ij->eij", ww * J * J, np.eye(N))
-            g = -ww * J * res - np.einsum("eij,ej->ei", S, z)
+            A = S + eye * 1e-9 + (ww * J * J)[:, :, None] * eye
+            g = -ww * J * res - np.matmul(S, z[..., None])[..., 0]
             step = np.linalg.solve(A, g[..., None])[..., 0]
             z = np.clip(z + np.clip(step, -0.2, 0.2), -0.99, 0.99)
         root = np.sqrt(np.clip(1 - z**2, 1e-6, None))
-        acc = np.einsum("eki,ei->ek", D2, z)
+        acc = np.matmul(D2, z[..., None])[..., 0]
         out[:, col] = (ww * (cc - root) ** 2).sum(1) + (acc**2).sum(1) / acc_var
         zs[:, col] = z
     return out, zs
