@@ -106,7 +106,7 @@ def test_robust_loss_resists_outliers_in_the_refinement():
     assert huber.info["options"]["loss"] == "huber"
 
 
-def test_ipopt_giving_up_is_retried_and_reported():
+def test_newton_giving_up_is_retried_by_ipopt_and_reported():
     tracks, config, xyz, _ = scene(ARM, F=100, noise=0.5)
     result = solve_fit(tracks, hinted(config, xyz), max_iter=1)
     assert set(result.status) == {"recovered"}
@@ -117,11 +117,14 @@ def test_ipopt_giving_up_is_retried_and_reported():
     assert first["attempts"][1]["status"] in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 
 
-def test_ipopt_failing_twice_keeps_the_branch_solution_and_says_so():
+def test_newton_and_ipopt_failing_keeps_the_branch_solution_and_says_so():
     tracks, config, xyz, _ = scene(ARM, F=100, noise=0.5)
     result = solve_fit(tracks, hinted(config, xyz), max_iter=1, retry_max_iter=1)
     assert set(result.status) == {"fallback"}
-    assert any("Ipopt failed" in w for w in result.warnings)
+    assert any(
+        "refinement failed" in w and "newton: Maximum_Iterations_Exceeded" in w and "ipopt:" in w
+        for w in result.warnings
+    )
     start = solve_fit(tracks, hinted(config, xyz), refine=False)
     assert np.allclose(result.poses.xyz, start.poses.xyz)
     lengths = np.linalg.norm(segment_vectors(config.skeleton, result.poses.xyz), axis=-1)

@@ -268,9 +268,10 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
     bad = [w for w in windows_info if w["attempt"] != "first"]
     for w in bad:
         if w["attempt"] == "fallback":
+            tried = "; ".join(f"{a.get('solver', '?')}: {a['status']}" for a in w["attempts"])
             warnings.append(
-                f"Ipopt failed on frames {w['frames'][0]}..{w['frames'][1]} "
-                f"({w['attempts'][-1]['status']}): kept the branch solution there"
+                f"the refinement failed on frames {w['frames'][0]}..{w['frames'][1]} "
+                f"({tried}): kept the branch solution there"
             )
 
     rel = forward_kinematics(skeleton, d)
