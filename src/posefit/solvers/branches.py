@@ -259,26 +259,25 @@ def _event_splines(t, cos_obs, w, mag, windows, N: int, acc_var: float, iteratio
     # estimated: 105 -> 169 mm), probably via the frame-0 hints
     n_free = np.array([idx.size for idx, _ in windows])
     D2 = D2 * (r[None, :] + 2 < n_free[:, None])[..., None]
-    S = np.matmul(D2.transpose(0, 2, 1), D2) / acc_var
-    out = np.zeros((E, 2))
-    zs = np.zeros((E, 2, N))
+    # both hypotheses in one batch: rows 0..E-1 keep the sign, E..2E-1 flip it at the split
+    S = np.tile(np.matmul(D2.transpose(0, 2, 1), D2) / acc_var, (2, 1, 1))
+    D2 = np.tile(D2, (2, 1, 1))
+    cc, ww = np.tile(cc, (2, 1)), np.tile(ww, (2, 1))
+    side = np.concatenate([np.ones((E, N)), np.where(right, -1.0, 1.0)])
+    z = side * np.tile(np.clip(mm, 0, 0.99), (2, 1))
     eye = np.eye(N)
-    for col, sign in ((0, 1.0), (1, -1.0)):
-        side = np.where(right, sign, 1.0)
-        z = side * np.clip(mm, 0, 0.99)
-        for _ in range(iterations):
-            root = np.sqrt(np.clip(1 - z**2, 1e-6, None))
-            res = cc - root
-            J = z / root
-            A = S + eye * 1e-9 + (ww * J * J)[:, :, None] * eye
-            g = -ww * J * res - np.matmul(S, z[..., None])[..., 0]
-            step = np.linalg.solve(A, g[..., None])[..., 0]
-            z = np.clip(z + np.clip(step, -0.2, 0.2), -0.99, 0.99)
+    for _ in range(iterations):
         root = np.sqrt(np.clip(1 - z**2, 1e-6, None))
-        acc = np.matmul(D2, z[..., None])[..., 0]
-        out[:, col] = (ww * (cc - root) ** 2).sum(1) + (acc**2).sum(1) / acc_var
-        zs[:, col] = z
-    return out, zs
+        res = cc - root
+        J = z / root
+        A = S + eye * 1e-9 + (ww * J * J)[:, :, None] * eye
+        g = -ww * J * res - np.matmul(S, z[..., None])[..., 0]
+        step = np.linalg.solve(A, g[..., None])[..., 0]
+        z = np.clip(z + np.clip(step, -0.2, 0.2), -0.99, 0.99)
+    root = np.sqrt(np.clip(1 - z**2, 1e-6, None))
+    acc = np.matmul(D2, z[..., None])[..., 0]
+    cost = (ww * (cc - root) ** 2).sum(1) + (acc**2).sum(1) / acc_var
+    return np.stack([cost[:E], cost[E:]], axis=1), np.stack([z[:E], z[E:]], axis=1)
 
 
 ACC_LAG = 4
