@@ -25,28 +25,27 @@ from posefit.solvers.fit import solve_fit
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 from scenes import ARM, BODY17, first_frame_hints, scene, signs_of
 
-FIND_RUNS = branches.find_runs
+ALL_RUNS = branches.all_runs
 STATE: dict = {}
 
 
-def oracle_find_runs(mag, t, tau, cos_obs, w, n_context, flip_cost=branches.FLIP_COST):
-    """find_runs, then each event's (keep, flip) costs replaced by the truth's decision."""
-    runs = FIND_RUNS(mag, t, tau, cos_obs, w, n_context, flip_cost)
+def oracle_all_runs(mag, t, tau, cos_obs, w, n_context, flip_cost=branches.FLIP_COST):
+    """all_runs, then each event's (keep, flip) costs replaced by the truth's decision."""
+    out = ALL_RUNS(mag, t, tau, cos_obs, w, n_context, flip_cost)
     if not STATE.get("on"):
-        return runs
-    k = STATE["k"] % STATE["K"]  # choose_branches calls it once per segment, in order
-    STATE["k"] += 1
-    truth = STATE["truth"][:, k]
-    run_sign = []
-    for a, b in runs.spans:
-        idx = np.arange(a, b + 1)
-        i = idx[np.argmax(mag[idx])] if idx.size else min(max(a, 0), mag.size - 1)
-        run_sign.append(truth[i])
-    ev = runs.events.copy()
-    for r in range(len(run_sign) - 1):
-        ev[r] = [0.0, 1e6] if run_sign[r] == run_sign[r + 1] else [1e6, 0.0]
-    runs.events = ev
-    return runs
+        return out
+    for k, runs in enumerate(out):
+        truth = STATE["truth"][:, k]
+        run_sign = []
+        for a, b in runs.spans:
+            idx = np.arange(a, b + 1)
+            i = idx[np.argmax(mag[idx, k])] if idx.size else min(max(a, 0), mag.shape[0] - 1)
+            run_sign.append(truth[i])
+        ev = runs.events.copy()
+        for r in range(len(run_sign) - 1):
+            ev[r] = [0.0, 1e6] if run_sign[r] == run_sign[r + 1] else [1e6, 0.0]
+        runs.events = ev
+    return out
 
 
 def main() -> None:
@@ -54,7 +53,7 @@ def main() -> None:
     p.add_argument("--seeds", type=int, default=3)
     p.add_argument("--sigmas", nargs="+", type=float, default=[1.0, 2.0])
     args = p.parse_args()
-    branches.find_runs = oracle_find_runs
+    branches.all_runs = oracle_all_runs
     print(
         "| skeleton | σ px | events | branch MPJPE mm | branch wrong % | fit MPJPE mm "
         "| fit wrong % |"
@@ -68,10 +67,9 @@ def main() -> None:
                     tracks, config, xyz, _ = scene(segs, F=150, seed=seed, scale=200.0, noise=sigma)
                     sk = config.skeleton
                     config = dataclasses.replace(config, hints=first_frame_hints(xyz, sk))
-                    STATE.update(on=on, K=len(sk.parents), truth=signs_of(xyz, sk))
+                    STATE.update(on=on, truth=signs_of(xyz, sk))
                     row = []
                     for refine in (False, True):
-                        STATE["k"] = 0
                         est = solve_fit(tracks, config, refine=refine).poses.xyz
                         wrong = wrong_sign_fraction(xyz, est, sk.parents).fraction
                         row += [mpjpe_mm(xyz, est), 100 * wrong]

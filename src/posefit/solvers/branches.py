@@ -39,6 +39,7 @@ ITER = 10  # Gauss-Newton steps of an event's spline
 BIG = 1e12  # cost of a run sign a hint forbids
 EXHAUSTIVE_MAX = 12  # free limited segments up to which all global flips are tried
 BUCKET = 16  # frames: events' splines are solved in groups padded to a multiple of this
+CHUNK = 48  # events per batched spline solve
 
 
 @dataclass
@@ -115,6 +116,42 @@ def find_runs(
     share by ACC_LAG²) where the frames are out of the band (there ``|z''| = |mag''|``),
     floored at 1e-3 per frame².
     """
+    return all_runs(mag[:, None], t, np.array([tau]), cos_obs[:, None], w[:, None],
+                    n_context, flip_cost)[0]  # fmt: skip
+
+
+def all_runs(
+    mag: np.ndarray,
+    t: np.ndarray,
+    tau: np.ndarray,
+    cos_obs: np.ndarray,
+    w: np.ndarray,
+    n_context: int,
+    flip_cost: float = FLIP_COST,
+) -> list[Runs]:
+    """:func:`find_runs` for every segment, columns of ``mag``, ``cos_obs``, ``w`` (F, K)
+    with ``tau`` (K,); the events of all segments are judged in one batch (one call per
+    segment cost more in numpy's per-call overhead than in arithmetic on 100 frames)."""
+    plans = [_plan_runs(mag[:, k], t, float(tau[k]), n_context) for k in range(mag.shape[1])]
+    windows = [win for plan in plans for win in plan["windows"]]
+    acc_var = np.array([plan["acc_var"] for plan in plans for _ in plan["windows"]])
+    cols = np.array([k for k, plan in enumerate(plans) for _ in plan["windows"]], dtype=int)
+    # each segment's windows index its own columns: shift them into one flat frame axis
+    F = mag.shape[0]
+    flat = [(idx + F * k, split) for (idx, split), k in zip(windows, cols, strict=True)]
+    events, zs = event_costs(
+        np.tile(t, mag.shape[1]), cos_obs.T.ravel(), w.T.ravel(), mag.T.ravel(), flat, acc_var
+    )
+    out, at = [], 0
+    for plan in plans:
+        n = len(plan["windows"])
+        out.append(_finish_runs(plan, events[at : at + n], zs[at : at + n], F, flip_cost))
+        at += n
+    return out
+
+
+def _plan_runs(mag: np.ndarray, t: np.ndarray, tau: float, n_context: int) -> dict:
+    """One segment's runs, and the windows of its events (before their costs)."""
     F = mag.size
     far = mag >= tau
     # a stretch out of the band shorter than MIN_RUN frames is noise, not a run
@@ -124,13 +161,7 @@ def find_runs(
             far[a:b] = False
     idx = np.flatnonzero(far)
     if idx.size == 0:
-        return Runs(
-            np.zeros(F, dtype=int),
-            np.zeros((0, 2)),
-            np.array([[0, F - 1]]),
-            np.ones((F, 2)),
-            np.full(F, -1),
-        )
+        return {"windows": [], "acc_var": 0.0, "empty": True}
     breaks = np.flatnonzero(np.diff(idx) > 1)
     starts = np.concatenate([[idx[0]], idx[breaks + 1]])
     ends = np.concatenate([idx[breaks], [idx[-1]]])
@@ -144,7 +175,6 @@ def find_runs(
     owner = np.zeros(F, dtype=int)
     spans = np.stack([starts, ends], axis=1)
     spans[0, 0], spans[-1, 1] = 0, F - 1
-    acc_var = _acc_scale(mag, t, far) ** 2
     for r in range(R):
         owner[starts[r] : ends[r] + 1] = r
     owner[: starts[0]] = 0
@@ -159,7 +189,27 @@ def find_runs(
         a = max(starts[r], ends[r] - n_context + 1)
         b = min(ends[r + 1], starts[r + 1] + n_context - 1)
         windows.append((np.arange(a, b + 1), split + 1 - a))
-    events, zs = event_costs(t, cos_obs, w, mag, windows, acc_var)
+    return {
+        "windows": windows,
+        "acc_var": _acc_scale(mag, t, far) ** 2,
+        "empty": False,
+        "owner": owner,
+        "spans": spans,
+        "starts": starts,
+        "ends": ends,
+    }
+
+
+def _finish_runs(plan: dict, events: np.ndarray, zs: np.ndarray, F: int, flip_cost: float):
+    if plan["empty"]:
+        return Runs(
+            np.zeros(F, dtype=int),
+            np.zeros((0, 2)),
+            np.array([[0, F - 1]]),
+            np.ones((F, 2)),
+            np.full(F, -1),
+        )
+    windows, starts, ends = plan["windows"], plan["starts"], plan["ends"]
     if events.size:
         # the costs are χ²-like only if the noise and acceleration scales are right; where the
         # better hypothesis itself misfits (cost per frame > 1: a smooth real motion seen
@@ -181,9 +231,9 @@ def find_runs(
             band = (idx >= i0) & (idx <= i1)
             side[idx[band], col] = sg[band]
     in_band = np.zeros(F, dtype=int) - 1  # event index of a near-plane frame, else -1
-    for r in range(R - 1):
+    for r in range(starts.size - 1):
         in_band[ends[r] + 1 : starts[r + 1]] = r
-    return Runs(owner, events, spans, side, in_band)
+    return Runs(plan["owner"], events, plan["spans"], side, in_band)
 
 
 def event_costs(
@@ -192,7 +242,7 @@ def event_costs(
     w: np.ndarray,
     mag: np.ndarray,
     windows: list[tuple[np.ndarray, int]],
-    acc_var: float,
+    acc_var: float | np.ndarray,
     iterations: int = ITER,
 ) -> tuple[np.ndarray, np.ndarray]:
     """(E, 2) cost of (keep, flip) for each event, batched.
@@ -219,17 +269,22 @@ def event_costs(
     # one long near-plane stretch must not make every event's dense solve as large as its
     # own (10,000 body17 frames: the sign stage took a third of the fit)
     groups = np.maximum(3, -(-sizes // BUCKET) * BUCKET)
+    acc = np.broadcast_to(np.asarray(acc_var, dtype=float), (E,))
     for size in np.unique(groups):
-        sel = np.flatnonzero(groups == size)
-        o, z = _event_splines(t, cos_obs, w, mag, [windows[e] for e in sel], int(size), acc_var,
-                              iterations)  # fmt: skip
-        out[sel] = o
-        zs[sel, :, : min(size, N)] = z[:, :, :N]
+        same = np.flatnonzero(groups == size)
+        # in chunks: all at once, 1,000 body17 frames' arrays outgrew the caches (sign stage
+        # 240 -> 300 ms); one segment at a time, 100 frames paid numpy's per-call overhead
+        for sel in np.array_split(same, -(-same.size // CHUNK)):
+            o, z = _event_splines(t, cos_obs, w, mag, [windows[e] for e in sel], int(size),
+                                  acc[sel], iterations)  # fmt: skip
+            out[sel] = o
+            zs[sel, :, : min(size, N)] = z[:, :, :N]
     return out, zs
 
 
-def _event_splines(t, cos_obs, w, mag, windows, N: int, acc_var: float, iterations: int):
-    """:func:`event_costs` for events of at most ``N`` frames, padded to ``N``."""
+def _event_splines(t, cos_obs, w, mag, windows, N: int, acc_var: np.ndarray, iterations: int):
+    """:func:`event_costs` for events of at most ``N`` frames, padded to ``N``; ``acc_var``
+    (E,) per event."""
     E = len(windows)
     tt = np.zeros((E, N))
     cc = np.zeros((E, N))
@@ -260,7 +315,7 @@ def _event_splines(t, cos_obs, w, mag, windows, N: int, acc_var: float, iteratio
     n_free = np.array([idx.size for idx, _ in windows])
     D2 = D2 * (r[None, :] + 2 < n_free[:, None])[..., None]
     # both hypotheses in one batch: rows 0..E-1 keep the sign, E..2E-1 flip it at the split
-    S = np.tile(np.matmul(D2.transpose(0, 2, 1), D2) / acc_var, (2, 1, 1))
+    S = np.tile(np.matmul(D2.transpose(0, 2, 1), D2) / acc_var[:, None, None], (2, 1, 1))
     D2 = np.tile(D2, (2, 1, 1))
     cc, ww = np.tile(cc, (2, 1)), np.tile(ww, (2, 1))
     side = np.concatenate([np.ones((E, N)), np.where(right, -1.0, 1.0)])
@@ -276,7 +331,7 @@ def _event_splines(t, cos_obs, w, mag, windows, N: int, acc_var: float, iteratio
         z = np.clip(z + np.clip(step, -0.2, 0.2), -0.99, 0.99)
     root = np.sqrt(np.clip(1 - z**2, 1e-6, None))
     acc = np.matmul(D2, z[..., None])[..., 0]
-    cost = (ww * (cc - root) ** 2).sum(1) + (acc**2).sum(1) / acc_var
+    cost = (ww * (cc - root) ** 2).sum(1) + (acc**2).sum(1) / np.tile(acc_var, 2)
     return np.stack([cost[:E], cost[E:]], axis=1), np.stack([z[:E], z[E:]], axis=1)
 
 
@@ -345,10 +400,7 @@ def choose_branches(
     ``cos_obs``, ``cos_w``: (F, K) observed cosines and their weights (:func:`find_runs`).
     """
     F, K = D.shape[:2]
-    runs = [
-        find_runs(mag[:, k], frames, tau[k], cos_obs[:, k], cos_w[:, k], n_context, flip_cost)
-        for k in range(K)
-    ]
+    runs = all_runs(mag, frames, tau, cos_obs, cos_w, n_context, flip_cost)
     base_unary = []
     hinted = np.zeros(K, dtype=bool)
     for k in range(K):
