@@ -145,18 +145,9 @@ def test_a_distance_ties_a_hip_to_its_clearly_seen_sibling_on_a_real_walk():
     """131_01 from the side (the subject turning at the start): alone, the right hip's
     plane passing is misjudged and it points the wrong way for about 38 frames; the fixed hip
     distance of configs/body17.toml lets the left hip, seen clearly, decide it."""
-    import os
-    from pathlib import Path
-
-    from posefit.mocap import load_clip
     from posefit.synthetic import mocap_scene
 
-    repo = Path(__file__).resolve().parents[1]
-    folder = Path(os.environ.get("POSEFIT_MOCAP", repo.parent / "shared" / "mocap"))
-    path = folder / "scaled_131_01.bvh"
-    if not path.exists():
-        pytest.skip(f"{path} not present")
-    clip = load_clip(path)
+    clip = _cmu_clip("131_01")
     wrong = {}
     for distances in (False, True):
         sc = mocap_scene(clip, "side_ortho", sigma=1.0, start=300, seed=0, distances=distances)
@@ -194,19 +185,10 @@ def test_crossings_just_before_the_sequence_ends_are_taken():
 def test_body17_hinges_resolve_the_reflection_on_a_real_walk():
     """No hints: the knee and elbow limits of configs/body17.toml decide the hips' and
     shoulders' signs (the hinge axes) and halve the error on the CMU walk."""
-    import os
-    from pathlib import Path
-
     from posefit.metrics import mpjpe_mm
-    from posefit.mocap import load_clip
     from posefit.synthetic import mocap_scene
 
-    repo = Path(__file__).resolve().parents[1]
-    folder = Path(os.environ.get("POSEFIT_MOCAP", repo.parent / "shared" / "mocap"))
-    path = folder / "scaled_131_02.bvh"
-    if not path.exists():
-        pytest.skip(f"{path} not present")
-    clip = load_clip(path)
+    clip = _cmu_clip("131_02")
     errors = {}
     for limits in (False, True):
         sc = mocap_scene(
@@ -220,3 +202,18 @@ def test_body17_hinges_resolve_the_reflection_on_a_real_walk():
         else:
             assert set(decided.values()) == {"unresolved"}
     assert errors[True] < 0.5 * errors[False]
+
+
+def _cmu_clip(name: str):
+    """A CMU walk from ../shared/mocap (or $POSEFIT_MOCAP); the test skips without it."""
+    import os
+    from pathlib import Path
+
+    from posefit.mocap import load_clip
+
+    repo = Path(__file__).resolve().parents[1]
+    folder = Path(os.environ.get("POSEFIT_MOCAP", repo.parent / "shared" / "mocap"))
+    path = folder / f"scaled_{name}.bvh"
+    if not path.exists():
+        pytest.skip(f"{path} not present")
+    return load_clip(path)
