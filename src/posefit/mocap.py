@@ -121,6 +121,16 @@ def distance_limits(world: np.ndarray, markers: Sequence[str]) -> list[dict]:
     return out
 
 
+def body_limits(
+    world: np.ndarray, markers: Sequence[str], *, hinges: bool = True, distances: bool = True
+) -> list[dict]:
+    """The ``[[limits]]`` tables a body of ``markers`` (M,) obeys: the hinges of
+    :func:`hinge_limits` and the distances of :func:`distance_limits`, measured in ``world``
+    (F, M, 3) m; either set may be left out."""
+    tables = hinge_limits(markers) if hinges else []
+    return tables + (distance_limits(world, markers) if distances else [])
+
+
 def hinge_limits(markers: Sequence[str]) -> list[dict]:
     """The ``[[limits]]`` tables of :data:`BODY17_HINGES` whose markers are all in
     ``markers`` (the right arm alone has no left shoulder for the elbow's axis: none)."""
@@ -263,8 +273,7 @@ def clip_config(
     means = [s.mean for s in length_stats(clip)]
     skeleton = skeleton_with_lengths(clip.pairs, means)
     options = dict(options or {})
-    tables = hinge_limits(skeleton.markers) if limits else []
-    tables += distance_limits(clip.world, clip.markers) if distances else []
+    tables = body_limits(clip.world, clip.markers, hinges=limits, distances=distances)
     if tables and "limits" not in options:
         options["limits"] = tables
     return Config(skeleton, camera, scale, tuple(hints), options, clip.name)

@@ -24,8 +24,7 @@ from .camera import project_orthographic, project_pinhole
 from .mocap import (
     MARKER_SETS,
     Clip,
-    distance_limits,
-    hinge_limits,
+    body_limits,
     marker_order,
     segment_lengths,
     skeleton_with_lengths,
@@ -142,7 +141,7 @@ class Scene:
     configure; ``camera``: intrinsics only (scale and root depth left to be estimated);
     ``true_scale``: px/m at the root (orthographic: exact; pinhole: f / median root depth);
     ``root_depth``: (F,) m, the root's camera Z (pinhole), or None; ``limits``: the
-    ``[[limits]]`` tables its configs carry (joint hinges the motion obeys).
+    ``[[limits]]`` tables its configs carry (hinges and distances the motion obeys).
     """
 
     tracks: Tracks
@@ -301,9 +300,7 @@ def mocap_scene(
         world, full = world[:, idx], full[:, idx]
     skeleton = skeleton_with_lengths(pairs, segment_lengths(full, pairs).mean(axis=0))
     scene = observe(world, skeleton, v, fps=fps, sigma=sigma, rng=np.random.default_rng(seed))
-    tables = list(hinge_limits(skeleton.markers)) if limits else []
-    if distances:
-        tables += distance_limits(full, marker_order(pairs))
+    tables = body_limits(full, skeleton.markers, hinges=limits, distances=distances)
     return replace(scene, view=f"{clip.name} {v.name}", limits=tuple(tables))
 
 
