@@ -17,10 +17,11 @@ genuine touch a parabola, a false hypothesis a V or a step that a quadratic cann
 
 The choice of run signs per segment is then an exact chain programme (2 states per run).
 Per segment it is blind to a global reflection, which is decided by, in order: ``hint``
-(``[[hints]]`` fix the sign of the run holding the hinted frame), ``joint_limit`` (hinges in
-``[[limits]]``: all global flips of the limited segments are tried, then a few sweeps of the
-chain programme with the hinge costs as unary terms, so a limit can also overturn a weak
-event), or ``unresolved`` (a convention: the most tilted frame keeps the child farther away).
+(``[[hints]]`` fix the sign of the run holding the hinted frame), ``joint_limit`` (hinges and
+distances in ``[[limits]]``: all global flips of the limited segments are tried, then a few
+sweeps of the chain programme with the limits' costs as unary terms, so a limit can also
+overturn a weak event), or ``unresolved`` (a convention: the most tilted frame keeps the child
+farther away).
 """
 
 from __future__ import annotations
@@ -132,13 +133,11 @@ def all_runs(
     """:func:`find_runs` for every segment, columns of ``mag``, ``cos_obs``, ``w`` (F, K)
     with ``tau`` (K,); the events of all segments are judged in one batch (one call per
     segment cost more in numpy's per-call overhead than in arithmetic on 100 frames)."""
-    plans = [_plan_runs(mag[:, k], t, float(tau[k]), n_context) for k in range(mag.shape[1])]
-    windows = [win for plan in plans for win in plan["windows"]]
-    acc_var = np.array([plan["acc_var"] for plan in plans for _ in plan["windows"]])
-    cols = np.array([k for k, plan in enumerate(plans) for _ in plan["windows"]], dtype=int)
-    # each segment's windows index its own columns: shift them into one flat frame axis
     F = mag.shape[0]
-    flat = [(idx + F * k, split) for (idx, split), k in zip(windows, cols, strict=True)]
+    plans = [_plan_runs(mag[:, k], t, float(tau[k]), n_context) for k in range(mag.shape[1])]
+    # each segment's windows index its own column: shift them into one flat frame axis
+    flat = [(idx + F * k, split) for k, plan in enumerate(plans) for idx, split in plan["windows"]]
+    acc_var = np.array([plan["acc_var"] for plan in plans for _ in plan["windows"]])
     events, zs = event_costs(
         np.tile(t, mag.shape[1]), cos_obs.T.ravel(), w.T.ravel(), mag.T.ravel(), flat, acc_var
     )
@@ -262,13 +261,12 @@ def event_costs(
     if E == 0:
         return np.zeros((0, 2)), np.zeros((0, 2, 0))
     sizes = np.array([idx.size for idx, _ in windows])
-    N = max(3, int(sizes.max()))
-    out = np.zeros((E, 2))
-    zs = np.zeros((E, 2, N))
     # events are solved in groups padded to a common length (a multiple of BUCKET frames):
     # one long near-plane stretch must not make every event's dense solve as large as its
     # own (10,000 body17 frames: the sign stage took a third of the fit)
     groups = np.maximum(3, -(-sizes // BUCKET) * BUCKET)
+    out = np.zeros((E, 2))
+    zs = np.zeros((E, 2, int(groups.max())))
     acc = np.broadcast_to(np.asarray(acc_var, dtype=float), (E,))
     for size in np.unique(groups):
         same = np.flatnonzero(groups == size)
@@ -278,7 +276,7 @@ def event_costs(
             o, z = _event_splines(t, cos_obs, w, mag, [windows[e] for e in sel], int(size),
                                   acc[sel], iterations)  # fmt: skip
             out[sel] = o
-            zs[sel, :, : min(size, N)] = z[:, :, :N]
+            zs[sel, :, :size] = z
     return out, zs
 
 
@@ -385,7 +383,7 @@ def choose_branches(
     frames: np.ndarray,
     skeleton: Skeleton,
     hints: list[tuple[int, int, int]],
-    hinges: list[Limit],
+    limits: list[Limit],
     tau: np.ndarray,
     cos_obs: np.ndarray,
     cos_w: np.ndarray,
@@ -396,8 +394,9 @@ def choose_branches(
 
     ``D``: (F, K, 2, 3) candidate unit directions, branch 0 = sign +1; ``mag``: (F, K)
     smoothed depth magnitude of the unit directions; ``frames``: (F,); ``hints``: (frame
-    index, segment, sign ±1); ``hinges``: parsed ``[[limits]]``; ``tau``: (K,) plane band;
-    ``cos_obs``, ``cos_w``: (F, K) observed cosines and their weights (:func:`find_runs`).
+    index, segment, sign ±1); ``limits``: parsed ``[[limits]]`` (hinges, distances);
+    ``tau``: (K,) plane band; ``cos_obs``, ``cos_w``: (F, K) observed cosines and their
+    weights (:func:`find_runs`).
     """
     F, K = D.shape[:2]
     runs = all_runs(mag, frames, tau, cos_obs, cos_w, n_context, flip_cost)
@@ -422,13 +421,13 @@ def choose_branches(
 
     def limits_cost(s: np.ndarray, per_frame: bool = False):
         d = np.where((s > 0)[:, :, None], D[:, :, 0], D[:, :, 1])
-        c = sum((limit_cost(h, skeleton, d) for h in hinges), np.zeros(F))
+        c = sum((limit_cost(h, skeleton, d) for h in limits), np.zeros(F))
         return c if per_frame else float(c.sum())
 
     decided = ["hint" if hinted[k] else "unresolved" for k in range(K)]
     cost: dict = {}
-    if hinges:
-        touched = sorted({k for h in hinges for k in involved_segments(h, skeleton)})
+    if limits:
+        touched = sorted({k for h in limits for k in involved_segments(h, skeleton)})
         free = [k for k in touched if not hinted[k]]
         g = _global_flips(g, free, lambda gs: limits_cost(signs_of(gs)))
         g = _sweeps(g, runs, base_unary, touched, signs_of, limits_cost)
@@ -491,7 +490,7 @@ def _global_flips(g: list[np.ndarray], free: list[int], total) -> list[np.ndarra
 
 
 def _sweeps(g, runs, base_unary, touched, signs_of, limits_cost, n_sweeps: int = 2):
-    """Re-solve each limited segment's chain with the hinges as unary terms (others held);
+    """Re-solve each limited segment's chain with the limits as unary terms (others held);
     keep a change only if events + limits go down."""
 
     def total(gs):

@@ -166,7 +166,7 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
     F, M = tracks.n_frames, skeleton.n_markers
     if F == 0:
         raise SolveError("the tracks hold no frame", path=tracks.source)
-    hinges = parse_limits(config.options.get("limits"), skeleton, source=config.source)
+    limits = parse_limits(config.options.get("limits"), skeleton, source=config.source)
     seen_all = tracks.observed
     alive = seen_all.any(axis=1)
     if not alive.any():
@@ -235,7 +235,7 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
             sub.frames,
             skeleton,
             hints,
-            hinges,
+            limits,
             tau,
             cos_obs,
             cos_w,
@@ -321,7 +321,7 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
         "noise_px_estimate": sigma_px,
         "windows": windows_info,
         "options": dataclasses.asdict(opts),
-        "limits": [h.name for h in hinges],
+        "limits": [h.name for h in limits],
         "smoothness_weight": opts.smoothness,
     }
     if pinhole:

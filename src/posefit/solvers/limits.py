@@ -83,7 +83,7 @@ def parse_limits(items: Any, skeleton: Skeleton, *, source: str | None = None) -
     if not isinstance(items, list):
         raise ConfigError("must be an array of tables ([[limits]])", path=source, where="limits")
     markers = skeleton.markers
-    hinges = []
+    out: list[Limit] = []
     for k, item in enumerate(items):
         where = f"limits[{k + 1}]"
 
@@ -100,7 +100,7 @@ def parse_limits(items: Any, skeleton: Skeleton, *, source: str | None = None) -
         if unknown:
             raise fail(unknown[0], f"unknown key; expected {', '.join(sorted(keys))}")
         if kind == "distance":
-            hinges.append(_parse_distance(item, skeleton, fail))
+            out.append(_parse_distance(item, skeleton, fail))
             continue
         joint = item.get("joint")
         if joint not in markers or joint == skeleton.root:
@@ -144,7 +144,7 @@ def parse_limits(items: Any, skeleton: Skeleton, *, source: str | None = None) -
         if sign not in ("positive", "negative"):
             raise fail("sign", 'must be "positive" or "negative"')
         weight = _weight(item, fail)
-        hinges.append(
+        out.append(
             Hinge(
                 name=f"{joint}->{child}",
                 seg_in=seg_in,
@@ -155,7 +155,7 @@ def parse_limits(items: Any, skeleton: Skeleton, *, source: str | None = None) -
                 axis_vector=axis_vector,
             )
         )
-    return hinges
+    return out
 
 
 def _weight(item: dict, fail) -> float:
