@@ -8,6 +8,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
+from posefit.solvers import newton as newton_module
 from posefit.solvers import nlp
 from posefit.solvers.fit import solve_fit
 from posefit.solvers.newton import BandedNewton, frame_order
@@ -97,3 +98,16 @@ def test_frame_order_is_a_permutation_grouping_each_frame(R, per_frame):
     frame_of = np.concatenate([np.repeat(np.arange(W), R), np.repeat(np.arange(W), per_frame)])
     block = R + per_frame
     assert (order // block == frame_of).all()
+
+
+def test_a_step_predicted_to_gain_less_than_the_tolerance_is_the_last(monkeypatch):
+    prob, x0, p = _window()
+    x_tight, _ = prob.newton(x0, p)  # the problem was built with tol 1e-10
+    loose = nlp.WindowProblem(prob.layout, 50, 1e-4)
+    x_loose, facts = loose.newton(x0, p)
+    monkeypatch.setattr(newton_module, "DECREMENT", 0.0)  # the gradient test alone
+    _, gradient_only = nlp.WindowProblem(prob.layout, 50, 1e-4).newton(x0, p)
+    assert facts["status"] == "Solve_Succeeded"
+    assert facts["iterations"] < gradient_only["iterations"]
+    # the last step was taken without the gradient test: still at the optimum
+    assert np.max(np.abs(x_loose - x_tight)) < 1e-4

@@ -75,8 +75,9 @@ class FitOptions:
       took about as many frame-iterations in all: 11.6k, 11.6k, 12.9k for 1,000 frames).
     - ``max_iter``, ``tol``: iterations and the largest gradient component (px² per unit of
       the unknowns) of the Newton method (:mod:`posefit.solvers.newton`) and of the Ipopt
-      retry; ``retry_max_iter``: the retry's limit. 1e-4 moves body17 results by 0.0001 mm
-      against 1e-10 (1e-1: 0.2 mm) and saves the last, polishing Newton step.
+      retry (Newton also stops after a step predicted to gain less than 10 tol px²);
+      ``retry_max_iter``: the retry's limit. 1e-4 moves body17 results by 0.1 mm at most
+      against 1e-10 (1e-1: 0.2 mm on average).
     - ``scale_smoothing``: half-window (frames) of the temporal smoothing used by the
       ``min_feasible`` scale (0: the plain max of l'/L).
     - ``depth_prior``: pinhole with a free root depth (``min_feasible``): weight per frame of

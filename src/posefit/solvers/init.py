@@ -237,6 +237,7 @@ __all__ = [
 
 
 TAU_FACTOR = 2.0  # plane band in units of the |z| noise gives an in-plane segment
+TAU_MIN = 0.15  # floor of the plane band (|z| of the unit direction)
 SG_HALF = 3  # half-window of the smoothing that measures depth evidence and noise
 SG_CENTRE = 1 / 3  # hat value at the centre of a 7-point quadratic fit (weights -2..7../21)
 
@@ -284,7 +285,7 @@ def depth_evidence(
     mag = np.abs(candidate_directions(planar, lengths)[:, :, 0, 2])
     s_mean = np.mean(np.sqrt(sx * sy), axis=0)  # (K,)
     dc = sigma_seg * np.sqrt(SG_CENTRE) / (s_mean * lengths)  # noise of cos α, smoothed
-    tau = np.clip(TAU_FACTOR * np.sqrt(2 * dc), 0.15, 0.7)
+    tau = np.clip(TAU_FACTOR * np.sqrt(2 * dc), TAU_MIN, 0.7)
     cos_obs = np.linalg.norm(raw / np.stack([sx, sy], axis=-1), axis=-1) / lengths
     dc_raw = np.maximum(sigma_seg / (s_mean * lengths), 1e-3)
     cos_w = w_seg / dc_raw**2

@@ -14,8 +14,10 @@ Globalisation: an Armijo backtracking line search on the objective, and where th
 is not positive definite (large residuals, far from the optimum) a multiple of the identity
 added until it is (Levenberg's damping; its size is remembered between steps, as Ipopt
 does). Stops when the largest gradient component is below ``tol`` (px² per unit of the
-unknowns: Ipopt's unscaled dual infeasibility). A failure (iteration limit, no descent, a
-non-finite value) returns None, and the caller retries with Ipopt.
+unknowns: Ipopt's unscaled dual infeasibility), or after an undamped step whose Newton
+decrement (the objective's predicted decrease) is below ``DECREMENT * tol`` px². A failure
+(iteration limit, no descent, a non-finite value) returns None, and the caller retries with
+Ipopt.
 """
 
 from __future__ import annotations
@@ -29,6 +31,7 @@ from threadpoolctl import ThreadpoolController
 
 ARMIJO = 1e-4  # sufficient decrease, as a fraction of the step's predicted decrease
 ROUNDOFF = 1e-12  # relative rounding error allowed in the objective's decrease
+DECREMENT = 10.0  # × tol, px²: a Newton step predicted to gain less is the last one
 DAMP_MIN = 1.0  # first damping tried when the Hessian is not positive definite
 DAMP_UP = 8.0  # factor raising the damping while the Hessian is not positive definite
 DAMP_MAX = 1e12  # beyond this the step is steepest descent and hopeless: fail
@@ -107,6 +110,7 @@ class BandedNewton:
                 chol = sla.cholesky_banded(trial, lower=False, check_finite=False)
                 if extra:
                     self._damp = extra
+                self._undamped = not extra
                 return chol
             except np.linalg.LinAlgError:
                 # Ipopt's rule: a third of the last damping that worked (else DAMP_MIN),
@@ -149,11 +153,20 @@ class BandedNewton:
             rhs = np.empty(self.n)
             rhs[self._order] = -g
             step = sla.cho_solve_banded((chol, False), rhs, check_finite=False)[self._order]
+            newton = self._undamped
             if self.max_step is not None:
                 big = np.abs(step[self._capped]).max(initial=0.0)
                 if big > self.max_step:
                     step *= self.max_step / big
+                    newton = False
             slope = float(g @ step)  # < 0: the damped Hessian is positive definite
+            if newton and -0.5 * slope <= DECREMENT * tol:
+                # Newton's decrement: the full step would lower f by -slope / 2. So small a
+                # step is taken unchecked (the quadratic model is exact enough there) and is
+                # the last: the gradient test would have needed one or two more evaluations
+                # and factorisations per body17 window, of about ten (the results move by
+                # less than 0.15 mm; 1,000 frames: 288 -> 258 steps, refinement -12 %)
+                return x + step, self._facts("Solve_Succeeded", it + 1)
             # near the optimum the predicted decrease is below f's rounding error: a step
             # that does not raise f beyond that is taken (its gradient decides convergence)
             noise = ROUNDOFF * (1.0 + abs(f))
