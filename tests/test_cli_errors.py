@@ -61,6 +61,12 @@ TRACK_CASES = {
         "marker(s) of the config not in the tracks: w",
     ),
     "infinite": ("frame,marker,x,y\n0,s,inf,1\n", "t.csv:2: x: not a finite number"),
+    "huge frame": ("frame,marker,x,y\n0,s,1,1\n1e30,s,1,1\n", "t.csv:3: frame: too large"),
+    "duplicate column": ("frame,marker,x,y,x\n0,s,1,1,2\n", "t.csv:1: column 'x' appears twice"),
+    "wide duplicate column": (
+        "frame,s_x,s_y,e_x,e_y,s_x,s_y\n0,1,1,2,2,3,3\n",
+        "t.csv:1: column 's_x' appears twice",
+    ),
 }
 
 

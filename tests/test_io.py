@@ -58,6 +58,20 @@ def test_deeplabcut_csv(tmp_path):
     assert t.weight[0, 1] == pytest.approx(0.1)
 
 
+@pytest.mark.parametrize(
+    ("rows", "message"),
+    [
+        ("99999999999999999999,1,2\n", "t.csv:4: frame: too large"),
+        ("3,1,2\n3,1,2\n", "t.csv:5: frame 3 appears twice"),
+    ],
+)
+def test_deeplabcut_bad_frame_labels(tmp_path, rows, message):
+    p = write(tmp_path, "scorer,s,s\nbodyparts,a,a\ncoords,x,y\n" + rows)
+    with pytest.raises(InputError) as err:
+        read_tracks(p)
+    assert message in str(err.value)
+
+
 def test_deeplabcut_multi_animal_is_refused(tmp_path):
     p = write(tmp_path, "scorer,s,s\nindividuals,i1,i1\nbodyparts,a,a\ncoords,x,y\n0,1,2\n")
     with pytest.raises(InputError, match="multi-animal"):

@@ -33,8 +33,10 @@ def read_tracks(path: str | Path) -> Tracks:
     if lowered and lowered[0] == "scorer":
         return _read_dlc(path, rows)
     if "marker" in lowered:
+        _no_duplicate_columns(path, lowered)
         return _read_long(path, header, rows[1:])
     if any(h.endswith("_x") for h in lowered):
+        _no_duplicate_columns(path, header)
         return _read_wide(path, header, rows[1:])
     raise InputError(
         "header is neither the long layout (frame,marker,x,y), the wide one "
@@ -87,6 +89,9 @@ def _float(cell: str, path: Path, line: int, column: str) -> float:
     return value
 
 
+MAX_FRAME = 2**31 - 1  # frame numbers are stored as int64; beyond this a float loses digits
+
+
 def _frame(cell: str, path: Path, line: int) -> int:
     cell = cell.strip()
     try:
@@ -97,7 +102,19 @@ def _frame(cell: str, path: Path, line: int) -> int:
         raise InputError(
             f"frame: must be an integer >= 0, got {cell!r}", path=path, where=str(line)
         )
+    if value > MAX_FRAME:
+        raise InputError(
+            f"frame: too large, at most {MAX_FRAME}, got {cell!r}", path=path, where=str(line)
+        )
     return int(value)
+
+
+def _no_duplicate_columns(path: Path, names: list[str]) -> None:
+    seen: set[str] = set()
+    for name in names:
+        if name and name in seen:
+            raise InputError(f"column {name!r} appears twice in the header", path=path, where="1")
+        seen.add(name)
 
 
 def _weight(cell: str, path: Path, line: int, column: str) -> float:
@@ -266,7 +283,9 @@ def _read_dlc(path: Path, rows: list[list[str]]) -> Tracks:
     for n, row in _data_rows(path, rows[3:], len(parts), start=4):
         label = row[0].strip()
         # DeepLabCut indexes rows by frame number, or by image path for labelled frames.
-        frame = int(label) if label.isdigit() else n - 4
+        frame = _frame(label, path, n) if label.isdigit() else n - 4
+        if (frame, 0) in obs:
+            raise InputError(f"frame {frame} appears twice", path=path, where=str(n))
         for m, name in enumerate(markers):
             c = cols[name]
             x = _float(row[c["x"]], path, n, f"{name} x")
