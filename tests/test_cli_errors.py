@@ -191,3 +191,11 @@ def test_directories_given_as_files(tmp_path, capsys):
     code = main(["solve", str(tmp_path), "-c", str(tmp_path / "c.toml")])
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and len(err) == 1 and "is a directory, not a CSV file" in err[0]
+
+
+def test_output_is_a_directory(tmp_path, capsys):
+    (tmp_path / "out.csv").mkdir()
+    code, err, out = run(tmp_path, capsys)
+    assert code == 2 and len(err) == 1, err
+    assert err[0].startswith("posefit: error: ") and "out.csv: is a directory" in err[0]
+    assert list(out.iterdir()) == []

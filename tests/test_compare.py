@@ -187,3 +187,47 @@ def test_cli_compare(tmp_path, capsys):
     bad.write_text("frame,marker,X,Y,Z\n0,nose,0,0,0\n")
     assert cli.main([*argv[:4], "--truth", str(bad), "-o", str(tmp_path / "x")]) == 2
     assert "truth" in capsys.readouterr().err
+
+
+def test_cli_compare_truth_of_other_frames_and_markers(tmp_path, capsys):
+    tracks_path, cfg_path, truth = arm_scene(tmp_path, n_frames=12)
+    from posefit.io import write_poses
+
+    # A truth of a longer clip (frames 6..29) with an extra marker: scored on frames 6..11,
+    # the frames the tracks do not have are left out (not counted as failed), with a warning.
+    frames = np.arange(6, 30)
+    xyz = np.concatenate([truth.xyz[6:], np.full((18, 3, 3), 0.5)])
+    hat = np.ones((24, 1, 3))
+    longer = Poses((*truth.markers, "hat"), frames, np.concatenate([xyz, hat], axis=1))
+    path = tmp_path / "longer.csv"
+    write_poses(path, longer)
+    argv = ["compare", str(tracks_path), "-c", str(cfg_path), "-o", str(tmp_path / "o")]
+    assert cli.main([*argv, "--truth", str(path)]) == 0
+    err = capsys.readouterr().err
+    assert "18 frame(s) of the truth are not in the tracks: not scored" in err
+    naive = json.loads((tmp_path / "o" / "compare.json").read_text())["methods"]["naive"]
+    assert naive["truth"]["frames_scored"] == 6
+    assert naive["truth"]["failed_fraction"] == 0.0
+    assert naive["truth"]["mpjpe_mm"] < 0.01
+
+    # No frame in common, or a marker of the config missing: refused before solving, naming
+    # the truth file.
+    write_poses(path, Poses(truth.markers, truth.frames + 100, truth.xyz))
+    assert cli.main([*argv, "--truth", str(path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and f"{path}: no frame of the truth is in the tracks" in err[0]
+    write_poses(path, Poses(truth.markers[:2], truth.frames, truth.xyz[:, :2]))
+    assert cli.main([*argv, "--truth", str(path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and f"{path}: the truth has no marker(s) right_wrist" in err[0]
+    assert not (tmp_path / "o2").exists()
+
+
+def test_cli_compare_output_folder_that_is_a_file(tmp_path, capsys):
+    tracks_path, cfg_path, _ = arm_scene(tmp_path, n_frames=5)
+    before = tracks_path.read_text()
+    argv = ["compare", str(tracks_path), "-c", str(cfg_path), "-o"]
+    assert cli.main([*argv, str(tracks_path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and f"{tracks_path}: is a file" in err[0], err
+    assert tracks_path.read_text() == before

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from posefit.errors import InputError
+from posefit.errors import InputError, OutputError
 from posefit.io import read_poses, read_tracks, write_poses, write_tracks
 from posefit.io.atomic import atomic_text
 from posefit.model import Poses
@@ -123,3 +123,21 @@ def test_atomic_output_has_ordinary_permissions(tmp_path):
     finally:
         os.umask(umask)
     assert (tmp_path / "o.csv").stat().st_mode & 0o777 == 0o644
+
+
+@pytest.mark.parametrize(
+    ("target", "message"),
+    [
+        ("adir", "adir: is a directory"),  # -o names an existing folder
+        ("afile/out.csv", "cannot create the folder"),  # a parent is a file
+    ],
+)
+def test_atomic_output_path_that_cannot_be_written(tmp_path, target, message):
+    (tmp_path / "adir").mkdir()
+    (tmp_path / "afile").write_text("keep")
+    with pytest.raises(OutputError) as err, atomic_text(tmp_path / target) as fh:
+        fh.write("x")
+    assert message in str(err.value)
+    assert (tmp_path / "afile").read_text() == "keep"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["adir", "afile"]
+    assert list((tmp_path / "adir").iterdir()) == []

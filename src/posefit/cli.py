@@ -14,9 +14,9 @@ from pathlib import Path
 
 from . import __version__
 from .config import load_config
-from .errors import InputError, PosefitError
+from .errors import InputError, OutputError, PosefitError
 from .io import read_tracks, write_poses
-from .io.atomic import atomic_text
+from .io.atomic import atomic_text, check_output
 from .pipeline import prepare_tracks, solve_prepared
 from .report import build_report, format_summary
 
@@ -50,6 +50,8 @@ def _check_outputs(inputs: Sequence[Path], outputs: Sequence[Path | None]) -> No
     for out in outputs:
         if out is not None and out.resolve() in ins:
             raise InputError("refusing to overwrite an input file", path=out)
+        if out is not None:
+            check_output(out)
 
 
 def run_solve(args: argparse.Namespace) -> int:
@@ -88,16 +90,21 @@ def run_solve(args: argparse.Namespace) -> int:
 
 
 def run_compare(args: argparse.Namespace) -> int:
-    from .compare import compare, format_table, write_compare
+    from .compare import check_truth, compare, format_table, write_compare
     from .io import read_poses
 
     tracks_path = Path(args.tracks)
     outdir = (
         Path(args.output) if args.output else tracks_path.with_name(f"{tracks_path.stem}.compare")
     )
+    if outdir.exists() and not outdir.is_dir():
+        raise OutputError("is a file: -o names the folder compare writes into", path=outdir)
+    check_output(outdir / "compare.json")
     config = load_config(args.config)
     tracks = read_tracks(tracks_path)
     truth = read_poses(args.truth) if args.truth else None
+    if truth is not None:
+        truth = check_truth(truth, config, tracks, path=args.truth)
     comparison = compare(tracks, config, truth)
     paths = write_compare(outdir, tracks, config, comparison, truth=truth)
     print(format_table(comparison))

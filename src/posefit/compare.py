@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from .errors import PosefitError
+from .errors import InputError, PosefitError
 from .io.atomic import atomic_text
 from .metrics import align, mpjpe_per_marker_mm, score, smoothness
 from .model import Config, Poses, Result, Tracks
@@ -140,6 +140,37 @@ def truth_summary(config: Config, result: Result, truth: Poses) -> dict[str, Any
         "failed_fraction": scores["failed_fraction"],
         "frames_scored": len(a.frames),
     }
+
+
+def check_truth(truth: Poses, config: Config, tracks: Tracks, *, path: str | None = None) -> Poses:
+    """``truth`` cut to the frames of ``tracks``, checked before any solve runs.
+
+    A marker of the skeleton the truth lacks, or no frame in common, is an
+    :class:`InputError` naming ``path``; truth frames the tracks do not have are left out with a
+    warning (they were not asked for, so they are not scored as failed).
+    """
+    missing = [m for m in config.skeleton.markers if m not in truth.markers]
+    if missing:
+        raise InputError(f"the truth has no marker(s) {', '.join(missing)}", path=path)
+    keep = np.isin(truth.frames, tracks.frames)
+    if not keep.any():
+        raise InputError(
+            f"no frame of the truth is in the tracks (truth {_span(truth.frames)}, "
+            f"tracks {_span(tracks.frames)})",
+            path=path,
+        )
+    if not keep.all():
+        log.warning(
+            "%s: %d frame(s) of the truth are not in the tracks: not scored",
+            path or "truth",
+            int((~keep).sum()),
+        )
+    extra = {k: v[keep] for k, v in truth.extra.items()}
+    return Poses(truth.markers, truth.frames[keep], truth.xyz[keep], extra)
+
+
+def _span(frames: np.ndarray) -> str:
+    return f"frames {int(frames[0])}-{int(frames[-1])}" if len(frames) else "no frames"
 
 
 def compare(tracks: Tracks, config: Config, truth: Poses | None = None) -> Comparison:

@@ -32,5 +32,9 @@ class ConfigError(PosefitError):
     """A skeleton/camera TOML that does not parse or does not describe a valid setup."""
 
 
+class OutputError(PosefitError):
+    """An output path that cannot be written (a folder, a parent that is a file, no space)."""
+
+
 class SolveError(PosefitError):
     """A solve that cannot go on with these data (e.g. nothing fixes the scale)."""

@@ -3,11 +3,29 @@
 from __future__ import annotations
 
 import contextlib
+import errno
 import os
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 from typing import IO
+
+from ..errors import OutputError
+
+_DISK_ERRORS = {errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EACCES, errno.EPERM}
+
+
+def check_output(path: str | Path) -> None:
+    """Raise :class:`OutputError` now if ``path`` can clearly not be written as a file (it is
+    a folder, or one of its parents is a file), so a long job does not fail at its end."""
+    path = Path(path)
+    if path.is_dir():
+        raise OutputError("is a directory: give a file name for this output", path=path)
+    for parent in path.parents:
+        if parent.exists():
+            if not parent.is_dir():
+                raise OutputError(f"cannot create the folder: {parent} is a file", path=path)
+            break
 
 
 @contextlib.contextmanager
@@ -18,16 +36,29 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
     write never leaves half a file.
     """
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=path.parent)
+    check_output(path)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputError(f"cannot create the folder: {exc.strerror}", path=path) from None
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=path.parent)
+    except OSError as exc:
+        raise OutputError(f"cannot write here: {exc.strerror}", path=path) from None
     os.close(fd)
     # mkstemp makes the file private (0600); an output should get the usual permissions.
     umask = os.umask(0)
     os.umask(umask)
     os.chmod(tmp, 0o666 & ~umask)
     try:
-        yield Path(tmp)
-        os.replace(tmp, path)
+        try:
+            yield Path(tmp)
+            os.replace(tmp, path)
+        except OSError as exc:
+            # The disk, not posefit: a full disk or quota, a folder that went read-only.
+            if exc.errno in _DISK_ERRORS or exc.filename in (tmp, str(path)):
+                raise OutputError(f"cannot write: {exc.strerror}", path=path) from None
+            raise
     except BaseException:
         with contextlib.suppress(FileNotFoundError):
             os.unlink(tmp)
