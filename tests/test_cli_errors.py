@@ -138,6 +138,10 @@ CONFIG_CASES = {
         "scale.segment: marker 'q'",
     ),
     "naive option": (ARM + "[naive]\nclampp = true\n", "naive.clampp: unknown key"),
+    "scale segment not a segment": (
+        ARM + '[scale]\nsource = "widest_segment"\nsegment = ["s", "w"]\n',
+        "c.toml:scale.segment: 's' and 'w' are not joined by a segment",
+    ),
     "binary config": ("\x00\x01\x02", "c.toml: not valid TOML"),
 }
 
@@ -199,3 +203,22 @@ def test_output_is_a_directory(tmp_path, capsys):
     assert code == 2 and len(err) == 1, err
     assert err[0].startswith("posefit: error: ") and "out.csv: is a directory" in err[0]
     assert list(out.iterdir()) == []
+
+
+@pytest.mark.parametrize("method", ["naive", "optimize"])
+def test_scale_rule_frame_not_in_the_tracks_names_the_config(tmp_path, capsys, method):
+    config = ARM + '[scale]\nsource = "segment_in_plane"\nsegment = ["s", "e"]\nframe = 500\n'
+    code, err, out = run(tmp_path, capsys, config=config, extra=["--method", method])
+    assert code == 2 and len(err) == 1, err
+    assert f"{tmp_path / 'c.toml'}:scale.frame: segment s-e is not seen in frame 500" in err[0]
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("method", ["naive", "optimize"])
+def test_tracks_with_every_marker_on_one_pixel(tmp_path, capsys, method):
+    tracks = "frame,marker,x,y\n" + "".join(f"{f},{m},5,5\n" for f in range(3) for m in "sew")
+    code, err, out = run(tmp_path, capsys, tracks=tracks, extra=["--method", method])
+    assert code == 2 and len(err) == 1, err
+    assert "every segment is 0 px long in the image: nothing fixes the scale" in err[0]
+    assert str(tmp_path / "t.csv") in err[0]
+    assert not out.exists()

@@ -10,7 +10,7 @@ from typing import Any, TypeVar
 
 from .errors import ConfigError
 from .io.files import read_input
-from .model import Camera, Config, Hint, ScaleSpec, Segment
+from .model import Camera, Config, Hint, ScaleSpec, Segment, Skeleton
 from .skeleton import make_skeleton
 
 # Tables kept verbatim for the stage that owns them (each validates its own keys).
@@ -72,7 +72,7 @@ def parse_config(data: dict[str, Any], *, source: str | None = None) -> Config:
         segments.append(Segment(seg["parent"], seg["child"], length))
     skeleton = make_skeleton(root, segments, source=source)
     camera = _camera(data.get("camera", {}), fail)
-    scale = _scale(data.get("scale"), camera, skeleton.markers, fail)
+    scale = _scale(data.get("scale"), camera, skeleton, fail)
     hints = _hints(data.get("hints", []), skeleton.markers, root, fail)
     options = {name: data[name] for name in OPTION_TABLES if name in data}
     signs = {
@@ -144,7 +144,8 @@ def _camera(table: Any, fail) -> Camera:
     return Camera(**values)
 
 
-def _scale(table: Any, camera: Camera, markers: tuple[str, ...], fail) -> ScaleSpec:
+def _scale(table: Any, camera: Camera, skeleton: Skeleton, fail) -> ScaleSpec:
+    markers = skeleton.markers
     given = camera.scale is not None or camera.root_depth is not None
     if table is None:
         return ScaleSpec("given" if given else "min_feasible")
@@ -176,6 +177,8 @@ def _scale(table: Any, camera: Camera, markers: tuple[str, ...], fail) -> ScaleS
         for m in seg:
             if m not in markers:
                 raise fail("scale.segment", f"marker {m!r} is not in the skeleton")
+        if not any({s.parent, s.child} == set(seg) for s in skeleton.segments):
+            raise fail("scale.segment", f"{seg[0]!r} and {seg[1]!r} are not joined by a segment")
         segment = (seg[0], seg[1])
     if source == "segment_in_plane":
         f = table.get("frame", 0)

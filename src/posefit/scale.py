@@ -52,12 +52,18 @@ def _segment_index(skeleton: Skeleton, pair: tuple[str, str]) -> int:
 
 
 def closed_form_scale(
-    tracks: Tracks, skeleton: Skeleton, spec: ScaleSpec, camera: Camera
+    tracks: Tracks,
+    skeleton: Skeleton,
+    spec: ScaleSpec,
+    camera: Camera,
+    *,
+    source: str | None = None,
 ) -> ScaleEstimate:
     """The scale that ``spec`` states, from the tracks where it needs them.
 
     ``min_feasible`` here is the plain max of l'/L over all segment-frames (noise biases it
-    up; the fit refines it). Raises :class:`SolveError` when the rule's data are missing.
+    up; the fit refines it). Raises :class:`SolveError` when the rule's data are missing,
+    naming the config file ``source`` where the rule is at fault.
     """
     lp = projected_lengths(tracks, skeleton)
     lengths = skeleton.lengths
@@ -85,22 +91,40 @@ def closed_form_scale(
             hit = np.flatnonzero(tracks.frames == spec.frame)
             if hit.size == 0 or not seen[hit[0]]:
                 raise SolveError(
-                    f"scale.frame: segment {name} is not seen in frame {spec.frame}, "
-                    "which the scale rule needs"
+                    f"segment {name} is not seen in frame {spec.frame}, which the scale rule needs",
+                    path=source,
+                    where="scale.frame",
                 )
             i = int(hit[0])
             detail = f"segment {name} in the image plane at frame {spec.frame}"
         else:
             if not seen.any():
-                raise SolveError(f"scale.segment: segment {name} is never seen")
+                raise SolveError(
+                    f"segment {name} is never seen", path=source, where="scale.segment"
+                )
             i = int(np.nanargmax(lp[:, k]))
             detail = f"segment {name} in the image plane where widest (frame {tracks.frames[i]})"
         s = float(lp[i, k] / lengths[k])
+        if not s > 0:
+            raise SolveError(
+                f"segment {name} is 0 px long in the image at frame {tracks.frames[i]}: "
+                "it cannot give the scale",
+                path=source,
+                where="scale.segment",
+            )
         return ScaleEstimate(s, spec.source, detail, int(tracks.frames[i]))
     ratio = lp / lengths
     if not np.isfinite(ratio).any():
-        raise SolveError("no segment is seen in any frame: nothing fixes the scale")
+        raise SolveError(
+            "no segment is seen in any frame: nothing fixes the scale", path=tracks.source
+        )
     flat = int(np.nanargmax(ratio))
+    if not ratio.flat[flat] > 0:
+        raise SolveError(
+            "every segment is 0 px long in the image: nothing fixes the scale "
+            "(are the markers' x, y columns right, and the [camera] distortion?)",
+            path=tracks.source,
+        )
     i, k = np.unravel_index(flat, ratio.shape)
     seg = skeleton.segments[k]
     return ScaleEstimate(

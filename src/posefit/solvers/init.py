@@ -91,7 +91,7 @@ def estimate_scale(
     """
     skeleton = config.skeleton
     spec = config.scale
-    est = closed_form_scale(tracks, skeleton, spec, config.camera)
+    est = closed_form_scale(tracks, skeleton, spec, config.camera, source=config.source)
     warnings: list[str] = []
     facts: dict = {"rule": spec.source, "closed_form": est.scale, "detail": est.detail}
     if spec.source == "min_feasible":

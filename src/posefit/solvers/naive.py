@@ -81,7 +81,7 @@ def solve_naive(
     )
     clamp = opts.clamp if clamp is None else clamp
     camera = config.camera
-    estimate = closed_form_scale(tracks, skeleton, config.scale, camera)
+    estimate = closed_form_scale(tracks, skeleton, config.scale, camera, source=config.source)
     s = estimate.scale
     F, M = tracks.n_frames, skeleton.n_markers
     lp = projected_lengths(tracks, skeleton)  # (F, M-1) px
