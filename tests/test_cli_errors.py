@@ -222,3 +222,21 @@ def test_tracks_with_every_marker_on_one_pixel(tmp_path, capsys, method):
     assert "every segment is 0 px long in the image: nothing fixes the scale" in err[0]
     assert str(tmp_path / "t.csv") in err[0]
     assert not out.exists()
+
+
+@pytest.mark.parametrize(
+    ("table", "method", "expected"),
+    [
+        ("[naive]\nclamp = 1\n", "optimize", "naive.clamp: expected a value like False"),
+        ("[naive]\nclampp = true\n", "optimize", "naive.clampp: unknown key"),
+        ("[fit]\nwindoww = 3\n", "naive", "fit.windoww: unknown key"),
+        ("[fit]\nwindow = 0\n", "naive", "fit.window: must be >= 1"),
+        ('[[limits]]\njoint = "q"\naxis = ["s", "w"]\n', "naive", "limits[1].joint"),
+    ],
+)
+def test_option_tables_checked_whatever_the_method(tmp_path, capsys, table, method, expected):
+    # A typo in the other method's table would otherwise pass unseen until that method runs.
+    code, err, out = run(tmp_path, capsys, config=ARM + table, extra=["--method", method])
+    assert code == 2 and len(err) == 1, err
+    assert f"{tmp_path / 'c.toml'}:{expected}" in err[0]
+    assert not out.exists()

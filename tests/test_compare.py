@@ -231,3 +231,13 @@ def test_cli_compare_output_folder_that_is_a_file(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and f"{tracks_path}: is a file" in err[0], err
     assert tracks_path.read_text() == before
+
+
+def test_cli_compare_config_mistake_is_fatal(tmp_path, capsys):
+    tracks_path, cfg_path, _ = arm_scene(tmp_path, n_frames=5)
+    cfg_path.write_text(ARM_TOML + "[fit]\nwindoww = 3\n")
+    argv = ["compare", str(tracks_path), "-c", str(cfg_path), "-o", str(tmp_path / "o")]
+    assert cli.main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and f"{cfg_path}:fit.windoww: unknown key" in err[0], err
+    assert not (tmp_path / "o").exists()

@@ -18,7 +18,7 @@ from .errors import InputError, PosefitError
 from .io.atomic import atomic_text
 from .metrics import align, mpjpe_per_marker_mm, score, smoothness
 from .model import Config, Poses, Result, Tracks
-from .pipeline import prepare_tracks, solve_prepared
+from .pipeline import check_options, prepare_tracks, solve_prepared
 from .report import _jsonable, build_report
 from .skeleton import segment_name
 
@@ -177,6 +177,7 @@ def compare(tracks: Tracks, config: Config, truth: Poses | None = None) -> Compa
     """Run naive and optimize on the same ``tracks`` (as read; prepared here once) and
     summarise both. The returned dict is compare.json; ``.results`` holds the Results and
     ``.tracks`` the prepared tracks."""
+    check_options(config)  # a config mistake stops here, it does not skip one method
     prepared = prepare_tracks(tracks, config)
     results, skipped = run_methods(prepared, config)
     if not results:

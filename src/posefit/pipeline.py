@@ -47,11 +47,29 @@ def solve(tracks: Tracks, config: Config, method: Method = "optimize", **options
     return solve_prepared(prepare_tracks(tracks, config), config, method, **options)
 
 
+def check_options(config: Config) -> None:
+    """Check every solver's table of ``config`` (``[naive]``, ``[fit]``, ``[[limits]]``), not
+    only the chosen method's: a typo in the other one's must not pass unseen. Raises
+    :class:`posefit.errors.ConfigError` naming the key."""
+    from .config import parse_options
+    from .solvers.naive import NaiveOptions
+
+    parse_options(NaiveOptions, config.options.get("naive"), name="naive", source=config.source)
+    if "fit" in config.options or "limits" in config.options:
+        # Only then: importing the fit (casadi) costs a naive solve 0.4 s.
+        from .solvers.fit import fit_options
+        from .solvers.limits import parse_limits
+
+        fit_options(config)
+        parse_limits(config.options.get("limits"), config.skeleton, source=config.source)
+
+
 def solve_prepared(
     prepared: Tracks, config: Config, method: Method = "optimize", **options: Any
 ) -> Result:
     """:func:`solve` on tracks that :func:`prepare_tracks` has already selected and undistorted."""
     start = time.perf_counter()
+    check_options(config)
     if method == "naive":
         from .solvers.naive import solve_naive
 
