@@ -178,3 +178,39 @@ def test_bad_track_table_and_overwrite_are_refused(tmp_path, capsys):
     assert code == 2 and "track.gate" in err
     code, _, err = _run(capsys, "track", tmp_path / "v.mp4", "-c", cfg, "-o", cfg)
     assert code == 2 and "refusing to overwrite" in err
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--focal", "-1"], "--focal must be a positive number of pixels"),
+        (["--radius", "0"], "--radius must be a positive length in metres"),
+        (["--blur", "-2"], "--blur must be >= 0"),
+        (["--noise", "-2"], "--noise must be >= 0"),
+        (["--boards", "-1"], "--boards must be >= 0"),
+        (["--fps", "nan"], "--frames and --fps must be positive"),
+        (["--boards", "2", "--square", "0"], "--square must be a positive length"),
+        # Boards that cannot be placed used to fail after the video and truth were written.
+        (["--boards", "2", "--board", "3x80"], "could not place 2 boards"),
+    ],
+)
+def test_synth_refuses_bad_settings_before_writing(tmp_path, capsys, args, message):
+    video = tmp_path / "v.avi"
+    code, _, err = _run(capsys, "synth", "pendulum", "-o", video, "--frames", "2", *args)
+    lines = err.strip().splitlines()
+    assert code == 2 and len(lines) == 1 and message in lines[0], lines
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_video_command_outputs_that_are_folders(tmp_path, capsys):
+    (tmp_path / "o.csv").mkdir()
+    cfg = tmp_path / "one.toml"
+    cfg.write_text('root = "ball"\n')
+    code, _, err = _run(capsys, "track", tmp_path / "v.mp4", "-c", cfg, "-o", tmp_path / "o.csv")
+    assert code == 2 and "o.csv: is a directory" in err
+    code, _, err = _run(
+        capsys, "synth", "pendulum", "-o", tmp_path / "o.csv" / "v.avi", "--frames", "2"
+    )
+    assert code == 0, err  # a video inside an existing folder is fine
+    code, _, err = _run(capsys, "synth", "pendulum", "-o", tmp_path / "o.csv", "--frames", "2")
+    assert code == 2 and "o.csv: is a directory" in err

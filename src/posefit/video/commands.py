@@ -15,6 +15,7 @@ from pathlib import Path
 from ..config import load_config, parse_options
 from ..errors import ConfigError, InputError
 from ..io import read_tracks, write_tracks
+from ..io.atomic import check_output
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -185,6 +186,8 @@ def _refuse_overwrite(inputs: list[str | None], outputs: list[str | None]) -> No
     for out in outputs:
         if out and Path(out).resolve() in ins:
             raise InputError("refusing to overwrite an input file", path=out)
+        if out:
+            check_output(out)
 
 
 def _board(text: str) -> tuple[int, int]:

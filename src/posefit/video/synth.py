@@ -4,13 +4,15 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import math
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import InputError
 from ..io import write_poses, write_tracks
-from ..io.atomic import atomic_text
+from ..io.atomic import atomic_text, check_output
 from ..model import Camera, Poses, Skeleton, Tracks
 from .boards import Charuco
 from .calibrate import camera_toml
@@ -102,8 +104,18 @@ def config_toml(skeleton: Skeleton, camera: Camera, points: np.ndarray) -> str:
 
 def run_synth(args: argparse.Namespace) -> int:
     size = _size(args.size)
-    if args.frames < 1 or args.fps <= 0:
+    if not (args.frames >= 1 and 0 < args.fps < math.inf):
         raise InputError("--frames and --fps must be positive")
+    if not 0 < args.focal < math.inf:
+        raise InputError(f"--focal must be a positive number of pixels, got {args.focal}")
+    if not 0 < args.radius < math.inf:
+        raise InputError(f"--radius must be a positive length in metres, got {args.radius}")
+    for flag, value in (("--blur", args.blur), ("--noise", args.noise), ("--boards", args.boards)):
+        if not 0 <= value < math.inf:
+            raise InputError(f"{flag} must be >= 0, got {value}")
+    if args.boards > 0 and not 0 < args.square < math.inf:
+        raise InputError(f"--square must be a positive length in metres, got {args.square}")
+    check_output(args.output)
     try:
         dist = tuple(float(v) for v in args.distortion.split(","))
     except ValueError:
@@ -113,7 +125,9 @@ def run_synth(args: argparse.Namespace) -> int:
     elif len(dist) not in (4, 5, 8, 12, 14):
         raise InputError("--distortion: OpenCV takes 4, 5, 8, 12 or 14 coefficients")
     camera = synth_camera(size, args.focal, dist)
-    board = _board_kind(args) if args.boards > 0 else None  # a mistake stops us before the video
+    board = _board_kind(args) if args.boards > 0 else None
+    # Board poses first: boards that do not fit in view must stop us before the video is written.
+    board_views = _board_views(args, board, camera, size) if board is not None else None
     skeleton, points = SCENES[args.scene](args.frames, args.fps)
     out = Path(args.output)
     stem = out.with_suffix("")
@@ -148,8 +162,8 @@ def run_synth(args: argparse.Namespace) -> int:
         fh.write(config_toml(skeleton, camera, points))
     print(f"{args.scene}: {n} frames {size[0]}x{size[1]} -> {out}")
     print(f"  truth {stem}.truth.csv, true 2D tracks {stem}.true_tracks.csv, config {stem}.toml")
-    if args.boards > 0:
-        _write_boards(args, board, camera, size, Path(f"{stem}_boards"))
+    if board_views is not None:
+        _write_boards(board_views, Path(f"{stem}_boards"))
     return 0
 
 
@@ -163,16 +177,14 @@ def _board_kind(args: argparse.Namespace) -> tuple[int, int] | Charuco:
     return Charuco(cols_rows, args.square, 0.75 * args.square, args.charuco)
 
 
-def _write_boards(
+def _board_views(
     args: argparse.Namespace,
     board: tuple[int, int] | Charuco,
     camera: Camera,
     size: tuple[int, int],
-    folder: Path,
-) -> None:
-    """``args.boards`` views of ``board`` through ``camera`` as ``folder/board_NN.png``."""
-    import cv2
-
+) -> tuple[int, Iterator[np.ndarray], str]:
+    """(count, the images rendered lazily, a description) of ``args.boards`` views of
+    ``board`` through ``camera``; raises before any rendering if they cannot be placed."""
     rays = pixel_rays(camera, size, 2)
     if isinstance(board, Charuco):
         partial = args.boards // 3
@@ -186,8 +198,16 @@ def _write_boards(
             render_chessboard(camera, size, board, args.square, rv, tv, rays) for rv, tv in poses
         )
         kind = f"chessboards {board[0]}x{board[1]}"
+    return len(poses), images, kind
+
+
+def _write_boards(views: tuple[int, Iterator[np.ndarray], str], folder: Path) -> None:
+    """The board images of :func:`_board_views` as ``folder/board_NN.png``."""
+    import cv2
+
+    n, images, kind = views
     folder.mkdir(parents=True, exist_ok=True)
     for i, img in enumerate(images):
         if not cv2.imwrite(str(folder / f"board_{i:02d}.png"), img):
             raise InputError("cannot write an image", path=folder / f"board_{i:02d}.png")
-    print(f"  {len(poses)} {kind} -> {folder}/")
+    print(f"  {n} {kind} -> {folder}/")
