@@ -240,3 +240,16 @@ def test_option_tables_checked_whatever_the_method(tmp_path, capsys, table, meth
     assert code == 2 and len(err) == 1, err
     assert f"{tmp_path / 'c.toml'}:{expected}" in err[0]
     assert not out.exists()
+
+
+@pytest.mark.parametrize("method", ["naive", "optimize"])
+def test_root_never_seen(tmp_path, capsys, method):
+    # The optimize fit used to invent the root's image position (elbow 400 mm off, exit 0);
+    # naive wrote every frame empty without a word.
+    tracks = "frame,marker,x,y\n" + "".join(
+        f"{f},s,,\n{f},e,{100 + f},160\n{f},w,130,{200 + f}\n" for f in range(5)
+    )
+    code, err, out = run(tmp_path, capsys, tracks=tracks, extra=["--method", method])
+    assert code == 2 and len(err) == 1, err
+    assert f"{tmp_path / 't.csv'}: the root marker 's' is never seen" in err[0]
+    assert not out.exists()

@@ -70,6 +70,25 @@ def test_frames_with_nothing_seen_are_failed_and_empty():
     assert mpjpe(result.poses.xyz[keep], xyz[keep]) < 1e-3
 
 
+def test_frames_before_and_after_the_root_is_seen_are_left_empty():
+    # Results are relative to the root: where it is unseen before its first or after its
+    # last sighting, its image position would be extrapolated (on this arm the frames
+    # 80..119 came out 178 mm off, with no warning).
+    tracks, config, xyz, _ = scene(ARM, F=120, noise=0.3)
+    mask = np.zeros(tracks.weight.shape, dtype=bool)
+    mask[:10, 0] = True
+    mask[80:, 0] = True
+    config = dataclasses.replace(config, hints=first_frame_hints(xyz, config.skeleton, 10))
+    result = solve_fit(drop(tracks, mask), config)
+    assert np.isnan(result.poses.xyz[:10]).all() and np.isnan(result.poses.xyz[80:]).all()
+    assert result.status[:10] == ["failed"] * 10 and result.status[80:] == ["failed"] * 40
+    assert set(result.status[10:80]) == {"ok"}
+    assert any(
+        "50 frame(s) before or after every sighting of the root" in w for w in result.warnings
+    )
+    assert mpjpe(result.poses.xyz[10:80], xyz[10:80]) < 5e-3
+
+
 def corrupt(tracks, marker, frames, offset=40.0):
     uv = tracks.uv.copy()
     uv[frames, marker] += offset

@@ -9,7 +9,7 @@ from typing import Any, Literal
 import numpy as np
 
 from .camera import undistort_points
-from .errors import InputError
+from .errors import InputError, SolveError
 from .model import Config, Result, Tracks
 
 log = logging.getLogger("posefit")
@@ -70,6 +70,12 @@ def solve_prepared(
     """:func:`solve` on tracks that :func:`prepare_tracks` has already selected and undistorted."""
     start = time.perf_counter()
     check_options(config)
+    if len(config.skeleton.segments) and not prepared.observed[:, 0].any():
+        raise SolveError(
+            f"the root marker {config.skeleton.root!r} is never seen: the results are relative "
+            "to it, so nothing can be reconstructed",
+            path=prepared.source,
+        )
     if method == "naive":
         from .solvers.naive import solve_naive
 

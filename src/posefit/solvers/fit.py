@@ -172,6 +172,16 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
     alive = seen_all.any(axis=1)
     if not alive.any():
         raise SolveError("no marker is seen in any frame: nothing to fit", path=tracks.source)
+    # Results are relative to the root: before its first and after its last sighting its
+    # image position would be extrapolated by the smoothness prior alone (invented), so those
+    # frames are left empty. Its gaps in between are filled like any marker's.
+    root_seen = np.flatnonzero(seen_all[:, 0])
+    if root_seen.size == 0:
+        raise SolveError(f"the root marker {skeleton.root!r} is never seen", path=tracks.source)
+    no_root = np.ones(F, dtype=bool)
+    no_root[root_seen[0] : root_seen[-1] + 1] = False
+    n_no_root = int((alive & no_root).sum())
+    alive &= ~no_root
     sub = Tracks(
         tracks.markers,
         tracks.frames[alive],
@@ -311,8 +321,15 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
     status_all = ["failed"] * F
     for j, i in enumerate(np.flatnonzero(alive)):
         status_all[i] = str(status[j])
-    if (~alive).any():
-        warnings.append(f"{int((~alive).sum())} frame(s) show no marker: left empty (failed)")
+    if n_no_root:
+        warnings.append(
+            f"{n_no_root} frame(s) before or after every sighting of the root "
+            f"{skeleton.root!r}: left empty (failed)"
+        )
+    if int((~alive).sum()) > n_no_root:
+        warnings.append(
+            f"{int((~alive).sum()) - n_no_root} frame(s) show no marker: left empty (failed)"
+        )
 
     info = {
         "scale": {**scale_info, "px_per_m": None if pinhole else est.scale},
