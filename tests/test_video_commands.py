@@ -115,6 +115,12 @@ def load_config_with_root(camera_toml: Path):
         (["calibrate", "{blank}", "--board", "9by6", "--square", "0.04", "-o", "{out}"],
          "COLSxROWS"),
         (["synth", "arm", "-o", "{tmp}/x.mov"], "must end in .avi"),
+        # --min-views 0 reached cv2.calibrateCamera with no view (a cv2.error traceback),
+        # --max-views 0 a division by zero.
+        (["calibrate", "{blank}", "--board", "9x6", "--square", "0.04", "--min-views", "0",
+          "-o", "{out}"], "--min-views must be at least 1"),
+        (["calibrate", "{blank}", "--board", "9x6", "--square", "0.04", "--max-views", "0",
+          "-o", "{out}"], "--max-views must be at least 1"),
     ],
 )  # fmt: skip
 def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys, argv, message):

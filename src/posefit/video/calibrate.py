@@ -90,7 +90,7 @@ def calibrate_camera(
         found_obj.append(found[0].astype(np.float32).reshape(-1, 1, 3))
         found_img.append(found[1].astype(np.float32).reshape(-1, 1, 2))
         used.append(name)
-    if len(used) < min_views:
+    if len(used) < max(min_views, 1):
         raise CalibrationError(
             f"a {board.label} was found in only {len(used)} of {len(images)} views; need at "
             f"least {min_views}. {board.advice}"

@@ -155,6 +155,9 @@ def run_calibrate(args: argparse.Namespace) -> int:
     from .reader import read_images
 
     cols_rows = _board(args.board)
+    for flag, value in (("--min-views", args.min_views), ("--max-views", args.max_views)):
+        if value < 1:
+            raise InputError(f"{flag} must be at least 1, got {value}")
     if not args.square > 0:
         raise InputError(f"--square must be a positive length in metres, got {args.square}")
     if args.charuco is None:
