@@ -253,3 +253,15 @@ def test_root_never_seen(tmp_path, capsys, method):
     assert code == 2 and len(err) == 1, err
     assert f"{tmp_path / 't.csv'}: the root marker 's' is never seen" in err[0]
     assert not out.exists()
+
+
+def test_naive_says_which_markers_it_never_saw(tmp_path, capsys):
+    tracks = "frame,marker,x,y\n" + "".join(f"{f},s,100,100\n{f},w,130,200\n" for f in range(3))
+    config = ARM + "[camera]\nscale = 400.0\n"
+    code, err, out = run(tmp_path, capsys, tracks=tracks + "0,e,,\n", config=config)
+    assert code == 0
+    assert any(
+        "marker(s) never seen: e: left empty, with the markers beyond them" in line for line in err
+    )
+    rows = out.read_text().splitlines()
+    assert "0,e,,," in rows and "0,w,,," in rows

@@ -89,6 +89,26 @@ def test_frames_before_and_after_the_root_is_seen_are_left_empty():
     assert mpjpe(result.poses.xyz[10:80], xyz[10:80]) < 5e-3
 
 
+def test_a_marker_never_seen_leaves_it_and_the_markers_beyond_it_empty():
+    # With the elbow never seen nothing ties it down but the smoothness prior: it came out
+    # 359 mm off (the wrist 291 mm) in every frame, with no warning.
+    tracks, config, xyz, _ = scene(TREE, F=100, scale=300.0, noise=0.3)
+    sk = config.skeleton
+    knee = sk.index("knee_r")
+    mask = np.zeros(tracks.weight.shape, dtype=bool)
+    mask[:, knee] = True
+    result = solve_fit(drop(tracks, mask), hinted(config, xyz))
+    got = np.isfinite(result.poses.xyz).all(axis=-1)
+    beyond = [knee, sk.index("ankle_r")]
+    assert not got[:, beyond].any()
+    others = [m for m in range(sk.n_markers) if m not in beyond]
+    assert got[:, others].all()
+    assert any(
+        "never seen: knee_r (and ankle_r beyond it): left empty" in w for w in result.warnings
+    )
+    assert mpjpe(result.poses.xyz[:, others], xyz[:, others]) < 5e-3
+
+
 def corrupt(tracks, marker, frames, offset=40.0):
     uv = tracks.uv.copy()
     uv[frames, marker] += offset

@@ -289,12 +289,28 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
     # A marker seen neither itself nor through a descendant in a frame is placed there by the
     # smoothness prior alone: the contract wants such a marker empty, not invented.
     unsupported = ~_supported(seen, parents)
-    rel[unsupported] = np.nan
-    n_unsupported = int(unsupported.sum())
+    # A marker never seen at all has no frame to carry it from, and the markers beyond it
+    # are only seen through it: all of them are left empty in every frame.
+    never_seen = ~seen.any(axis=0)
+    never_seen[0] = False  # the root: checked above
+    below = np.zeros(M, dtype=bool)
+    for m in np.flatnonzero(never_seen):
+        below |= _descendants(parents, m)
+    never = never_seen | below
+    rel[unsupported | never[None, :]] = np.nan
+    n_unsupported = int((unsupported & ~never[None, :]).sum())
     if n_unsupported:
         warnings.append(
             f"{n_unsupported} marker-frame(s) unseen, with nothing seen beyond them: left empty"
         )
+    for m in np.flatnonzero(never_seen & ~below):
+        names = [skeleton.markers[j] for j in np.flatnonzero(_descendants(parents, m))]
+        warnings.append(
+            f"marker never seen: {skeleton.markers[m]}"
+            + (f" (and {', '.join(names)} beyond it)" if names else "")
+            + ": left empty"
+        )
+    unsupported |= never[None, :]
     unresolved = [
         segment_name(sg)
         for sg, by in zip(skeleton.segments, branches.decided_by, strict=True)
@@ -503,6 +519,14 @@ def _refine(sub, seen, root0, d0, scale, lengths, parents, camera, opts, zp, wp)
             status[keep_from:keep_to] = "recovered"
     log.info("fit: %d frames in %d window(s)", n, len(info))
     return root, d, status, info
+
+
+def _descendants(parents: np.ndarray, m: int) -> np.ndarray:
+    """(M,) bool: the markers below marker ``m`` in the tree (not ``m`` itself)."""
+    below = np.zeros(len(parents) + 1, dtype=bool)
+    for k, p in enumerate(parents):  # children come after their parents
+        below[k + 1] = p == m or below[p]
+    return below
 
 
 def _supported(seen: np.ndarray, parents: np.ndarray) -> np.ndarray:

@@ -116,6 +116,11 @@ def solve_naive(
             "scale is the smallest feasible one (a lower bound): give [camera] scale or a "
             "[scale] rule if it is known"
         )
+    never = [m for j, m in enumerate(skeleton.markers) if j and not tracks.observed[:, j].any()]
+    if never:
+        warnings.append(
+            f"marker(s) never seen: {', '.join(never)}: left empty, with the markers beyond them"
+        )
     n_fail = int(failed.sum())
     if n_fail and not clamp:
         warnings.append(f"cos α > 1 in {n_fail} segment-frame(s): left empty (use --clamp)")
