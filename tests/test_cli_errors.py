@@ -138,6 +138,12 @@ CONFIG_CASES = {
         "scale.segment: marker 'q'",
     ),
     "naive option": (ARM + "[naive]\nclampp = true\n", "naive.clampp: unknown key"),
+    "contradicting hints": (
+        ARM
+        + '[[hints]]\nframe = 3\nchild = "e"\ndepth = "toward"\n'
+        + '[[hints]]\nframe = 3\nchild = "e"\ndepth = "away"\n',
+        "hints[2]: contradicts hints[1] (frame 3, child 'e')",
+    ),
     "scale segment not a segment": (
         ARM + '[scale]\nsource = "widest_segment"\nsegment = ["s", "w"]\n',
         "c.toml:scale.segment: 's' and 'w' are not joined by a segment",

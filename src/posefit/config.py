@@ -211,7 +211,8 @@ def _scale(table: Any, camera: Camera, skeleton: Skeleton, fail) -> ScaleSpec:
 def _hints(items: Any, markers: tuple[str, ...], root: str, fail) -> tuple[Hint, ...]:
     if not isinstance(items, list):
         raise fail("hints", "must be an array of tables ([[hints]])")
-    hints = []
+    hints: list[Hint] = []
+    first: dict[tuple[int, str], int] = {}  # (frame, child) -> index of its first hint
     for k, h in enumerate(items):
         where = f"hints[{k + 1}]"
         if not isinstance(h, dict):
@@ -227,6 +228,9 @@ def _hints(items: Any, markers: tuple[str, ...], root: str, fail) -> tuple[Hint,
             raise fail(f"{where}.child", f"{child!r} is not the child of any segment")
         if h.get("depth") not in ("toward", "away"):
             raise fail(f"{where}.depth", 'must be "toward" or "away"')
+        j = first.setdefault((f, child), k)
+        if j < k and hints[j].depth != h["depth"]:
+            raise fail(where, f"contradicts hints[{j + 1}] (frame {f}, child {child!r})")
         hints.append(Hint(f, child, h["depth"]))
     return tuple(hints)
 
