@@ -271,3 +271,11 @@ def test_naive_says_which_markers_it_never_saw(tmp_path, capsys):
     )
     rows = out.read_text().splitlines()
     assert "0,e,,," in rows and "0,w,,," in rows
+
+
+def test_pinhole_keys_of_an_orthographic_camera_are_warned_about(tmp_path, capsys):
+    config = ARM + "[camera]\nscale = 400.0\nfx = 1000.0\ndistortion = [0.1, 0, 0, 0]\n"
+    code, err, out = run(tmp_path, capsys, config=config)
+    assert code == 0 and out.exists()
+    expected = "camera.fx, camera.distortion: ignored by an orthographic camera"
+    assert sum(expected in line and "c.toml" in line for line in err) == 1, err

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import logging
 import math
 import tomllib
 from pathlib import Path
@@ -12,6 +13,8 @@ from .errors import ConfigError
 from .io.files import read_input
 from .model import Camera, Config, Hint, ScaleSpec, Segment, Skeleton
 from .skeleton import make_skeleton
+
+log = logging.getLogger("posefit")
 
 # Tables kept verbatim for the stage that owns them (each validates its own keys).
 OPTION_TABLES = ("naive", "fit", "limits", "track")
@@ -71,7 +74,7 @@ def parse_config(data: dict[str, Any], *, source: str | None = None) -> Config:
         length = _number(seg.get("length"), f"{where}.length", fail)
         segments.append(Segment(seg["parent"], seg["child"], length))
     skeleton = make_skeleton(root, segments, source=source)
-    camera = _camera(data.get("camera", {}), fail)
+    camera = _camera(data.get("camera", {}), fail, source)
     scale = _scale(data.get("scale"), camera, skeleton, fail)
     hints = _hints(data.get("hints", []), skeleton.markers, root, fail)
     options = {name: data[name] for name in OPTION_TABLES if name in data}
@@ -98,7 +101,7 @@ def _number(value: Any, where: str, fail, *, positive: bool = True) -> float:
     return value
 
 
-def _camera(table: Any, fail) -> Camera:
+def _camera(table: Any, fail, source: str | None) -> Camera:
     if not isinstance(table, dict):
         raise fail("camera", "must be a table")
     unknown = sorted(set(table) - _CAMERA_KEYS)
@@ -131,6 +134,16 @@ def _camera(table: Any, fail) -> Camera:
             raise fail("camera.scale", "a pinhole camera has no scale: give root_depth instead")
     elif "root_depth" in values and "scale" not in values:
         raise fail("camera.root_depth", "an orthographic camera has no root depth: give scale")
+    else:
+        unused = [k for k in ("fx", "fy", "cx", "cy", "distortion") if k in table]
+        if unused:
+            # Not an error (switching the model back and forth is handy), but no silence:
+            # a distortion that is not removed from the tracks is easy to miss.
+            log.warning(
+                '%s: camera.%s: ignored by an orthographic camera (model = "pinhole" uses it)',
+                source or "config",
+                ", camera.".join(unused),
+            )
     if "distortion" in table:
         dist = table["distortion"]
         if not isinstance(dist, list) or len(dist) not in (4, 5, 8, 12, 14):
