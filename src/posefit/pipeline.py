@@ -73,7 +73,8 @@ def solve_prepared(
     if len(config.skeleton.segments) and not prepared.observed[:, 0].any():
         raise SolveError(
             f"the root marker {config.skeleton.root!r} is never seen: the results are relative "
-            "to it, so nothing can be reconstructed",
+            "to it, so nothing can be reconstructed (a root fixed out of view can be given as "
+            "rows at its pixel position, negative or past the image edge)",
             path=prepared.source,
         )
     if method == "naive":
@@ -87,10 +88,49 @@ def solve_prepared(
     else:
         raise ValueError(f"unknown method {method!r}: use 'optimize' or 'naive'")
     result.wall_time_s = time.perf_counter() - start
+    result.warnings += consistency_warnings(prepared, config, result)
     missing = int((~prepared.observed).sum())
     if missing:
         result.info.setdefault("missing_observations", missing)
     return result
+
+
+def consistency_warnings(prepared: Tracks, config: Config, result: Result) -> list[str]:
+    """Warnings for a result that its own constraints allow but the input does not: the fit
+    missing the markers by far more than the noise (the lengths, scale or root depth are
+    wrong, e.g. not in metres or px/m), or markers behind a pinhole camera."""
+    out = []
+    err = reprojection_errors(prepared, result)
+    noise = result.info.get("noise_px_estimate")
+    if result.method == "optimize" and np.isfinite(err).any() and noise is not None:
+        # The median, so that a few outlier detections do not raise it.
+        typical = float(np.nanmedian(err))
+        if typical > max(5.0 * float(noise), 2.0):
+            given = {
+                "orthographic": "[camera] scale (px per metre)",
+                "pinhole": "[camera] root_depth (metres)",
+            }[config.camera.model]
+            out.append(
+                f"the segment lengths and {given} do not fit the tracks: the fit misses the "
+                f"markers by {typical:.1f} px (median; noise about {float(noise):.2f} px). "
+                "Check both (lengths in metres?), or drop the given value"
+            )
+    if config.camera.model == "pinhole":
+        if result.root_depth is not None:
+            depth = np.asarray(result.root_depth, dtype=float)[:, None]
+        elif result.scale:
+            depth = np.sqrt(config.camera.fx * config.camera.fy) / result.scale
+        else:
+            depth = None
+        if depth is not None:
+            with np.errstate(invalid="ignore"):
+                behind = int((result.poses.xyz[..., 2] + depth <= 0).sum())
+            if behind:
+                out.append(
+                    f"{behind} marker-frame(s) come out behind the camera (Z <= 0): is "
+                    "[camera] root_depth (metres) right?"
+                )
+    return out
 
 
 def reprojection_errors(tracks: Tracks, result: Result) -> np.ndarray:

@@ -1,0 +1,44 @@
+"""Results that are consistent in themselves but not with the input are warned about."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from posefit.model import Camera
+from posefit.pipeline import solve
+from scenes import ARM, first_frame_hints, scene
+
+
+def hinted(config, xyz):
+    return dataclasses.replace(config, hints=first_frame_hints(xyz, config.skeleton))
+
+
+@pytest.mark.parametrize("factor", [0.75, 0.0025])
+def test_a_given_scale_too_small_for_the_tracks_is_warned_about(factor):
+    # With 3/4 of the true scale (or a scale in the wrong units) the segments cannot reach
+    # their markers: the fit's reprojection error was 6.5 / 41 px, without a word.
+    tracks, config, xyz, extra = scene(ARM, F=60, noise=0.3)
+    config = hinted(config, xyz)
+    wrong = dataclasses.replace(config, camera=Camera(scale=extra["scale"] * factor))
+    result = solve(tracks, wrong)
+    assert any("do not fit the tracks" in w and "[camera] scale" in w for w in result.warnings)
+    assert not any("do not fit" in w for w in solve(tracks, config).warnings)
+
+
+def test_markers_behind_a_pinhole_camera_are_warned_about():
+    camera = Camera("pinhole", fx=1000.0, fy=1000.0, cx=640.0, cy=360.0)
+    tracks, config, xyz, _ = scene(ARM, F=60, camera=camera, noise=0.3)
+    config = hinted(config, xyz)
+    near = dataclasses.replace(config, camera=dataclasses.replace(camera, root_depth=0.3))
+    for method in ("optimize", "naive"):
+        result = solve(tracks, near, method=method)
+        depth = 0.3 if result.root_depth is None else result.root_depth[:, None]
+        behind = result.poses.xyz[..., 2] + depth <= 0
+        assert behind.any()  # the scene does test the rule
+        assert any("behind the camera" in w for w in result.warnings), result.warnings
+    far = dataclasses.replace(config, camera=dataclasses.replace(camera, root_depth=3.0))
+    assert not any("behind" in w for w in solve(tracks, far).warnings)
+    assert not np.isnan(solve(tracks, far).poses.xyz).all()
