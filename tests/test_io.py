@@ -141,3 +141,13 @@ def test_atomic_output_path_that_cannot_be_written(tmp_path, target, message):
     assert (tmp_path / "afile").read_text() == "keep"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["adir", "afile"]
     assert list((tmp_path / "adir").iterdir()) == []
+
+
+def test_long_layout_columns_it_does_not_read_are_named(tmp_path, caplog):
+    p = write(tmp_path, "frame,marker,x,y,likelihood,\n0,a,1,2,0.5,\n")
+    with caplog.at_level("WARNING", logger="posefit"):
+        t = read_tracks(p)
+    assert t.weight[0, 0] == 1.0  # "likelihood" is not the weight column
+    assert [r.getMessage() for r in caplog.records] == [
+        f"{p}: columns not read as tracks: likelihood"
+    ]

@@ -169,6 +169,11 @@ def _read_long(path: Path, header: list[str], body: list[list[str]]) -> Tracks:
             )
     i_f, i_m, i_x, i_y = (lowered.index(c) for c in ("frame", "marker", "x", "y"))
     i_t, i_w = _column(lowered, "time"), _column(lowered, "weight")
+    known = {"frame", "marker", "x", "y", "time", "weight"}
+    ignored = [h for h in header if h and h.lower() not in known]
+    if ignored:
+        # e.g. a detector's "likelihood": only a column named weight is read as confidence
+        log.warning("%s: columns not read as tracks: %s", path, ", ".join(ignored))
     markers: list[str] = []
     index: dict[str, int] = {}
     obs: dict[tuple[int, int], tuple[float, float, float]] = {}
