@@ -279,3 +279,11 @@ def test_pinhole_keys_of_an_orthographic_camera_are_warned_about(tmp_path, capsy
     assert code == 0 and out.exists()
     expected = "camera.fx, camera.distortion: ignored by an orthographic camera"
     assert sum(expected in line and "c.toml" in line for line in err) == 1, err
+
+
+def test_two_outputs_on_one_path_are_refused(tmp_path, capsys):
+    # --report on the -o path replaced the result CSV with the JSON report.
+    out = str(tmp_path / "out.csv")
+    code, err, _ = run(tmp_path, capsys, extra=["-o", out, "--report", out])
+    assert code == 2 and len(err) == 1 and "out.csv: given for two outputs" in err[0], err
+    assert not (tmp_path / "out.csv").exists()

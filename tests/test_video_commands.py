@@ -220,3 +220,16 @@ def test_video_command_outputs_that_are_folders(tmp_path, capsys):
     assert code == 0, err  # a video inside an existing folder is fine
     code, _, err = _run(capsys, "synth", "pendulum", "-o", tmp_path / "o.csv", "--frames", "2")
     assert code == 2 and "o.csv: is a directory" in err
+
+    code, _, err = _run(
+        capsys,
+        "track",
+        tmp_path / "v.mp4",
+        "-c",
+        cfg,
+        "-o",
+        tmp_path / "t.csv",
+        "--rrd",
+        tmp_path / "t.csv",
+    )
+    assert code == 2 and "t.csv: given for two outputs" in err

@@ -47,11 +47,16 @@ def default_output(tracks_path: Path) -> Path:
 
 def _check_outputs(inputs: Sequence[Path], outputs: Sequence[Path | None]) -> None:
     ins = {p.resolve() for p in inputs}
+    outs: set[Path] = set()
     for out in outputs:
-        if out is not None and out.resolve() in ins:
+        if out is None:
+            continue
+        if out.resolve() in ins:
             raise InputError("refusing to overwrite an input file", path=out)
-        if out is not None:
-            check_output(out)
+        if out.resolve() in outs:
+            raise InputError("given for two outputs: each needs its own file", path=out)
+        outs.add(out.resolve())
+        check_output(out)
 
 
 def run_solve(args: argparse.Namespace) -> int:

@@ -186,11 +186,16 @@ def run_calibrate(args: argparse.Namespace) -> int:
 
 def _refuse_overwrite(inputs: list[str | None], outputs: list[str | None]) -> None:
     ins = {Path(p).resolve() for p in inputs if p}
+    outs: set[Path] = set()
     for out in outputs:
-        if out and Path(out).resolve() in ins:
+        if not out:
+            continue
+        if Path(out).resolve() in ins:
             raise InputError("refusing to overwrite an input file", path=out)
-        if out:
-            check_output(out)
+        if Path(out).resolve() in outs:
+            raise InputError("given for two outputs: each needs its own file", path=out)
+        outs.add(Path(out).resolve())
+        check_output(out)
 
 
 def _board(text: str) -> tuple[int, int]:
