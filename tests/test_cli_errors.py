@@ -144,6 +144,16 @@ CONFIG_CASES = {
         + '[[hints]]\nframe = 3\nchild = "e"\ndepth = "away"\n',
         "hints[2]: contradicts hints[1] (frame 3, child 'e')",
     ),
+    "scale given twice": (
+        ARM + '[camera]\nscale = 400.0\n[scale]\nsource = "min_feasible"\n',
+        'scale.source: "min_feasible" contradicts [camera] scale (given)',
+    ),
+    "root depth given twice": (
+        ARM
+        + '[camera]\nmodel = "pinhole"\nfx = 1.0\nfy = 1.0\ncx = 0.0\ncy = 0.0\nroot_depth = 3.0\n'
+        + '[scale]\nsource = "widest_segment"\nsegment = ["s", "e"]\n',
+        'scale.source: "widest_segment" contradicts [camera] root_depth (given)',
+    ),
     "scale segment not a segment": (
         ARM + '[scale]\nsource = "widest_segment"\nsegment = ["s", "w"]\n',
         "c.toml:scale.segment: 's' and 'w' are not joined by a segment",

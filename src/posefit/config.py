@@ -176,9 +176,15 @@ def _scale(table: Any, camera: Camera, skeleton: Skeleton, fail) -> ScaleSpec:
             "scale.source",
             f"unknown source {source!r}; expected one of {', '.join(_SCALE_SOURCES)}",
         )
+    key = "root_depth" if camera.model == "pinhole" else "scale"
     if source == "given" and not given:
-        key = "root_depth" if camera.model == "pinhole" else "scale"
         raise fail("scale.source", f'"given" needs [camera] {key}')
+    if source != "given" and given:
+        # Two statements of one number: the rule would silently win over the given value.
+        raise fail(
+            "scale.source",
+            f'"{source}" contradicts [camera] {key} (given): use "given", or drop {key}',
+        )
     segment = frame = points = distance = None
     if source in ("segment_in_plane", "widest_segment"):
         seg = table.get("segment")
