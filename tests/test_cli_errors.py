@@ -61,6 +61,8 @@ TRACK_CASES = {
         "marker(s) of the config not in the tracks: w",
     ),
     "infinite": ("frame,marker,x,y\n0,s,inf,1\n", "t.csv:2: x: not a finite number"),
+    "semicolons": ("frame;marker;x;y\n0;s;1,5;1\n", "t.csv:1: columns separated by semicolons"),
+    "tabs": ("frame\tmarker\tx\ty\n0\ts\t1\t1\n", "t.csv:1: columns separated by tabs"),
     "huge frame": ("frame,marker,x,y\n0,s,1,1\n1e30,s,1,1\n", "t.csv:3: frame: too large"),
     "duplicate column": ("frame,marker,x,y,x\n0,s,1,1,2\n", "t.csv:1: column 'x' appears twice"),
     "wide duplicate column": (

@@ -151,3 +151,11 @@ def test_long_layout_columns_it_does_not_read_are_named(tmp_path, caplog):
     assert [r.getMessage() for r in caplog.records] == [
         f"{p}: columns not read as tracks: likelihood"
     ]
+
+
+@pytest.mark.parametrize("eol", ["\r", "\r\n", "\n"])
+def test_any_line_ending(tmp_path, eol):
+    p = tmp_path / "t.csv"
+    p.write_bytes(eol.join(["frame,marker,x,y", "0,a,1,2", "1,a,3,4", ""]).encode())
+    t = read_tracks(p)
+    np.testing.assert_array_equal(t.uv[:, 0], [[1, 2], [3, 4]])

@@ -38,6 +38,14 @@ def read_tracks(path: str | Path) -> Tracks:
     if any(h.endswith("_x") for h in lowered):
         _no_duplicate_columns(path, header)
         return _read_wide(path, header, rows[1:])
+    for sep, name in ((";", "semicolons"), ("\t", "tabs"), ("|", "bars")):
+        if len(header) == 1 and sep in header[0]:
+            raise InputError(
+                f"columns separated by {name}: posefit reads comma-separated files "
+                "(frame,marker,x,y with a dot as the decimal mark)",
+                path=path,
+                where="1",
+            )
     raise InputError(
         "header is neither the long layout (frame,marker,x,y), the wide one "
         "(frame,<marker>_x,<marker>_y,...) nor DeepLabCut's (scorer/bodyparts/coords)",
@@ -56,7 +64,8 @@ def _read_rows(path: Path) -> list[list[str]]:
         line = raw[: exc.start].count(b"\n") + 1
         raise InputError("not UTF-8 text", path=path, where=str(line)) from None
     try:
-        return [row for row in csv.reader(io.StringIO(text))]
+        # Universal newlines: a file with CR-only line ends (old Mac exports) reads too.
+        return [row for row in csv.reader(io.StringIO(text, newline=None))]
     except csv.Error as exc:
         raise InputError(f"not a CSV file: {exc}", path=path) from None
 
