@@ -24,7 +24,7 @@ def test_a_given_scale_too_small_for_the_tracks_is_warned_about(factor):
     config = hinted(config, xyz)
     wrong = dataclasses.replace(config, camera=Camera(scale=extra["scale"] * factor))
     result = solve(tracks, wrong)
-    assert any("do not fit the tracks" in w and "[camera] scale" in w for w in result.warnings)
+    assert any("[camera] scale (px per metre) do not fit the tracks" in w for w in result.warnings)
     assert not any("do not fit" in w for w in solve(tracks, config).warnings)
 
 
@@ -42,3 +42,16 @@ def test_markers_behind_a_pinhole_camera_are_warned_about():
     far = dataclasses.replace(config, camera=dataclasses.replace(camera, root_depth=3.0))
     assert not any("behind" in w for w in solve(tracks, far).warnings)
     assert not np.isnan(solve(tracks, far).poses.xyz).all()
+
+
+def test_the_warning_names_the_scale_rule_that_set_a_wrong_scale(repo):
+    # The seed's first-frame scale (formula 1.2) is too small for the jump's forearm (Fig. 7).
+    from posefit.config import load_config
+    from posefit.io import read_tracks
+
+    tracks = read_tracks(repo / "examples" / "tour_jump" / "tracks.csv")
+    result = solve(tracks, load_config(repo / "configs" / "tour_jump_fig7.toml"))
+    [warning] = [w for w in result.warnings if "do not fit" in w]
+    assert 'the scale of [scale] source = "segment_in_plane"' in warning
+    ok = solve(tracks, load_config(repo / "configs" / "tour_jump.toml"))
+    assert not any("do not fit" in w for w in ok.warnings)

@@ -106,14 +106,17 @@ def consistency_warnings(prepared: Tracks, config: Config, result: Result) -> li
         # The median, so that a few outlier detections do not raise it.
         typical = float(np.nanmedian(err))
         if typical > max(5.0 * float(noise), 2.0):
-            given = {
-                "orthographic": "[camera] scale (px per metre)",
-                "pinhole": "[camera] root_depth (metres)",
-            }[config.camera.model]
+            if config.scale.source == "given":
+                given = {
+                    "orthographic": "[camera] scale (px per metre)",
+                    "pinhole": "[camera] root_depth (metres)",
+                }[config.camera.model]
+            else:
+                given = f'the scale of [scale] source = "{config.scale.source}"'
             out.append(
                 f"the segment lengths and {given} do not fit the tracks: the fit misses the "
                 f"markers by {typical:.1f} px (median; noise about {float(noise):.2f} px). "
-                "Check both (lengths in metres?), or drop the given value"
+                "Check both (lengths in metres?)"
             )
     if config.camera.model == "pinhole":
         if result.root_depth is not None:
