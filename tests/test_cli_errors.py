@@ -146,6 +146,10 @@ CONFIG_CASES = {
         + '[[hints]]\nframe = 3\nchild = "e"\ndepth = "away"\n',
         "hints[2]: contradicts hints[1] (frame 3, child 'e')",
     ),
+    "spaces around a name": (
+        ARM.replace('child = "w"', 'child = "w "'),
+        "c.toml:segments[2].child: 'w ': spaces around a marker name",
+    ),
     "scale given twice": (
         ARM + '[camera]\nscale = 400.0\n[scale]\nsource = "min_feasible"\n',
         'scale.source: "min_feasible" contradicts [camera] scale (given)',

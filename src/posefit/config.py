@@ -53,8 +53,10 @@ def parse_config(data: dict[str, Any], *, source: str | None = None) -> Config:
     if unknown:
         raise fail(unknown[0], f"unknown key; expected one of {', '.join(sorted(_TOP_KEYS))}")
     root = data.get("root")
-    if not isinstance(root, str) or not root:
+    if not isinstance(root, str) or not root.strip():
         raise fail("root", "missing or not a marker name (the point held fixed)")
+    if root != root.strip():
+        raise fail("root", f"{root!r}: spaces around a marker name (the tracks' are trimmed)")
     segments_raw = data.get("segments", [])
     if not isinstance(segments_raw, list):
         raise fail("segments", "must be an array of tables ([[segments]])")
@@ -69,8 +71,13 @@ def parse_config(data: dict[str, Any], *, source: str | None = None) -> Config:
                 f"{where}.{extra[0]}", "unknown key; expected parent, child, length, naive_sign"
             )
         for key in ("parent", "child"):
-            if not isinstance(seg.get(key), str) or not seg[key]:
+            if not isinstance(seg.get(key), str) or not seg[key].strip():
                 raise fail(f"{where}.{key}", "missing or not a marker name")
+            if seg[key] != seg[key].strip():
+                raise fail(
+                    f"{where}.{key}",
+                    f"{seg[key]!r}: spaces around a marker name (the tracks' are trimmed)",
+                )
         length = _number(seg.get("length"), f"{where}.length", fail)
         segments.append(Segment(seg["parent"], seg["child"], length))
     skeleton = make_skeleton(root, segments, source=source)
