@@ -303,3 +303,15 @@ def test_two_outputs_on_one_path_are_refused(tmp_path, capsys):
     code, err, _ = run(tmp_path, capsys, extra=["-o", out, "--report", out])
     assert code == 2 and len(err) == 1 and "out.csv: given for two outputs" in err[0], err
     assert not (tmp_path / "out.csv").exists()
+
+
+@pytest.mark.parametrize("method", ["naive", "optimize"])
+def test_a_root_alone_is_for_tracking_not_solving(tmp_path, capsys, method):
+    # naive said "no segment is seen in any frame: nothing fixes the scale".
+    tracks = "frame,marker,x,y\n0,s,1,1\n1,s,2,2\n"
+    code, err, out = run(
+        tmp_path, capsys, tracks=tracks, config='root = "s"\n', extra=["--method", method]
+    )
+    assert code == 2 and len(err) == 1, err
+    assert f"{tmp_path / 'c.toml'}: the skeleton has no segment: nothing to reconstruct" in err[0]
+    assert not out.exists()

@@ -70,7 +70,13 @@ def solve_prepared(
     """:func:`solve` on tracks that :func:`prepare_tracks` has already selected and undistorted."""
     start = time.perf_counter()
     check_options(config)
-    if len(config.skeleton.segments) and not prepared.observed[:, 0].any():
+    if not config.skeleton.segments:
+        raise SolveError(
+            "the skeleton has no segment: nothing to reconstruct (a root alone is enough for "
+            "posefit track, not for a solve)",
+            path=config.source,
+        )
+    if not prepared.observed[:, 0].any():
         raise SolveError(
             f"the root marker {config.skeleton.root!r} is never seen: the results are relative "
             "to it, so nothing can be reconstructed (a root fixed out of view can be given as "
