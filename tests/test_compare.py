@@ -241,3 +241,17 @@ def test_cli_compare_config_mistake_is_fatal(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and f"{cfg_path}:fit.windoww: unknown key" in err[0], err
     assert not (tmp_path / "o").exists()
+
+
+def test_cli_compare_passes_on_each_methods_warnings(tmp_path, capsys):
+    # compare printed none of the solvers' warnings (scale a lower bound, markers never
+    # seen, cos α > 1, ...) and compare.json did not hold them either.
+    tracks_path, cfg_path, _ = arm_scene(tmp_path, n_frames=12)
+    cfg_path.write_text(ARM_TOML.replace(f"scale = {SCALE}", ""))
+    argv = ["compare", str(tracks_path), "-c", str(cfg_path), "-o", str(tmp_path / "o")]
+    assert cli.main(argv) == 0
+    err = capsys.readouterr().err
+    assert "posefit: warning: naive: scale is the smallest feasible one" in err
+    assert "posefit: warning: optimize: scale is a lower bound" in err
+    written = json.loads((tmp_path / "o" / "compare.json").read_text())
+    assert any("lower bound" in w for w in written["methods"]["optimize"]["warnings"])

@@ -111,6 +111,9 @@ def run_compare(args: argparse.Namespace) -> int:
     if truth is not None:
         truth = check_truth(truth, config, tracks, path=args.truth)
     comparison = compare(tracks, config, truth)
+    for method, result in comparison.results.items():
+        for w in result.warnings:
+            log.warning("%s: %s", method, w)
     paths = write_compare(outdir, tracks, config, comparison, truth=truth)
     print(format_table(comparison))
     print(f"wrote {outdir}/: " + ", ".join(p.name for p in paths))

@@ -40,6 +40,7 @@ REPORT_KEYS = (
     "reprojection_rms_px_per_marker",
     "segment_length_error_max_m",
     "wall_time_s",
+    "warnings",
 )
 
 
