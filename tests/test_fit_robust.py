@@ -84,7 +84,8 @@ def test_frames_before_and_after_the_root_is_seen_are_left_empty():
     assert result.status[:10] == ["failed"] * 10 and result.status[80:] == ["failed"] * 40
     assert set(result.status[10:80]) == {"ok"}
     assert any(
-        "50 frame(s) before or after every sighting of the root" in w for w in result.warnings
+        "50 frame(s) before the first or after the last sighting of the root" in w
+        for w in result.warnings
     )
     assert mpjpe(result.poses.xyz[10:80], xyz[10:80]) < 5e-3
 

@@ -339,7 +339,7 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
         status_all[i] = str(status[j])
     if n_no_root:
         warnings.append(
-            f"{n_no_root} frame(s) before or after every sighting of the root "
+            f"{n_no_root} frame(s) before the first or after the last sighting of the root "
             f"{skeleton.root!r}: left empty (failed)"
         )
     if int((~alive).sum()) > n_no_root:
