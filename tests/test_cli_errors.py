@@ -61,6 +61,14 @@ TRACK_CASES = {
         "marker(s) of the config not in the tracks: w",
     ),
     "infinite": ("frame,marker,x,y\n0,s,inf,1\n", "t.csv:2: x: not a finite number"),
+    "semicolons": ("frame;marker;x;y\n0;s;1,5;1\n", "t.csv:1: columns separated by semicolons"),
+    "tabs": ("frame\tmarker\tx\ty\n0\ts\t1\t1\n", "t.csv:1: columns separated by tabs"),
+    "huge frame": ("frame,marker,x,y\n0,s,1,1\n1e30,s,1,1\n", "t.csv:3: frame: too large"),
+    "duplicate column": ("frame,marker,x,y,x\n0,s,1,1,2\n", "t.csv:1: column 'x' appears twice"),
+    "wide duplicate column": (
+        "frame,s_x,s_y,e_x,e_y,s_x,s_y\n0,1,1,2,2,3,3\n",
+        "t.csv:1: column 's_x' appears twice",
+    ),
 }
 
 
@@ -132,6 +140,30 @@ CONFIG_CASES = {
         "scale.segment: marker 'q'",
     ),
     "naive option": (ARM + "[naive]\nclampp = true\n", "naive.clampp: unknown key"),
+    "contradicting hints": (
+        ARM
+        + '[[hints]]\nframe = 3\nchild = "e"\ndepth = "toward"\n'
+        + '[[hints]]\nframe = 3\nchild = "e"\ndepth = "away"\n',
+        "hints[2]: contradicts hints[1] (frame 3, child 'e')",
+    ),
+    "spaces around a name": (
+        ARM.replace('child = "w"', 'child = "w "'),
+        "c.toml:segments[2].child: 'w ': spaces around a marker name",
+    ),
+    "scale given twice": (
+        ARM + '[camera]\nscale = 400.0\n[scale]\nsource = "min_feasible"\n',
+        'scale.source: "min_feasible" contradicts [camera] scale (given)',
+    ),
+    "root depth given twice": (
+        ARM
+        + '[camera]\nmodel = "pinhole"\nfx = 1.0\nfy = 1.0\ncx = 0.0\ncy = 0.0\nroot_depth = 3.0\n'
+        + '[scale]\nsource = "widest_segment"\nsegment = ["s", "e"]\n',
+        'scale.source: "widest_segment" contradicts [camera] root_depth (given)',
+    ),
+    "scale segment not a segment": (
+        ARM + '[scale]\nsource = "widest_segment"\nsegment = ["s", "w"]\n',
+        "c.toml:scale.segment: 's' and 'w' are not joined by a segment",
+    ),
     "binary config": ("\x00\x01\x02", "c.toml: not valid TOML"),
 }
 
@@ -185,3 +217,101 @@ def test_directories_given_as_files(tmp_path, capsys):
     code = main(["solve", str(tmp_path), "-c", str(tmp_path / "c.toml")])
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and len(err) == 1 and "is a directory, not a CSV file" in err[0]
+
+
+def test_output_is_a_directory(tmp_path, capsys):
+    (tmp_path / "out.csv").mkdir()
+    code, err, out = run(tmp_path, capsys)
+    assert code == 2 and len(err) == 1, err
+    assert err[0].startswith("posefit: error: ") and "out.csv: is a directory" in err[0]
+    assert list(out.iterdir()) == []
+
+
+@pytest.mark.parametrize("method", ["naive", "optimize"])
+def test_scale_rule_frame_not_in_the_tracks_names_the_config(tmp_path, capsys, method):
+    config = ARM + '[scale]\nsource = "segment_in_plane"\nsegment = ["s", "e"]\nframe = 500\n'
+    code, err, out = run(tmp_path, capsys, config=config, extra=["--method", method])
+    assert code == 2 and len(err) == 1, err
+    assert f"{tmp_path / 'c.toml'}:scale.frame: segment s-e is not seen in frame 500" in err[0]
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("method", ["naive", "optimize"])
+def test_tracks_with_every_marker_on_one_pixel(tmp_path, capsys, method):
+    tracks = "frame,marker,x,y\n" + "".join(f"{f},{m},5,5\n" for f in range(3) for m in "sew")
+    code, err, out = run(tmp_path, capsys, tracks=tracks, extra=["--method", method])
+    assert code == 2 and len(err) == 1, err
+    assert "every segment is 0 px long in the image: nothing fixes the scale" in err[0]
+    assert str(tmp_path / "t.csv") in err[0]
+    assert not out.exists()
+
+
+@pytest.mark.parametrize(
+    ("table", "method", "expected"),
+    [
+        ("[naive]\nclamp = 1\n", "optimize", "naive.clamp: expected a value like False"),
+        ("[naive]\nclampp = true\n", "optimize", "naive.clampp: unknown key"),
+        ("[fit]\nwindoww = 3\n", "naive", "fit.windoww: unknown key"),
+        ("[fit]\nwindow = 0\n", "naive", "fit.window: must be >= 1"),
+        ('[[limits]]\njoint = "q"\naxis = ["s", "w"]\n', "naive", "limits[1].joint"),
+    ],
+)
+def test_option_tables_checked_whatever_the_method(tmp_path, capsys, table, method, expected):
+    # A typo in the other method's table would otherwise pass unseen until that method runs.
+    code, err, out = run(tmp_path, capsys, config=ARM + table, extra=["--method", method])
+    assert code == 2 and len(err) == 1, err
+    assert f"{tmp_path / 'c.toml'}:{expected}" in err[0]
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("method", ["naive", "optimize"])
+def test_root_never_seen(tmp_path, capsys, method):
+    # The optimize fit used to invent the root's image position (elbow 400 mm off, exit 0);
+    # naive wrote every frame empty without a word.
+    tracks = "frame,marker,x,y\n" + "".join(
+        f"{f},s,,\n{f},e,{100 + f},160\n{f},w,130,{200 + f}\n" for f in range(5)
+    )
+    code, err, out = run(tmp_path, capsys, tracks=tracks, extra=["--method", method])
+    assert code == 2 and len(err) == 1, err
+    assert f"{tmp_path / 't.csv'}: the root marker 's' is never seen" in err[0]
+    assert not out.exists()
+
+
+def test_naive_says_which_markers_it_never_saw(tmp_path, capsys):
+    tracks = "frame,marker,x,y\n" + "".join(f"{f},s,100,100\n{f},w,130,200\n" for f in range(3))
+    config = ARM + "[camera]\nscale = 400.0\n"
+    code, err, out = run(tmp_path, capsys, tracks=tracks + "0,e,,\n", config=config)
+    assert code == 0
+    assert any(
+        "marker(s) never seen: e: left empty, with the markers beyond them" in line for line in err
+    )
+    rows = out.read_text().splitlines()
+    assert "0,e,,," in rows and "0,w,,," in rows
+
+
+def test_pinhole_keys_of_an_orthographic_camera_are_warned_about(tmp_path, capsys):
+    config = ARM + "[camera]\nscale = 400.0\nfx = 1000.0\ndistortion = [0.1, 0, 0, 0]\n"
+    code, err, out = run(tmp_path, capsys, config=config)
+    assert code == 0 and out.exists()
+    expected = "camera.fx, camera.distortion: ignored by an orthographic camera"
+    assert sum(expected in line and "c.toml" in line for line in err) == 1, err
+
+
+def test_two_outputs_on_one_path_are_refused(tmp_path, capsys):
+    # --report on the -o path replaced the result CSV with the JSON report.
+    out = str(tmp_path / "out.csv")
+    code, err, _ = run(tmp_path, capsys, extra=["-o", out, "--report", out])
+    assert code == 2 and len(err) == 1 and "out.csv: given for two outputs" in err[0], err
+    assert not (tmp_path / "out.csv").exists()
+
+
+@pytest.mark.parametrize("method", ["naive", "optimize"])
+def test_a_root_alone_is_for_tracking_not_solving(tmp_path, capsys, method):
+    # naive said "no segment is seen in any frame: nothing fixes the scale".
+    tracks = "frame,marker,x,y\n0,s,1,1\n1,s,2,2\n"
+    code, err, out = run(
+        tmp_path, capsys, tracks=tracks, config='root = "s"\n', extra=["--method", method]
+    )
+    assert code == 2 and len(err) == 1, err
+    assert f"{tmp_path / 'c.toml'}: the skeleton has no segment: nothing to reconstruct" in err[0]
+    assert not out.exists()

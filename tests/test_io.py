@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from posefit.errors import InputError
+from posefit.errors import InputError, OutputError
 from posefit.io import read_poses, read_tracks, write_poses, write_tracks
 from posefit.io.atomic import atomic_text
 from posefit.model import Poses
@@ -56,6 +56,20 @@ def test_deeplabcut_csv(tmp_path):
     np.testing.assert_array_equal(t.uv[1, 1], [31.0, 41.0])
     np.testing.assert_array_equal(t.weight[:, 0], [0.9, 1.0])
     assert t.weight[0, 1] == pytest.approx(0.1)
+
+
+@pytest.mark.parametrize(
+    ("rows", "message"),
+    [
+        ("99999999999999999999,1,2\n", "t.csv:4: frame: too large"),
+        ("3,1,2\n3,1,2\n", "t.csv:5: frame 3 appears twice"),
+    ],
+)
+def test_deeplabcut_bad_frame_labels(tmp_path, rows, message):
+    p = write(tmp_path, "scorer,s,s\nbodyparts,a,a\ncoords,x,y\n" + rows)
+    with pytest.raises(InputError) as err:
+        read_tracks(p)
+    assert message in str(err.value)
 
 
 def test_deeplabcut_multi_animal_is_refused(tmp_path):
@@ -109,3 +123,39 @@ def test_atomic_output_has_ordinary_permissions(tmp_path):
     finally:
         os.umask(umask)
     assert (tmp_path / "o.csv").stat().st_mode & 0o777 == 0o644
+
+
+@pytest.mark.parametrize(
+    ("target", "message"),
+    [
+        ("adir", "adir: is a directory"),  # -o names an existing folder
+        ("afile/out.csv", "cannot create the folder"),  # a parent is a file
+    ],
+)
+def test_atomic_output_path_that_cannot_be_written(tmp_path, target, message):
+    (tmp_path / "adir").mkdir()
+    (tmp_path / "afile").write_text("keep")
+    with pytest.raises(OutputError) as err, atomic_text(tmp_path / target) as fh:
+        fh.write("x")
+    assert message in str(err.value)
+    assert (tmp_path / "afile").read_text() == "keep"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["adir", "afile"]
+    assert list((tmp_path / "adir").iterdir()) == []
+
+
+def test_long_layout_columns_it_does_not_read_are_named(tmp_path, caplog):
+    p = write(tmp_path, "frame,marker,x,y,likelihood,\n0,a,1,2,0.5,\n")
+    with caplog.at_level("WARNING", logger="posefit"):
+        t = read_tracks(p)
+    assert t.weight[0, 0] == 1.0  # "likelihood" is not the weight column
+    assert [r.getMessage() for r in caplog.records] == [
+        f"{p}: columns not read as tracks: likelihood"
+    ]
+
+
+@pytest.mark.parametrize("eol", ["\r", "\r\n", "\n"])
+def test_any_line_ending(tmp_path, eol):
+    p = tmp_path / "t.csv"
+    p.write_bytes(eol.join(["frame,marker,x,y", "0,a,1,2", "1,a,3,4", ""]).encode())
+    t = read_tracks(p)
+    np.testing.assert_array_equal(t.uv[:, 0], [[1, 2], [3, 4]])

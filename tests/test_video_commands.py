@@ -115,6 +115,12 @@ def load_config_with_root(camera_toml: Path):
         (["calibrate", "{blank}", "--board", "9by6", "--square", "0.04", "-o", "{out}"],
          "COLSxROWS"),
         (["synth", "arm", "-o", "{tmp}/x.mov"], "must end in .avi"),
+        # --min-views 0 reached cv2.calibrateCamera with no view (a cv2.error traceback),
+        # --max-views 0 a division by zero.
+        (["calibrate", "{blank}", "--board", "9x6", "--square", "0.04", "--min-views", "0",
+          "-o", "{out}"], "--min-views must be at least 1"),
+        (["calibrate", "{blank}", "--board", "9x6", "--square", "0.04", "--max-views", "0",
+          "-o", "{out}"], "--max-views must be at least 1"),
     ],
 )  # fmt: skip
 def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys, argv, message):
@@ -178,3 +184,52 @@ def test_bad_track_table_and_overwrite_are_refused(tmp_path, capsys):
     assert code == 2 and "track.gate" in err
     code, _, err = _run(capsys, "track", tmp_path / "v.mp4", "-c", cfg, "-o", cfg)
     assert code == 2 and "refusing to overwrite" in err
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--focal", "-1"], "--focal must be a positive number of pixels"),
+        (["--radius", "0"], "--radius must be a positive length in metres"),
+        (["--blur", "-2"], "--blur must be >= 0"),
+        (["--noise", "-2"], "--noise must be >= 0"),
+        (["--boards", "-1"], "--boards must be >= 0"),
+        (["--fps", "nan"], "--frames and --fps must be positive"),
+        (["--boards", "2", "--square", "0"], "--square must be a positive length"),
+        # Boards that cannot be placed used to fail after the video and truth were written.
+        (["--boards", "2", "--board", "3x80"], "could not place 2 boards"),
+    ],
+)
+def test_synth_refuses_bad_settings_before_writing(tmp_path, capsys, args, message):
+    video = tmp_path / "v.avi"
+    code, _, err = _run(capsys, "synth", "pendulum", "-o", video, "--frames", "2", *args)
+    lines = err.strip().splitlines()
+    assert code == 2 and len(lines) == 1 and message in lines[0], lines
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_video_command_outputs_that_are_folders(tmp_path, capsys):
+    (tmp_path / "o.csv").mkdir()
+    cfg = tmp_path / "one.toml"
+    cfg.write_text('root = "ball"\n')
+    code, _, err = _run(capsys, "track", tmp_path / "v.mp4", "-c", cfg, "-o", tmp_path / "o.csv")
+    assert code == 2 and "o.csv: is a directory" in err
+    code, _, err = _run(
+        capsys, "synth", "pendulum", "-o", tmp_path / "o.csv" / "v.avi", "--frames", "2"
+    )
+    assert code == 0, err  # a video inside an existing folder is fine
+    code, _, err = _run(capsys, "synth", "pendulum", "-o", tmp_path / "o.csv", "--frames", "2")
+    assert code == 2 and "o.csv: is a directory" in err
+
+    code, _, err = _run(
+        capsys,
+        "track",
+        tmp_path / "v.mp4",
+        "-c",
+        cfg,
+        "-o",
+        tmp_path / "t.csv",
+        "--rrd",
+        tmp_path / "t.csv",
+    )
+    assert code == 2 and "t.csv: given for two outputs" in err

@@ -14,11 +14,11 @@ from typing import Any
 
 import numpy as np
 
-from .errors import PosefitError
+from .errors import InputError, PosefitError
 from .io.atomic import atomic_text
 from .metrics import align, mpjpe_per_marker_mm, score, smoothness
 from .model import Config, Poses, Result, Tracks
-from .pipeline import prepare_tracks, solve_prepared
+from .pipeline import check_options, prepare_tracks, solve_prepared
 from .report import _jsonable, build_report
 from .skeleton import segment_name
 
@@ -40,6 +40,7 @@ REPORT_KEYS = (
     "reprojection_rms_px_per_marker",
     "segment_length_error_max_m",
     "wall_time_s",
+    "warnings",
 )
 
 
@@ -142,10 +143,42 @@ def truth_summary(config: Config, result: Result, truth: Poses) -> dict[str, Any
     }
 
 
+def check_truth(truth: Poses, config: Config, tracks: Tracks, *, path: str | None = None) -> Poses:
+    """``truth`` cut to the frames of ``tracks``, checked before any solve runs.
+
+    A marker of the skeleton the truth lacks, or no frame in common, is an
+    :class:`InputError` naming ``path``; truth frames the tracks do not have are left out with a
+    warning (they were not asked for, so they are not scored as failed).
+    """
+    missing = [m for m in config.skeleton.markers if m not in truth.markers]
+    if missing:
+        raise InputError(f"the truth has no marker(s) {', '.join(missing)}", path=path)
+    keep = np.isin(truth.frames, tracks.frames)
+    if not keep.any():
+        raise InputError(
+            f"no frame of the truth is in the tracks (truth {_span(truth.frames)}, "
+            f"tracks {_span(tracks.frames)})",
+            path=path,
+        )
+    if not keep.all():
+        log.warning(
+            "%s: %d frame(s) of the truth are not in the tracks: not scored",
+            path or "truth",
+            int((~keep).sum()),
+        )
+    extra = {k: v[keep] for k, v in truth.extra.items()}
+    return Poses(truth.markers, truth.frames[keep], truth.xyz[keep], extra)
+
+
+def _span(frames: np.ndarray) -> str:
+    return f"frames {int(frames[0])}-{int(frames[-1])}" if len(frames) else "no frames"
+
+
 def compare(tracks: Tracks, config: Config, truth: Poses | None = None) -> Comparison:
     """Run naive and optimize on the same ``tracks`` (as read; prepared here once) and
     summarise both. The returned dict is compare.json; ``.results`` holds the Results and
     ``.tracks`` the prepared tracks."""
+    check_options(config)  # a config mistake stops here, it does not skip one method
     prepared = prepare_tracks(tracks, config)
     results, skipped = run_methods(prepared, config)
     if not results:

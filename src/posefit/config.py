@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import logging
 import math
 import tomllib
 from pathlib import Path
@@ -10,8 +11,10 @@ from typing import Any, TypeVar
 
 from .errors import ConfigError
 from .io.files import read_input
-from .model import Camera, Config, Hint, ScaleSpec, Segment
+from .model import Camera, Config, Hint, ScaleSpec, Segment, Skeleton
 from .skeleton import make_skeleton
+
+log = logging.getLogger("posefit")
 
 # Tables kept verbatim for the stage that owns them (each validates its own keys).
 OPTION_TABLES = ("naive", "fit", "limits", "track")
@@ -50,8 +53,10 @@ def parse_config(data: dict[str, Any], *, source: str | None = None) -> Config:
     if unknown:
         raise fail(unknown[0], f"unknown key; expected one of {', '.join(sorted(_TOP_KEYS))}")
     root = data.get("root")
-    if not isinstance(root, str) or not root:
+    if not isinstance(root, str) or not root.strip():
         raise fail("root", "missing or not a marker name (the point held fixed)")
+    if root != root.strip():
+        raise fail("root", f"{root!r}: spaces around a marker name (the tracks' are trimmed)")
     segments_raw = data.get("segments", [])
     if not isinstance(segments_raw, list):
         raise fail("segments", "must be an array of tables ([[segments]])")
@@ -66,13 +71,18 @@ def parse_config(data: dict[str, Any], *, source: str | None = None) -> Config:
                 f"{where}.{extra[0]}", "unknown key; expected parent, child, length, naive_sign"
             )
         for key in ("parent", "child"):
-            if not isinstance(seg.get(key), str) or not seg[key]:
+            if not isinstance(seg.get(key), str) or not seg[key].strip():
                 raise fail(f"{where}.{key}", "missing or not a marker name")
+            if seg[key] != seg[key].strip():
+                raise fail(
+                    f"{where}.{key}",
+                    f"{seg[key]!r}: spaces around a marker name (the tracks' are trimmed)",
+                )
         length = _number(seg.get("length"), f"{where}.length", fail)
         segments.append(Segment(seg["parent"], seg["child"], length))
     skeleton = make_skeleton(root, segments, source=source)
-    camera = _camera(data.get("camera", {}), fail)
-    scale = _scale(data.get("scale"), camera, skeleton.markers, fail)
+    camera = _camera(data.get("camera", {}), fail, source)
+    scale = _scale(data.get("scale"), camera, skeleton, fail)
     hints = _hints(data.get("hints", []), skeleton.markers, root, fail)
     options = {name: data[name] for name in OPTION_TABLES if name in data}
     signs = {
@@ -98,7 +108,7 @@ def _number(value: Any, where: str, fail, *, positive: bool = True) -> float:
     return value
 
 
-def _camera(table: Any, fail) -> Camera:
+def _camera(table: Any, fail, source: str | None) -> Camera:
     if not isinstance(table, dict):
         raise fail("camera", "must be a table")
     unknown = sorted(set(table) - _CAMERA_KEYS)
@@ -131,6 +141,16 @@ def _camera(table: Any, fail) -> Camera:
             raise fail("camera.scale", "a pinhole camera has no scale: give root_depth instead")
     elif "root_depth" in values and "scale" not in values:
         raise fail("camera.root_depth", "an orthographic camera has no root depth: give scale")
+    else:
+        unused = [k for k in ("fx", "fy", "cx", "cy", "distortion") if k in table]
+        if unused:
+            # Not an error (switching the model back and forth is handy), but no silence:
+            # a distortion that is not removed from the tracks is easy to miss.
+            log.warning(
+                '%s: camera.%s: ignored by an orthographic camera (model = "pinhole" uses it)',
+                source or "config",
+                ", camera.".join(unused),
+            )
     if "distortion" in table:
         dist = table["distortion"]
         if not isinstance(dist, list) or len(dist) not in (4, 5, 8, 12, 14):
@@ -144,7 +164,8 @@ def _camera(table: Any, fail) -> Camera:
     return Camera(**values)
 
 
-def _scale(table: Any, camera: Camera, markers: tuple[str, ...], fail) -> ScaleSpec:
+def _scale(table: Any, camera: Camera, skeleton: Skeleton, fail) -> ScaleSpec:
+    markers = skeleton.markers
     given = camera.scale is not None or camera.root_depth is not None
     if table is None:
         return ScaleSpec("given" if given else "min_feasible")
@@ -162,9 +183,15 @@ def _scale(table: Any, camera: Camera, markers: tuple[str, ...], fail) -> ScaleS
             "scale.source",
             f"unknown source {source!r}; expected one of {', '.join(_SCALE_SOURCES)}",
         )
+    key = "root_depth" if camera.model == "pinhole" else "scale"
     if source == "given" and not given:
-        key = "root_depth" if camera.model == "pinhole" else "scale"
         raise fail("scale.source", f'"given" needs [camera] {key}')
+    if source != "given" and given:
+        # Two statements of one number: the rule would silently win over the given value.
+        raise fail(
+            "scale.source",
+            f'"{source}" contradicts [camera] {key} (given): use "given", or drop {key}',
+        )
     segment = frame = points = distance = None
     if source in ("segment_in_plane", "widest_segment"):
         seg = table.get("segment")
@@ -176,6 +203,8 @@ def _scale(table: Any, camera: Camera, markers: tuple[str, ...], fail) -> ScaleS
         for m in seg:
             if m not in markers:
                 raise fail("scale.segment", f"marker {m!r} is not in the skeleton")
+        if not any({s.parent, s.child} == set(seg) for s in skeleton.segments):
+            raise fail("scale.segment", f"{seg[0]!r} and {seg[1]!r} are not joined by a segment")
         segment = (seg[0], seg[1])
     if source == "segment_in_plane":
         f = table.get("frame", 0)
@@ -208,7 +237,8 @@ def _scale(table: Any, camera: Camera, markers: tuple[str, ...], fail) -> ScaleS
 def _hints(items: Any, markers: tuple[str, ...], root: str, fail) -> tuple[Hint, ...]:
     if not isinstance(items, list):
         raise fail("hints", "must be an array of tables ([[hints]])")
-    hints = []
+    hints: list[Hint] = []
+    first: dict[tuple[int, str], int] = {}  # (frame, child) -> index of its first hint
     for k, h in enumerate(items):
         where = f"hints[{k + 1}]"
         if not isinstance(h, dict):
@@ -224,6 +254,9 @@ def _hints(items: Any, markers: tuple[str, ...], root: str, fail) -> tuple[Hint,
             raise fail(f"{where}.child", f"{child!r} is not the child of any segment")
         if h.get("depth") not in ("toward", "away"):
             raise fail(f"{where}.depth", 'must be "toward" or "away"')
+        j = first.setdefault((f, child), k)
+        if j < k and hints[j].depth != h["depth"]:
+            raise fail(where, f"contradicts hints[{j + 1}] (frame {f}, child {child!r})")
         hints.append(Hint(f, child, h["depth"]))
     return tuple(hints)
 

@@ -9,7 +9,7 @@ from typing import Any, Literal
 import numpy as np
 
 from .camera import undistort_points
-from .errors import InputError
+from .errors import InputError, SolveError
 from .model import Config, Result, Tracks
 
 log = logging.getLogger("posefit")
@@ -47,11 +47,42 @@ def solve(tracks: Tracks, config: Config, method: Method = "optimize", **options
     return solve_prepared(prepare_tracks(tracks, config), config, method, **options)
 
 
+def check_options(config: Config) -> None:
+    """Check every solver's table of ``config`` (``[naive]``, ``[fit]``, ``[[limits]]``), not
+    only the chosen method's: a typo in the other one's must not pass unseen. Raises
+    :class:`posefit.errors.ConfigError` naming the key."""
+    from .config import parse_options
+    from .solvers.naive import NaiveOptions
+
+    parse_options(NaiveOptions, config.options.get("naive"), name="naive", source=config.source)
+    if "fit" in config.options or "limits" in config.options:
+        # Only then: importing the fit (casadi) costs a naive solve 0.4 s.
+        from .solvers.fit import fit_options
+        from .solvers.limits import parse_limits
+
+        fit_options(config)
+        parse_limits(config.options.get("limits"), config.skeleton, source=config.source)
+
+
 def solve_prepared(
     prepared: Tracks, config: Config, method: Method = "optimize", **options: Any
 ) -> Result:
     """:func:`solve` on tracks that :func:`prepare_tracks` has already selected and undistorted."""
     start = time.perf_counter()
+    check_options(config)
+    if not config.skeleton.segments:
+        raise SolveError(
+            "the skeleton has no segment: nothing to reconstruct (a root alone is enough for "
+            "posefit track, not for a solve)",
+            path=config.source,
+        )
+    if not prepared.observed[:, 0].any():
+        raise SolveError(
+            f"the root marker {config.skeleton.root!r} is never seen: the results are relative "
+            "to it, so nothing can be reconstructed (a root fixed out of view can be given as "
+            "rows at its pixel position, negative or past the image edge)",
+            path=prepared.source,
+        )
     if method == "naive":
         from .solvers.naive import solve_naive
 
@@ -63,10 +94,52 @@ def solve_prepared(
     else:
         raise ValueError(f"unknown method {method!r}: use 'optimize' or 'naive'")
     result.wall_time_s = time.perf_counter() - start
+    result.warnings += consistency_warnings(prepared, config, result)
     missing = int((~prepared.observed).sum())
     if missing:
         result.info.setdefault("missing_observations", missing)
     return result
+
+
+def consistency_warnings(prepared: Tracks, config: Config, result: Result) -> list[str]:
+    """Warnings for a result that its own constraints allow but the input does not: the fit
+    missing the markers by far more than the noise (the lengths, scale or root depth are
+    wrong, e.g. not in metres or px/m), or markers behind a pinhole camera."""
+    out = []
+    err = reprojection_errors(prepared, result)
+    noise = result.info.get("noise_px_estimate")
+    if result.method == "optimize" and np.isfinite(err).any() and noise is not None:
+        # The median, so that a few outlier detections do not raise it.
+        typical = float(np.nanmedian(err))
+        if typical > max(5.0 * float(noise), 2.0):
+            if config.scale.source == "given":
+                given = {
+                    "orthographic": "[camera] scale (px per metre)",
+                    "pinhole": "[camera] root_depth (metres)",
+                }[config.camera.model]
+            else:
+                given = f'the scale of [scale] source = "{config.scale.source}"'
+            out.append(
+                f"the segment lengths and {given} do not fit the tracks: the fit misses the "
+                f"markers by {typical:.1f} px (median; noise about {float(noise):.2f} px). "
+                "Check both (lengths in metres?)"
+            )
+    if config.camera.model == "pinhole":
+        if result.root_depth is not None:
+            depth = np.asarray(result.root_depth, dtype=float)[:, None]
+        elif result.scale:
+            depth = np.sqrt(config.camera.fx * config.camera.fy) / result.scale
+        else:
+            depth = None
+        if depth is not None:
+            with np.errstate(invalid="ignore"):
+                behind = int((result.poses.xyz[..., 2] + depth <= 0).sum())
+            if behind:
+                out.append(
+                    f"{behind} marker-frame(s) come out behind the camera (Z <= 0): is "
+                    "[camera] root_depth (metres) right?"
+                )
+    return out
 
 
 def reprojection_errors(tracks: Tracks, result: Result) -> np.ndarray:

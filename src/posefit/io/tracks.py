@@ -33,9 +33,19 @@ def read_tracks(path: str | Path) -> Tracks:
     if lowered and lowered[0] == "scorer":
         return _read_dlc(path, rows)
     if "marker" in lowered:
+        _no_duplicate_columns(path, lowered)
         return _read_long(path, header, rows[1:])
     if any(h.endswith("_x") for h in lowered):
+        _no_duplicate_columns(path, header)
         return _read_wide(path, header, rows[1:])
+    for sep, name in ((";", "semicolons"), ("\t", "tabs"), ("|", "bars")):
+        if len(header) == 1 and sep in header[0]:
+            raise InputError(
+                f"columns separated by {name}: posefit reads comma-separated files "
+                "(frame,marker,x,y with a dot as the decimal mark)",
+                path=path,
+                where="1",
+            )
     raise InputError(
         "header is neither the long layout (frame,marker,x,y), the wide one "
         "(frame,<marker>_x,<marker>_y,...) nor DeepLabCut's (scorer/bodyparts/coords)",
@@ -54,7 +64,8 @@ def _read_rows(path: Path) -> list[list[str]]:
         line = raw[: exc.start].count(b"\n") + 1
         raise InputError("not UTF-8 text", path=path, where=str(line)) from None
     try:
-        return [row for row in csv.reader(io.StringIO(text))]
+        # Universal newlines: a file with CR-only line ends (old Mac exports) reads too.
+        return [row for row in csv.reader(io.StringIO(text, newline=None))]
     except csv.Error as exc:
         raise InputError(f"not a CSV file: {exc}", path=path) from None
 
@@ -87,6 +98,9 @@ def _float(cell: str, path: Path, line: int, column: str) -> float:
     return value
 
 
+MAX_FRAME = 2**31 - 1  # frame numbers are stored as int64; beyond this a float loses digits
+
+
 def _frame(cell: str, path: Path, line: int) -> int:
     cell = cell.strip()
     try:
@@ -97,7 +111,19 @@ def _frame(cell: str, path: Path, line: int) -> int:
         raise InputError(
             f"frame: must be an integer >= 0, got {cell!r}", path=path, where=str(line)
         )
+    if value > MAX_FRAME:
+        raise InputError(
+            f"frame: too large, at most {MAX_FRAME}, got {cell!r}", path=path, where=str(line)
+        )
     return int(value)
+
+
+def _no_duplicate_columns(path: Path, names: list[str]) -> None:
+    seen: set[str] = set()
+    for name in names:
+        if name and name in seen:
+            raise InputError(f"column {name!r} appears twice in the header", path=path, where="1")
+        seen.add(name)
 
 
 def _weight(cell: str, path: Path, line: int, column: str) -> float:
@@ -152,6 +178,11 @@ def _read_long(path: Path, header: list[str], body: list[list[str]]) -> Tracks:
             )
     i_f, i_m, i_x, i_y = (lowered.index(c) for c in ("frame", "marker", "x", "y"))
     i_t, i_w = _column(lowered, "time"), _column(lowered, "weight")
+    known = {"frame", "marker", "x", "y", "time", "weight"}
+    ignored = [h for h in header if h and h.lower() not in known]
+    if ignored:
+        # e.g. a detector's "likelihood": only a column named weight is read as confidence
+        log.warning("%s: columns not read as tracks: %s", path, ", ".join(ignored))
     markers: list[str] = []
     index: dict[str, int] = {}
     obs: dict[tuple[int, int], tuple[float, float, float]] = {}
@@ -266,7 +297,9 @@ def _read_dlc(path: Path, rows: list[list[str]]) -> Tracks:
     for n, row in _data_rows(path, rows[3:], len(parts), start=4):
         label = row[0].strip()
         # DeepLabCut indexes rows by frame number, or by image path for labelled frames.
-        frame = int(label) if label.isdigit() else n - 4
+        frame = _frame(label, path, n) if label.isdigit() else n - 4
+        if (frame, 0) in obs:
+            raise InputError(f"frame {frame} appears twice", path=path, where=str(n))
         for m, name in enumerate(markers):
             c = cols[name]
             x = _float(row[c["x"]], path, n, f"{name} x")

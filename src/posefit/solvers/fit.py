@@ -172,6 +172,16 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
     alive = seen_all.any(axis=1)
     if not alive.any():
         raise SolveError("no marker is seen in any frame: nothing to fit", path=tracks.source)
+    # Results are relative to the root: before its first and after its last sighting its
+    # image position would be extrapolated by the smoothness prior alone (invented), so those
+    # frames are left empty. Its gaps in between are filled like any marker's.
+    root_seen = np.flatnonzero(seen_all[:, 0])
+    if root_seen.size == 0:
+        raise SolveError(f"the root marker {skeleton.root!r} is never seen", path=tracks.source)
+    no_root = np.ones(F, dtype=bool)
+    no_root[root_seen[0] : root_seen[-1] + 1] = False
+    n_no_root = int((alive & no_root).sum())
+    alive &= ~no_root
     sub = Tracks(
         tracks.markers,
         tracks.frames[alive],
@@ -280,12 +290,28 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
     # A marker seen neither itself nor through a descendant in a frame is placed there by the
     # smoothness prior alone: the contract wants such a marker empty, not invented.
     unsupported = ~_supported(seen, parents)
-    rel[unsupported] = np.nan
-    n_unsupported = int(unsupported.sum())
+    # A marker never seen at all has no frame to carry it from, and the markers beyond it
+    # are only seen through it: all of them are left empty in every frame.
+    never_seen = ~seen.any(axis=0)
+    never_seen[0] = False  # the root: checked above
+    below = np.zeros(M, dtype=bool)
+    for m in np.flatnonzero(never_seen):
+        below |= _descendants(parents, m)
+    never = never_seen | below
+    rel[unsupported | never[None, :]] = np.nan
+    n_unsupported = int((unsupported & ~never[None, :]).sum())
     if n_unsupported:
         warnings.append(
             f"{n_unsupported} marker-frame(s) unseen, with nothing seen beyond them: left empty"
         )
+    for m in np.flatnonzero(never_seen & ~below):
+        names = [skeleton.markers[j] for j in np.flatnonzero(_descendants(parents, m))]
+        warnings.append(
+            f"marker never seen: {skeleton.markers[m]}"
+            + (f" (and {', '.join(names)} beyond it)" if names else "")
+            + ": left empty"
+        )
+    unsupported |= never[None, :]
     unresolved = [
         segment_name(sg)
         for sg, by in zip(skeleton.segments, branches.decided_by, strict=True)
@@ -312,8 +338,15 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
     status_all = ["failed"] * F
     for j, i in enumerate(np.flatnonzero(alive)):
         status_all[i] = str(status[j])
-    if (~alive).any():
-        warnings.append(f"{int((~alive).sum())} frame(s) show no marker: left empty (failed)")
+    if n_no_root:
+        warnings.append(
+            f"{n_no_root} frame(s) before the first or after the last sighting of the root "
+            f"{skeleton.root!r}: left empty (failed)"
+        )
+    if int((~alive).sum()) > n_no_root:
+        warnings.append(
+            f"{int((~alive).sum()) - n_no_root} frame(s) show no marker: left empty (failed)"
+        )
 
     info = {
         "scale": {**scale_info, "px_per_m": None if pinhole else est.scale},
@@ -487,6 +520,14 @@ def _refine(sub, seen, root0, d0, scale, lengths, parents, camera, opts, zp, wp)
             status[keep_from:keep_to] = "recovered"
     log.info("fit: %d frames in %d window(s)", n, len(info))
     return root, d, status, info
+
+
+def _descendants(parents: np.ndarray, m: int) -> np.ndarray:
+    """(M,) bool: the markers below marker ``m`` in the tree (not ``m`` itself)."""
+    below = np.zeros(len(parents) + 1, dtype=bool)
+    for k, p in enumerate(parents):  # children come after their parents
+        below[k + 1] = p == m or below[p]
+    return below
 
 
 def _supported(seen: np.ndarray, parents: np.ndarray) -> np.ndarray:

@@ -81,7 +81,7 @@ def solve_naive(
     )
     clamp = opts.clamp if clamp is None else clamp
     camera = config.camera
-    estimate = closed_form_scale(tracks, skeleton, config.scale, camera)
+    estimate = closed_form_scale(tracks, skeleton, config.scale, camera, source=config.source)
     s = estimate.scale
     F, M = tracks.n_frames, skeleton.n_markers
     lp = projected_lengths(tracks, skeleton)  # (F, M-1) px
@@ -115,6 +115,11 @@ def solve_naive(
         warnings.append(
             "scale is the smallest feasible one (a lower bound): give [camera] scale or a "
             "[scale] rule if it is known"
+        )
+    never = [m for j, m in enumerate(skeleton.markers) if j and not tracks.observed[:, j].any()]
+    if never:
+        warnings.append(
+            f"marker(s) never seen: {', '.join(never)}: left empty, with the markers beyond them"
         )
     n_fail = int(failed.sum())
     if n_fail and not clamp:

@@ -15,6 +15,7 @@ from pathlib import Path
 from ..config import load_config, parse_options
 from ..errors import ConfigError, InputError
 from ..io import read_tracks, write_tracks
+from ..io.atomic import check_output
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -154,6 +155,9 @@ def run_calibrate(args: argparse.Namespace) -> int:
     from .reader import read_images
 
     cols_rows = _board(args.board)
+    for flag, value in (("--min-views", args.min_views), ("--max-views", args.max_views)):
+        if value < 1:
+            raise InputError(f"{flag} must be at least 1, got {value}")
     if not args.square > 0:
         raise InputError(f"--square must be a positive length in metres, got {args.square}")
     if args.charuco is None:
@@ -182,9 +186,16 @@ def run_calibrate(args: argparse.Namespace) -> int:
 
 def _refuse_overwrite(inputs: list[str | None], outputs: list[str | None]) -> None:
     ins = {Path(p).resolve() for p in inputs if p}
+    outs: set[Path] = set()
     for out in outputs:
-        if out and Path(out).resolve() in ins:
+        if not out:
+            continue
+        if Path(out).resolve() in ins:
             raise InputError("refusing to overwrite an input file", path=out)
+        if Path(out).resolve() in outs:
+            raise InputError("given for two outputs: each needs its own file", path=out)
+        outs.add(Path(out).resolve())
+        check_output(out)
 
 
 def _board(text: str) -> tuple[int, int]:
