@@ -17,7 +17,8 @@ from posefit.camera import backproject_pinhole
 from posefit.model import Config, Tracks
 from posefit.skeleton import forward_kinematics
 from posefit.solvers import nlp
-from posefit.solvers.fit import PIN, start_prior_weights
+from posefit.solvers.fit import PIN
+from posefit.solvers.refine import start_prior_weights
 
 TILT = 0.3  # |z| of the first frame's start directions (unit vectors), the hint's side
 
