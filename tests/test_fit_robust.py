@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 from posefit.model import Tracks
 from posefit.skeleton import segment_vectors
 from posefit.solvers.fit import solve_fit
-from scenes import ARM, TREE, first_frame_hints, mpjpe, scene
+from scenes import ARM, TREE, first_frame_hints, mpjpe, scene, signs_of
 
 
 def hinted(config, xyz):
@@ -54,6 +54,24 @@ def test_missing_markers_and_a_missing_root_are_filled_by_the_fit():
     assert any("left empty" in w for w in result.warnings)
     assert mpjpe(result.poses.xyz, xyz) < 3e-3
     assert mpjpe(result.poses.xyz[40:55], xyz[40:55]) < 5e-3
+
+
+def test_a_plane_crossing_inside_a_tracking_gap_is_still_judged():
+    # the elbow unseen for frames 50-59 while the upper arm crosses the image plane (frame
+    # 57): the filled-in elbow made the segment look far from the plane there, so no event
+    # was judged and the upper arm stayed mirrored for the remaining 60 frames
+    tracks, config, xyz, _ = scene(ARM, F=120, seed=0, noise=0.5)
+    truth = signs_of(xyz, config.skeleton)
+    assert truth[49, 0] != truth[60, 0]  # the crossing is in the gap
+    uv = tracks.uv.copy()
+    uv[50:60, 1] = np.nan
+    gappy = Tracks(tracks.markers, tracks.frames, uv, tracks.weight)
+    result = solve_fit(
+        gappy, dataclasses.replace(config, hints=first_frame_hints(xyz, config.skeleton))
+    )
+    wrong = result.signs != truth
+    assert wrong[60:].sum() <= 2
+    assert mpjpe(result.poses.xyz[60:], xyz[60:]) < 0.01
 
 
 def test_frames_with_nothing_seen_are_failed_and_empty():

@@ -137,7 +137,9 @@ def all_runs(
     ``z_noise`` (K,): the ``|z|`` that noise alone gives an in-plane segment (0 if None),
     below which an event's spline does not tell on which side of the plane a frame is."""
     F = mag.shape[0]
-    plans = [_plan_runs(mag[:, k], t, float(tau[k]), n_context) for k in range(mag.shape[1])]
+    plans = [
+        _plan_runs(mag[:, k], t, float(tau[k]), n_context, w[:, k] > 0) for k in range(mag.shape[1])
+    ]
     # each segment's windows index its own column: shift them into one flat frame axis
     flat = [(idx + F * k, split) for k, plan in enumerate(plans) for idx, split in plan["windows"]]
     acc_var = np.array([plan["acc_var"] for plan in plans for _ in plan["windows"]])
@@ -154,10 +156,15 @@ def all_runs(
     return out
 
 
-def _plan_runs(mag: np.ndarray, t: np.ndarray, tau: float, n_context: int) -> dict:
-    """One segment's runs, and the windows of its events (before their costs)."""
+def _plan_runs(mag: np.ndarray, t: np.ndarray, tau: float, n_context: int, seen) -> dict:
+    """One segment's runs, and the windows of its events (before their costs); ``seen`` (F,)
+    bool: the segment's two markers observed."""
     F = mag.size
-    far = mag >= tau
+    # an unobserved frame is no evidence of being off the plane: its |z| comes from filled-in
+    # positions (a chord across a gap is shorter than the arc, so a crossing inside a gap
+    # looked like a segment far out of the plane and was never judged: the arm's upper arm
+    # mirrored for the rest of the sequence). Such frames join the near-plane stretches.
+    far = (mag >= tau) & seen
     # a stretch out of the band shorter than MIN_RUN frames is noise, not a run
     edges = np.flatnonzero(np.diff(np.concatenate([[0], far.astype(int), [0]])))
     for a, b in zip(edges[::2], edges[1::2], strict=True):
