@@ -26,7 +26,6 @@ scale is one number for the sequence.
 from __future__ import annotations
 
 import dataclasses
-import logging
 from dataclasses import dataclass
 from typing import Any
 
@@ -50,8 +49,6 @@ from .init import (
 )
 from .limits import parse_limits
 from .refine import refine_windows
-
-log = logging.getLogger("posefit")
 
 PIN = 1e2  # depth-prior weight where a rule fixes the pinhole root depth (px² per px²)
 
