@@ -29,9 +29,9 @@ ALL_RUNS = branches.all_runs
 STATE: dict = {}
 
 
-def oracle_all_runs(mag, t, tau, cos_obs, w, n_context, flip_cost=branches.FLIP_COST):
+def oracle_all_runs(mag, *args, **kwargs):
     """all_runs, then each event's (keep, flip) costs replaced by the truth's decision."""
-    out = ALL_RUNS(mag, t, tau, cos_obs, w, n_context, flip_cost)
+    out = ALL_RUNS(mag, *args, **kwargs)
     if not STATE.get("on"):
         return out
     for k, runs in enumerate(out):
