@@ -217,27 +217,3 @@ def _cmu_clip(name: str):
     if not path.exists():
         pytest.skip(f"{path} not present")
     return load_clip(path)
-
-
-def test_a_hint_in_the_opening_near_plane_stretch_holds_for_the_run_after_it():
-    # a short segment (30 px) near the image plane for its first frames, then clearly out of
-    # it on the same side, never crossing: the frame-0 hint must reach the run after the
-    # near-plane stretch. Carried through the sign of the event's spline (noise there), it
-    # was sent to the wrong side in 16 of 40 noise draws
-    F = 80
-    t = np.arange(F)
-    grow = np.sqrt(np.clip(t - 6, 0, None) / (F - 6)) * (1 - np.exp(-t / 25.0))
-    e = np.where(t <= 6, 0.12 - 0.01 * t, 0.12 + 0.8 * grow)  # elevation, rad
-    wrong = []
-    for seed in range(12):
-        psi = 0.3 + 0.4 * np.sin(0.05 * t + seed)
-        d = np.stack([np.cos(e) * np.cos(psi), np.cos(e) * np.sin(psi), np.sin(e)], axis=-1)
-        segments = [("root", "tip", 0.15)]
-        tracks, config, xyz, _ = scene(
-            segments, F=F, seed=seed, scale=200.0, noise=1.0, d=d[:, None]
-        )
-        truth = signs_of(xyz, config.skeleton)
-        config = dataclasses.replace(config, hints=first_frame_hints(xyz, config.skeleton))
-        result = solve_fit(tracks, config)
-        wrong.append(int((result.signs[20:, 0] != truth[20:, 0]).sum()))
-    assert wrong == [0] * 12

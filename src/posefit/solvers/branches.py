@@ -129,13 +129,10 @@ def all_runs(
     w: np.ndarray,
     n_context: int,
     flip_cost: float = FLIP_COST,
-    z_noise: np.ndarray | None = None,
 ) -> list[Runs]:
     """:func:`find_runs` for every segment, columns of ``mag``, ``cos_obs``, ``w`` (F, K)
     with ``tau`` (K,); the events of all segments are judged in one batch (one call per
-    segment cost more in numpy's per-call overhead than in arithmetic on 100 frames).
-    ``z_noise`` (K,): the ``|z|`` that noise alone gives an in-plane segment (0 if None),
-    below which an event's spline does not tell on which side of the plane a frame is."""
+    segment cost more in numpy's per-call overhead than in arithmetic on 100 frames)."""
     F = mag.shape[0]
     plans = [
         _plan_runs(mag[:, k], t, float(tau[k]), n_context, w[:, k] > 0) for k in range(mag.shape[1])
@@ -146,12 +143,10 @@ def all_runs(
     events, zs = event_costs(
         np.tile(t, mag.shape[1]), cos_obs.T.ravel(), w.T.ravel(), mag.T.ravel(), flat, acc_var
     )
-    z_noise = np.zeros(mag.shape[1]) if z_noise is None else z_noise
     out, at = [], 0
-    for k, plan in enumerate(plans):
+    for plan in plans:
         n = len(plan["windows"])
-        ev, z = events[at : at + n], zs[at : at + n]
-        out.append(_finish_runs(plan, ev, z, F, flip_cost, float(z_noise[k])))
+        out.append(_finish_runs(plan, events[at : at + n], zs[at : at + n], F, flip_cost))
         at += n
     return out
 
@@ -211,7 +206,7 @@ def _plan_runs(mag: np.ndarray, t: np.ndarray, tau: float, n_context: int, seen)
     }
 
 
-def _finish_runs(plan: dict, events, zs, F: int, flip_cost: float, z_noise: float) -> Runs:
+def _finish_runs(plan: dict, events: np.ndarray, zs: np.ndarray, F: int, flip_cost: float):
     if plan["empty"]:
         return Runs(
             np.zeros(F, dtype=int),
@@ -231,29 +226,16 @@ def _finish_runs(plan: dict, events, zs, F: int, flip_cost: float, z_noise: floa
         # swinging near the plane) this took the median MPJPE with hints from 101 to 40 mm
         events = events + np.array([0.0, flip_cost])
     # inside a near-plane stretch, which side each frame is on, per hypothesis, relative to
-    # the run before: where the event's spline is clearly off the plane (|z| >= z_noise), the
-    # spline's sign; nearer the plane, where its sign is noise, the simplest reading of the
-    # hypothesis: the left run's side if the sign is kept, else the other side from the flip
-    # spline's crossing nearest the deepest dip on. (Spline signs everywhere: a spurious
-    # crossing near a frame-0 hint sent the hint to the wrong side for the whole run after
-    # it. With the events decided by the truth, bench/signs.py, side views at 1 px, wrong
-    # signs went from 22.6 to 17.6 % of segment-frames, and from 6.0 to 0.9 % of those more
-    # than 0.5 L off the plane.)
+    # the run before: from the event's spline (the split rule where it says exactly 0)
     side = np.ones((F, 2))
     for r, (idx, split) in enumerate(windows):
         i0, i1 = ends[r] + 1, starts[r + 1] - 1
-        band = (idx >= i0) & (idx <= i1)
-        z = zs[r, :, : idx.size]
-        change = np.flatnonzero(np.diff(np.sign(z[1])) != 0) + 1
-        cross = change[np.argmin(np.abs(change - split))] if change.size else split
-        rule = np.ones((2, idx.size))
-        rule[1, cross:] = -1.0
-        # at the sequence's end nothing comes after: the spline's extrapolation of a crossing
-        # cut short by the end is the best guess there, even near the plane
-        thr = 1e-9 if r == len(windows) - 1 and ends[r + 1] < starts[r + 1] else z_noise
-        sg = np.where(np.abs(z) >= max(thr, 1e-9), np.sign(z), rule)
-        side[idx[band], 0] = sg[0, band]
-        side[idx[band], 1] = sg[1, band]
+        for col in (0, 1):
+            z = zs[r, col, : idx.size]
+            rule = np.where(np.arange(idx.size) < split, 1.0, 1.0 if col == 0 else -1.0)
+            sg = np.where(np.abs(z) > 1e-9, np.sign(z), rule)
+            band = (idx >= i0) & (idx <= i1)
+            side[idx[band], col] = sg[band]
     in_band = np.zeros(F, dtype=int) - 1  # event index of a near-plane frame, else -1
     for r in range(starts.size - 1):
         in_band[ends[r] + 1 : starts[r + 1]] = r
@@ -279,7 +261,8 @@ def event_costs(
     the data rightly say nothing of the sign and the acceleration prior decides: a crossing
     is a smooth line through zero, a false one a V; a genuine touch a parabola, a false
     crossing a fold. ``w``: (F,) 1 / noise variance of the cosine (0 where unobserved).
-    Also returns the solutions (E, 2, N) (relative to the left side's sign +1).
+    Also returns the solutions (E, 2, N) (relative to the left side's sign +1), whose signs
+    tell on which side of the plane the frames of the near-plane stretch are.
     """
     E = len(windows)
     if E == 0:
@@ -297,10 +280,10 @@ def event_costs(
         # in chunks: all at once, 1,000 body17 frames' arrays outgrew the caches (sign stage
         # 240 -> 300 ms); one segment at a time, 100 frames paid numpy's per-call overhead
         for sel in np.array_split(same, -(-same.size // CHUNK)):
-            chunk = [windows[e] for e in sel]
-            out[sel], zs[sel, :, :size] = _event_splines(
-                t, cos_obs, w, mag, chunk, int(size), acc[sel], iterations
-            )
+            o, z = _event_splines(t, cos_obs, w, mag, [windows[e] for e in sel], int(size),
+                                  acc[sel], iterations)  # fmt: skip
+            out[sel] = o
+            zs[sel, :, :size] = z
     return out, zs
 
 
@@ -413,7 +396,6 @@ def choose_branches(
     cos_w: np.ndarray,
     n_context: int = 15,
     flip_cost: float = FLIP_COST,
-    z_noise: np.ndarray | None = None,
 ) -> Branches:
     """Pick every segment's sign in every frame.
 
@@ -421,10 +403,10 @@ def choose_branches(
     smoothed depth magnitude of the unit directions; ``frames``: (F,); ``hints``: (frame
     index, segment, sign ±1); ``limits``: parsed ``[[limits]]`` (hinges, distances);
     ``tau``: (K,) plane band; ``cos_obs``, ``cos_w``: (F, K) observed cosines and their
-    weights (:func:`find_runs`); ``z_noise``: (K,) see :func:`all_runs`.
+    weights (:func:`find_runs`).
     """
     F, K = D.shape[:2]
-    runs = all_runs(mag, frames, tau, cos_obs, cos_w, n_context, flip_cost, z_noise)
+    runs = all_runs(mag, frames, tau, cos_obs, cos_w, n_context, flip_cost)
     base_unary = []
     hinted = np.zeros(K, dtype=bool)
     for k in range(K):

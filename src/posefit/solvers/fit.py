@@ -232,7 +232,7 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
             sx = sy = np.full((n, K), est.scale)
         planar = segment_vectors_of(uv_f, parents) / np.stack([sx, sy], axis=-1)
         D = candidate_directions(planar, lengths)
-        mag, tau, cos_obs, cos_w, sigma_px, z_noise = depth_evidence(
+        mag, tau, cos_obs, cos_w, sigma_px = depth_evidence(
             sub, uv_f, parents, lengths, sx, sy, opts.huber_px if opts.loss == "huber" else None
         )
         branches = choose_branches(
@@ -247,7 +247,6 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
             cos_w,
             opts.event_context,
             opts.flip_cost,
-            z_noise,
         )
         branch_idx = np.where(branches.signs > 0, 0, 1)
         d0 = np.take_along_axis(D, branch_idx[:, :, None, None], axis=2)[:, :, 0]

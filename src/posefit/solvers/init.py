@@ -250,7 +250,7 @@ def depth_evidence(
     sx: np.ndarray,
     sy: np.ndarray,
     robust_px: float | None = None,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float, np.ndarray]:
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float]:
     """How far out of the image plane each segment is, and how well that is known.
 
     ``sx``, ``sy``: (F, K) px per metre in x and y at each segment's parent (orthographic:
@@ -259,10 +259,8 @@ def depth_evidence(
     plane where the sign cannot be read (twice the ``|z|`` that noise alone gives an
     in-plane segment, sqrt(2 noise)),
     ``cos_obs`` (F, K) the unsmoothed in-plane length over true length and ``cos_w`` (F, K)
-    its weight (1 / noise variance, 0 where unobserved), the pixel noise ``sigma_px``
-    estimated from the residuals of the smoothing (robust: median absolute deviation), and
-    ``z_noise`` (K,) the ``|z|`` that noise gives an in-plane segment (the band without its
-    bounds).
+    its weight (1 / noise variance, 0 where unobserved), and the pixel noise ``sigma_px``
+    estimated from the residuals of the smoothing (robust: median absolute deviation).
     """
     raw = segment_vectors_of(uv_filled, parents)
     seen = tracks.observed[:, 1:] & tracks.observed[:, parents]
@@ -287,9 +285,8 @@ def depth_evidence(
     mag = np.abs(candidate_directions(planar, lengths)[:, :, 0, 2])
     s_mean = np.mean(np.sqrt(sx * sy), axis=0)  # (K,)
     dc = sigma_seg * np.sqrt(SG_CENTRE) / (s_mean * lengths)  # noise of cos α, smoothed
-    z_noise = np.sqrt(2 * dc)
-    tau = np.clip(TAU_FACTOR * z_noise, TAU_MIN, 0.7)
+    tau = np.clip(TAU_FACTOR * np.sqrt(2 * dc), TAU_MIN, 0.7)
     cos_obs = np.linalg.norm(raw / np.stack([sx, sy], axis=-1), axis=-1) / lengths
     dc_raw = np.maximum(sigma_seg / (s_mean * lengths), 1e-3)
     cos_w = w_seg / dc_raw**2
-    return mag, tau, cos_obs, cos_w, float(sigma_seg / np.sqrt(2)), z_noise
+    return mag, tau, cos_obs, cos_w, float(sigma_seg / np.sqrt(2))
