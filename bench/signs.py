@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import argparse
 import logging
-import os
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
@@ -30,7 +29,7 @@ from posefit.synthetic import mocap_scene
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import events
-from windows import REPO, STARTS
+from windows import STARTS, mocap_clips
 
 EDGES = (0.05, 0.1, 0.2, 0.3, 0.5, 1.0)
 _CLIPS: dict[str, object] = {}
@@ -67,8 +66,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seeds", type=int, default=2)
     p.add_argument("--jobs", type=int, default=2, help="worker processes")
     args = p.parse_args(argv)
-    folder = Path(os.environ.get("POSEFIT_MOCAP", REPO.parent / "shared" / "mocap"))
-    names = [n for n in STARTS if (folder / f"scaled_{n}.bvh").exists()]
+    folder, names = mocap_clips()
     if not names:
         print(f"no CMU clips in {folder}: set POSEFIT_MOCAP", file=sys.stderr)
         return 1

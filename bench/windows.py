@@ -56,6 +56,13 @@ def _solve(args: tuple) -> tuple[float, float]:
     return mpjpe_mm(sc.truth.xyz, est), 100.0 * wrong
 
 
+def mocap_clips() -> tuple[Path, list[str]]:
+    """The folder of the CMU clips (``POSEFIT_MOCAP``, else ``../shared/mocap``) and which of
+    STARTS' clips it holds."""
+    folder = Path(os.environ.get("POSEFIT_MOCAP", REPO.parent / "shared" / "mocap"))
+    return folder, [n for n in STARTS if (folder / f"scaled_{n}.bvh").exists()]
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--views", nargs="+", default=["side_ortho", "side", "top"])
@@ -64,8 +71,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--jobs", type=int, default=2, help="worker processes")
     p.add_argument("--limits", nargs="+", choices=LIMITS, default=list(LIMITS))
     args = p.parse_args(argv)
-    folder = Path(os.environ.get("POSEFIT_MOCAP", REPO.parent / "shared" / "mocap"))
-    names = [n for n in STARTS if (folder / f"scaled_{n}.bvh").exists()]
+    folder, names = mocap_clips()
     if not names:
         print(f"no CMU clips in {folder}: set POSEFIT_MOCAP", file=sys.stderr)
         return 1
