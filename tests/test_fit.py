@@ -151,3 +151,37 @@ def test_nothing_seen_is_a_solve_error():
     empty = Tracks(tracks.markers, tracks.frames, np.full_like(tracks.uv, np.nan), tracks.weight)
     with pytest.raises(SolveError, match="no marker"):
         solve_fit(empty, config)
+
+
+def _close_arm_errors(seeds=range(6)) -> list[float]:
+    """MPJPE (m) of the arm 1.5 m from a pinhole camera (segments 0.2 and 0.17 of the depth),
+    0.5 px noise, root depth given, frame-0 hints."""
+    from posefit.camera import project_pinhole
+    from posefit.model import Config
+    from posefit.skeleton import forward_kinematics
+    from scenes import skeleton_of
+
+    cam = Camera(model="pinhole", fx=1000.0, fy=1000.0, cx=640.0, cy=360.0, root_depth=1.5)
+    sk = skeleton_of(ARM)
+    out = []
+    for seed in seeds:
+        xyz = forward_kinematics(sk, directions(120, 2, seed))
+        noise = 0.5 * np.random.default_rng(seed).standard_normal((120, 3, 2))
+        uv = project_pinhole(xyz + np.array([0.0, 0.0, 1.5]), cam) + noise
+        tracks = Tracks(sk.markers, np.arange(120), uv, np.ones((120, 3)))
+        config = Config(sk, cam, ScaleSpec("given"), first_frame_hints(xyz, sk), {})
+        out.append(mpjpe(solve_fit(tracks, config).poses.xyz, xyz))
+    return out
+
+
+def test_segments_long_against_their_depth_are_read_exactly(monkeypatch):
+    # at 1.5 m weak perspective at the parent's depth misreads a tilted forearm's tilt (its
+    # wrist is 10 % nearer or farther than its elbow): read so, 4 of 6 seeds lost the sign
+    # for good (120-230 mm); read on the child's pixel ray, 2-80 mm
+    exact = _close_arm_errors()
+    assert np.median(exact) < 0.06
+    import posefit.solvers.fit as fit_module
+
+    monkeypatch.setattr(fit_module, "EXACT_RANGE", np.inf)  # weak perspective everywhere
+    weak = _close_arm_errors()
+    assert np.median(weak) > 2 * np.median(exact)

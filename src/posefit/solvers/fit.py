@@ -50,6 +50,7 @@ from .init import (
 from .limits import parse_limits
 from .refine import refine_windows
 
+EXACT_RANGE = 0.12  # segment length over its parent's depth beyond which it is read exactly
 PIN = 1e2  # depth-prior weight where a rule fixes the pinhole root depth (px² per px²)
 
 
@@ -262,6 +263,17 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
                 zp = z0
                 root0 = backproject_pinhole(uv_f[:, 0], z0, camera)
             z_parent = np.clip(z0[:, None] + rel[:, parents], 1e-3, None)
+            # Weak perspective at the parent's depth misreads a segment long against its
+            # depth: at 1.6 m a tilted forearm's wrist is 10 % nearer or farther than its
+            # elbow, and its tilt of 0.37 read as 0 (docs/video.md's arm, 106 mm MPJPE).
+            # Such segments are read exactly instead: the child lies on its pixel's ray, L
+            # from the parent, so the in-plane length is the parent's distance from that ray.
+            # Not everywhere: at 5 m (L / Z < 0.1) the exact reading, which leans on the
+            # first pass's parent positions, moved bench/windows.py's pinhole mean with
+            # hints 69.0 -> 72.8 mm.
+            exact = lengths / np.median(z_parent, axis=0) > EXACT_RANGE
+            if exact.any():
+                z_parent[:, exact] = _ray_depth(uv_f, pts, root0, parents, camera)[:, exact]
 
     windows_info: list[dict] = []
     status = np.array(["ok"] * n, dtype=object)
@@ -380,6 +392,21 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
         warnings=warnings,
         info=info,
     )
+
+
+def _ray_depth(uv, pts, root0, parents, camera) -> np.ndarray:
+    """(n, K) m: the depth at which weak perspective gives each segment its exact in-plane
+    length, the distance of its parent (first-pass positions ``pts`` (n, M, 3) m relative
+    to ``root0`` (n, 3)) from the ray of its child's pixel ``uv`` (n, M, 2) px."""
+    n, K = uv.shape[0], len(parents)
+    P = pts[:, parents] - pts[:, :1] + root0[:, None, :]
+    ray = np.stack(
+        [(uv[:, 1:, 0] - camera.cx) / camera.fx, (uv[:, 1:, 1] - camera.cy) / camera.fy,
+         np.ones((n, K))], axis=-1)  # fmt: skip
+    ray /= np.linalg.norm(ray, axis=-1, keepdims=True)
+    d_perp = np.linalg.norm(P - np.sum(P * ray, axis=-1, keepdims=True) * ray, axis=-1)
+    seg_px = np.linalg.norm(segment_vectors_of(uv, parents), axis=-1)
+    return np.maximum(d_perp, 1e-9) * focal_px(camera) / np.maximum(seg_px, 1e-9)
 
 
 def _curve(sub, parents, lengths, camera, scale, opts, anchor, rel=None, z_prev=None):
