@@ -273,7 +273,7 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
             # hints 69.0 -> 72.8 mm.
             exact = lengths / np.median(z_parent, axis=0) > EXACT_RANGE
             if exact.any():
-                z_parent[:, exact] = _ray_depth(uv_f, pts, root0, parents, camera)[:, exact]
+                z_parent[:, exact] = _ray_depth(uv_f, pts, parents, camera)[:, exact]
 
     windows_info: list[dict] = []
     status = np.array(["ok"] * n, dtype=object)
@@ -394,15 +394,12 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
     )
 
 
-def _ray_depth(uv, pts, root0, parents, camera) -> np.ndarray:
+def _ray_depth(uv, pts, parents, camera) -> np.ndarray:
     """(n, K) m: the depth at which weak perspective gives each segment its exact in-plane
-    length, the distance of its parent (first-pass positions ``pts`` (n, M, 3) m relative
-    to ``root0`` (n, 3)) from the ray of its child's pixel ``uv`` (n, M, 2) px."""
-    n, K = uv.shape[0], len(parents)
-    P = pts[:, parents] - pts[:, :1] + root0[:, None, :]
-    ray = np.stack(
-        [(uv[:, 1:, 0] - camera.cx) / camera.fx, (uv[:, 1:, 1] - camera.cy) / camera.fy,
-         np.ones((n, K))], axis=-1)  # fmt: skip
+    length, the distance of its parent (first-pass positions ``pts`` (n, M, 3) m, camera
+    frame) from the ray of its child's pixel ``uv`` (n, M, 2) px."""
+    P = pts[:, parents]
+    ray = backproject_pinhole(uv[:, 1:], 1.0, camera)
     ray /= np.linalg.norm(ray, axis=-1, keepdims=True)
     d_perp = np.linalg.norm(P - np.sum(P * ray, axis=-1, keepdims=True) * ray, axis=-1)
     seg_px = np.linalg.norm(segment_vectors_of(uv, parents), axis=-1)
