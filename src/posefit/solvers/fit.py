@@ -262,6 +262,8 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
                 z0 = _curve(sub, parents, lengths, camera, est.scale, opts, anchor, mid, z0)
                 zp = z0
                 root0 = backproject_pinhole(uv_f[:, 0], z0, camera)
+            if pass_no + 1 == passes:
+                continue  # what follows only feeds the next pass
             z_parent = np.clip(z0[:, None] + rel[:, parents], 1e-3, None)
             # Weak perspective at the parent's depth misreads a segment long against its
             # depth: at 1.6 m a tilted forearm's wrist is 10 % nearer or farther than its
@@ -273,7 +275,8 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
             # hints 69.0 -> 72.8 mm.
             exact = lengths / np.median(z_parent, axis=0) > EXACT_RANGE
             if exact.any():
-                z_parent[:, exact] = _ray_depth(uv_f, pts, parents, camera)[:, exact]
+                at_root = pts - pts[:, :1] + root0[:, None, :]  # root0 may have moved
+                z_parent[:, exact] = _ray_depth(uv_f, at_root, parents, camera)[:, exact]
 
     windows_info: list[dict] = []
     status = np.array(["ok"] * n, dtype=object)
