@@ -217,3 +217,22 @@ def _cmu_clip(name: str):
     if not path.exists():
         pytest.skip(f"{path} not present")
     return load_clip(path)
+
+
+def test_a_sign_a_distance_decides_is_reported_as_such():
+    # a rigid pelvis (the hips opposite each other about it): hinting the right hip alone,
+    # the hip distance decides the left one, and the report says it was the distance
+    from scenes import directions
+
+    d = directions(150, len(TREE), seed=3)
+    d[:, 1] = -d[:, 0]
+    tracks, config, xyz, _ = scene(TREE, F=150, d=d, noise=0.5)
+    sk = config.skeleton
+    hints = tuple(h for h in first_frame_hints(xyz, sk) if h.child == "hip_r")
+    limits = [{"type": "distance", "between": ["hip_l", "hip_r"], "distance": 0.24}]
+    result = solve_fit(tracks, dataclasses.replace(config, hints=hints, options={"limits": limits}))
+    decided = {k: v["decided_by"] for k, v in result.info["signs"].items()}
+    assert decided["pelvis-hip_r"] == "hint"
+    assert decided["pelvis-hip_l"] == "distance_limit"
+    k = sk.markers.index("hip_l") - 1
+    assert (result.signs[:, k] == signs_of(xyz, sk)[:, k]).mean() > 0.97

@@ -20,7 +20,8 @@ Per segment it is blind to a global reflection, which is decided by, in order: `
 (``[[hints]]`` fix the sign of the run holding the hinted frame), ``joint_limit`` (hinges and
 distances in ``[[limits]]``: all global flips of the limited segments are tried, then a few
 sweeps of the chain programme with the limits' costs as unary terms, so a limit can also
-overturn a weak event), or ``unresolved`` (a convention: the most tilted frame keeps the child
+overturn a weak event; reported ``distance_limit`` where only a distance would be broken by
+flipping the segment), or ``unresolved`` (a convention: the most tilted frame keeps the child
 farther away).
 """
 
@@ -32,7 +33,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..model import Skeleton
-from .limits import Limit, involved_segments, limit_cost
+from .limits import Hinge, Limit, involved_segments, limit_cost
 
 MIN_RUN = 3
 FLIP_COST = 3.0  # prior cost of a sign change, in the events' χ² units
@@ -426,9 +427,10 @@ def choose_branches(
     def signs_of(gs) -> np.ndarray:
         return np.stack([runs[k].frame_signs(gs[k]) for k in range(K)], axis=1)
 
-    def limits_cost(s: np.ndarray, per_frame: bool = False):
+    def limits_cost(s: np.ndarray, per_frame: bool = False, kind: type | None = None):
         d = np.where((s > 0)[:, :, None], D[:, :, 0], D[:, :, 1])
-        c = sum((limit_cost(h, skeleton, d) for h in limits), np.zeros(F))
+        chosen = [h for h in limits if kind is None or isinstance(h, kind)]
+        c = sum((limit_cost(h, skeleton, d) for h in chosen), np.zeros(F))
         return c if per_frame else float(c.sum())
 
     decided = ["hint" if hinted[k] else "unresolved" for k in range(K)]
@@ -439,11 +441,14 @@ def choose_branches(
         g = _global_flips(g, free, lambda gs: limits_cost(signs_of(gs)))
         g = _sweeps(g, runs, base_unary, touched, signs_of, limits_cost)
         base = limits_cost(signs_of(g))
+        hinge_base = limits_cost(signs_of(g), kind=Hinge)
         for k in free:
             trial = list(g)
             trial[k] = -trial[k]
             if limits_cost(signs_of(trial)) > base + 1e-9:
-                decided[k] = "joint_limit"
+                # where both hold a segment, the hinge is named: it alone says which way
+                worse = limits_cost(signs_of(trial), kind=Hinge) > hinge_base + 1e-9
+                decided[k] = "joint_limit" if worse else "distance_limit"
         cost["limits"] = base
     cost["events"] = float(sum(_chain_cost(runs[k], g[k]) for k in range(K)))
     signs = signs_of(g)
