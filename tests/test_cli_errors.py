@@ -254,6 +254,9 @@ def test_tracks_with_every_marker_on_one_pixel(tmp_path, capsys, method):
         ("[fit]\nwindoww = 3\n", "naive", "fit.windoww: unknown key"),
         ("[fit]\nwindow = 0\n", "naive", "fit.window: must be >= 1"),
         ('[[limits]]\njoint = "q"\naxis = ["s", "w"]\n', "naive", "limits[1].joint"),
+        # [track] is posefit track's, but a solve with that config must not hide its typo
+        ("[track]\ntreshold = 40\n", "optimize", "track.treshold: unknown key"),
+        ("[track]\ngate = -1\n", "naive", "track.gate"),
     ],
 )
 def test_option_tables_checked_whatever_the_method(tmp_path, capsys, table, method, expected):

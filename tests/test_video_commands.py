@@ -182,6 +182,19 @@ def test_bad_track_table_and_overwrite_are_refused(tmp_path, capsys):
     cfg.write_text('root = "ball"\n[track]\ngate = "wide"\n')
     code, _, err = _run(capsys, "track", cfg, "-c", cfg, "-o", tmp_path / "o.csv")
     assert code == 2 and "track.gate" in err
+    # values out of range were taken as they came (a negative gate lost every marker)
+    for table, key in (
+        ("gate = -5.0", "track.gate: must be > 0 px, got -5.0"),
+        ("min_gate = 50.0", "track.min_gate: must be at most gate (30 px)"),
+        ("threshold = 300", "track.threshold: must be between 0 and 255"),
+        ("merge_ratio = 0.5", "track.merge_ratio: must be > 1"),
+        ("window = -1", "track.window: must be >= 0"),
+    ):
+        cfg.write_text(f'root = "ball"\n[track]\n{table}\n')
+        code, _, err = _run(
+            capsys, "track", tmp_path / "v.mp4", "-c", cfg, "-o", tmp_path / "o.csv"
+        )
+        assert code == 2 and f"{cfg}:{key}" in err, err
     code, _, err = _run(capsys, "track", tmp_path / "v.mp4", "-c", cfg, "-o", cfg)
     assert code == 2 and "refusing to overwrite" in err
 

@@ -48,8 +48,9 @@ def solve(tracks: Tracks, config: Config, method: Method = "optimize", **options
 
 
 def check_options(config: Config) -> None:
-    """Check every solver's table of ``config`` (``[naive]``, ``[fit]``, ``[[limits]]``), not
-    only the chosen method's: a typo in the other one's must not pass unseen. Raises
+    """Check every option table of ``config`` (``[naive]``, ``[fit]``, ``[[limits]]``,
+    ``[track]``), not only the chosen method's: a typo in another one's must not pass unseen
+    (one config serves ``posefit track`` and both methods). Raises
     :class:`posefit.errors.ConfigError` naming the key."""
     from .config import parse_options
     from .solvers.naive import NaiveOptions
@@ -62,6 +63,10 @@ def check_options(config: Config) -> None:
 
         fit_options(config)
         parse_limits(config.options.get("limits"), config.skeleton, source=config.source)
+    if "track" in config.options:
+        from .video.track import track_options
+
+        track_options(config)
 
 
 def solve_prepared(

@@ -12,8 +12,8 @@ import sys
 import time
 from pathlib import Path
 
-from ..config import load_config, parse_options
-from ..errors import ConfigError, InputError
+from ..config import load_config
+from ..errors import InputError
 from ..io import read_tracks, write_tracks
 from ..io.atomic import check_output
 
@@ -112,19 +112,11 @@ class _Progress:
 
 
 def run_track(args: argparse.Namespace) -> int:
-    from .track import TrackOptions, track_video
+    from .track import track_options, track_video
 
     _refuse_overwrite([args.video, args.config, args.labels], [args.output, args.rrd])
     config = load_config(args.config)
-    options = parse_options(
-        TrackOptions, config.options.get("track"), name="track", source=config.source
-    )
-    if options.polarity not in ("auto", "dark", "light", "both"):
-        raise ConfigError(
-            f'must be "auto", "dark", "light" or "both", got {options.polarity!r}',
-            path=config.source,
-            where="track.polarity",
-        )
+    options = track_options(config)
     labels = read_tracks(args.labels) if args.labels else None
     progress = _Progress("tracking", not args.quiet)
     start = time.perf_counter()

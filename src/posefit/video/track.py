@@ -23,8 +23,9 @@ from itertools import pairwise, permutations
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-from ..errors import InputError
-from ..model import Skeleton, Tracks
+from ..config import parse_options
+from ..errors import ConfigError, InputError
+from ..model import Config, Skeleton, Tracks
 from .detect import Detections, DetectorOptions, background_level, detect_markers
 from .reader import open_video
 from .tracker import Tracker
@@ -65,8 +66,44 @@ class TrackOptions(DetectorOptions):
     lookahead: int = 4
     window: int = 10
 
+    def check(self, source: str | None = None) -> None:
+        """Raise :class:`ConfigError` naming ``track.KEY`` for a value out of its range."""
+
+        def fail(key: str, msg: str) -> ConfigError:
+            return ConfigError(
+                f"{msg}, got {getattr(self, key)!r}", path=source, where=f"track.{key}"
+            )
+
+        if self.polarity not in ("auto", "dark", "light", "both"):
+            raise fail("polarity", 'must be "auto", "dark", "light" or "both"')
+        if not 0 < self.threshold < 255:
+            raise fail("threshold", "must be between 0 and 255 grey levels")
+        for key in ("gate", "min_gate", "reacquire"):
+            if not getattr(self, key) > 0:
+                raise fail(key, "must be > 0 px")
+        if self.min_gate > self.gate:
+            raise fail("min_gate", f"must be at most gate ({self.gate:g} px)")
+        if not 0 <= self.min_area < self.max_area:
+            raise fail("min_area", f"must be >= 0 and less than max_area ({self.max_area:g} px²)")
+        if not 0 <= self.min_roundness <= 1:
+            raise fail("min_roundness", "must be between 0 and 1")
+        if not self.merge_ratio > 1:
+            raise fail("merge_ratio", "must be > 1")
+        for key in ("grow", "max_coast", "lookahead", "window", "length_weight", "ambiguity"):
+            if not getattr(self, key) >= 0:
+                raise fail(key, "must be >= 0")
+
     def detector(self) -> DetectorOptions:
         return DetectorOptions(**{f.name: getattr(self, f.name) for f in fields(DetectorOptions)})
+
+
+def track_options(config: Config) -> TrackOptions:
+    """The config's ``[track]`` table, checked (errors name ``track.KEY`` and the file)."""
+    options = parse_options(
+        TrackOptions, config.options.get("track"), name="track", source=config.source
+    )
+    options.check(config.source)
+    return options
 
 
 @dataclass
