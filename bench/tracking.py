@@ -326,18 +326,20 @@ def bench_video_to_3d(tmp: Path, quick: bool) -> None:
         sigma = rms / np.sqrt(2)  # per axis, the same pixel noise as the video path had
         noisy = np.where(vis[..., None], uv + rng.normal(0, sigma, uv.shape), np.nan)
         from_truth = Tracks(skeleton.markers, np.arange(len(pts)), noisy, vis.astype(float))
-        e_video = solve(tracks, config, method="naive").poses.xyz
-        e_truth = solve(from_truth, config, method="naive").poses.xyz
-        both = np.isfinite(e_video).all(axis=(1, 2)) & np.isfinite(e_truth).all(axis=(1, 2))
-        m_video = mpjpe_mm(truth[both], e_video[both])
-        m_truth = mpjpe_mm(truth[both], e_truth[both])
         label = f"r {1000 * radius:g} mm, noise {noise:g}, blur {blur:g}, {ext}"
-        rows.append([label, rms, int(both.sum()), m_video, m_truth, 100 * (m_video / m_truth - 1)])
+        for method in ("naive", "optimize"):
+            e_video = solve(tracks, config, method=method).poses.xyz
+            e_truth = solve(from_truth, config, method=method).poses.xyz
+            both = np.isfinite(e_video).all(axis=(1, 2)) & np.isfinite(e_truth).all(axis=(1, 2))
+            m_video = mpjpe_mm(truth[both], e_video[both])
+            m_truth = mpjpe_mm(truth[both], e_truth[both])
+            rows.append([label, method, rms, int(both.sum()), m_video, m_truth,
+                         100 * (m_video / m_truth - 1)])  # fmt: skip
     table(
-        "Video -> 3D (arm, naive solver, true camera): MPJPE of the video path against true "
-        "tracks with the same pixel noise",
-        ["video", "centroid RMS px", "frames", "MPJPE video mm", "MPJPE true+noise mm",
-         "diff %"],
+        "Video -> 3D (arm, true camera, frame-0 hints): MPJPE of the video path against true "
+        "tracks with the same pixel noise (frames both leave whole)",
+        ["video", "method", "centroid RMS px", "frames", "MPJPE video mm",
+         "MPJPE true+noise mm", "diff %"],
         rows,
     )  # fmt: skip
 
