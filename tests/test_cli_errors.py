@@ -318,3 +318,12 @@ def test_a_root_alone_is_for_tracking_not_solving(tmp_path, capsys, method):
     assert code == 2 and len(err) == 1, err
     assert f"{tmp_path / 'c.toml'}: the skeleton has no segment: nothing to reconstruct" in err[0]
     assert not out.exists()
+
+
+@pytest.mark.parametrize("method", ["naive", "optimize"])
+def test_a_hint_at_a_frame_the_tracks_lack_is_warned_about(tmp_path, capsys, method):
+    # naive applied it silently (from that frame on), the fit warned: now both say so
+    config = ARM + '[camera]\nscale = 400.0\n[[hints]]\nframe = 7\nchild = "e"\ndepth = "away"\n'
+    code, err, out = run(tmp_path, capsys, config=config, extra=["--method", method])
+    assert code == 0 and out.exists()
+    assert any("hint at frame 7 (e): no such frame with data" in line for line in err), err
