@@ -143,3 +143,38 @@ def test_lost_marker_is_not_found_again_far_from_its_parent():
     tracks, _ = associate(dets, _chain("a", "b"))
     assert np.isfinite(tracks.uv[:10, 1, 0]).all()
     assert np.isnan(tracks.uv[10:, 1, 0]).all()  # a gap, not a jump to the stray blob
+
+
+def test_a_second_labelled_frame_mends_a_swap_from_there_on():
+    # Two markers alike meet, run together for 5 frames and go back the way they came: the
+    # tracker takes them to have passed each other. Labelling a frame after the meeting
+    # restarts the identities there (the frames before it keep what the first label gave).
+    t = np.arange(60.0)
+    x = np.where(t < 30, 5 * t, 300 - 5 * t)  # to the meeting point and back
+    a = np.stack([100 + x, 100 + 0 * t], 1)
+    b = np.stack([400 - x, 102 + 0 * t], 1)
+    dets = []
+    for f in range(60):
+        if np.linalg.norm(a[f] - b[f]) < 12:
+            dets.append(_dets([(a[f] + b[f]) / 2], area=100.0))
+        else:
+            dets.append(_dets([a[f], b[f]]))
+    skeleton = make_skeleton("a", [Segment("a", "b", 1.0)])  # no length cue: a root and one
+    once = Tracks(("a", "b"), np.array([0]), np.array([[a[0], b[0]]]), np.ones((1, 2)))
+    tracks, _ = associate(dets, skeleton, labels=once)
+    assert np.allclose(tracks.uv[45, 0], b[45])  # the swap this is for
+    frames = np.array([0, 40])
+    twice = Tracks(("a", "b"), frames, np.stack([[a[0], b[0]], [a[40], b[40]]]), np.ones((2, 2)))
+    tracks, summary = associate(dets, skeleton, labels=twice)
+    assert np.allclose(tracks.uv[40:], np.stack([a, b], 1)[40:])
+    assert np.allclose(tracks.uv[:25], np.stack([a, b], 1)[:25])
+    assert summary.init_frame == 0 and "again at frame 40" in summary.init_how
+
+
+def test_a_labelled_frame_lacking_a_marker_is_refused():
+    frames = np.array([0, 5])
+    uv = np.array([[[1.0, 1.0], [5.0, 5.0]], [[1.0, 1.0], [np.nan, np.nan]]])
+    labels = Tracks(("a", "b"), frames, uv, np.ones((2, 2)))
+    dets = [_dets([(1, 1), (5, 5)])] * 8
+    with pytest.raises(InputError, match="frame 5 of the labels lacks marker"):
+        associate(dets, _chain("a", "b"), labels=labels)

@@ -33,7 +33,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--labels",
         help="tracks CSV placing every marker (approximately) in one frame, "
-        "to tell the markers apart",
+        "to tell the markers apart; more labelled frames restart the identities there",
     )
     p.add_argument("--rrd", help="also write a rerun recording of the frames and detections")
     p.add_argument("--quiet", action="store_true", help="no progress line")

@@ -2,7 +2,8 @@
 
 Detection runs once over all frames; association then runs forward from the frame where the
 identities are known (the labels' frame, or the first frame where they are unambiguous) and
-backward from it to frame 0. Each step predicts every marker at constant velocity and solves
+backward from it to frame 0; further labelled frames restart the forward pass from their
+positions. Each step predicts every marker at constant velocity and solves
 the assignment of detections to markers by total distance (Hungarian method, scipy's
 ``linear_sum_assignment``) in two rounds: first the markers seen in the previous frame, within
 ``gate`` px of their prediction, then the lost ones, with a gate that widens by half of
@@ -193,13 +194,19 @@ def associate(
     markers = skeleton.markers
     M, F = len(markers), len(dets)
     if labels is not None:
-        f0, start, how = _init_from_labels(dets, markers, labels, opts)
+        anchors, how = _init_from_labels(dets, markers, labels, opts)
     else:
         f0, start, how = _init_auto(dets, skeleton)
+        anchors = [(f0, start)]
     uv = np.full((F, M, 2), np.nan)
     weight = np.zeros((F, M))
     tracker = Tracker(dets, np.concatenate([[-1], skeleton.parents]).astype(int), opts)
-    tracker.run(list(range(f0, F)), start, uv, weight)
+    # Each labelled frame starts the identities afresh up to the next one: a user mends a
+    # swap (markers alike, crossing side-on) by labelling a frame after it.
+    ends = [f for f, _ in anchors[1:]] + [F]
+    for (f, start), end in zip(anchors, ends, strict=True):
+        tracker.run(list(range(f, end)), start, uv, weight)
+    f0, start = anchors[0]
     tracker.run(list(range(f0, -1, -1)), start, uv, weight)
     summary = _summarise(markers, uv, dets)
     summary.init_frame, summary.init_how = f0, how
@@ -208,7 +215,8 @@ def associate(
 
 def _init_from_labels(
     dets: Sequence[Detections], markers: tuple[str, ...], labels: Tracks, opts: TrackOptions
-) -> tuple[int, np.ndarray, str]:
+) -> tuple[list[tuple[int, np.ndarray]], str]:
+    """(frame, start (M, 2) px) for every frame of the labels, in frame order; how."""
     absent = [m for m in markers if m not in labels.markers]
     if absent:
         raise InputError(
@@ -221,31 +229,36 @@ def _init_from_labels(
     rows = np.flatnonzero(seen.any(axis=1))
     if len(rows) == 0:
         raise InputError("the labels file has no positions", path=labels.source)
-    row = rows[np.argmax(seen[rows].sum(axis=1))]
-    f0 = int(sel.frames[row])
-    if f0 >= len(dets):
-        raise InputError(
-            f"the labels are at frame {f0} but the video has {len(dets)} frames",
-            path=labels.source,
-        )
-    missing = [m for m, ok in zip(markers, seen[row], strict=True) if not ok]
-    if missing:
-        raise InputError(
-            f"frame {f0} of the labels lacks marker(s) {', '.join(missing)}: "
-            "place every marker in one frame",
-            path=labels.source,
-        )
-    # The labelled positions are approximate: snap each to its detection, within the gate
-    # (a label left unmatched, e.g. on a merged blob, starts from the clicked position).
-    start = sel.uv[row].copy()
-    d = dets[f0]
-    if len(d):
-        cost = np.linalg.norm(start[:, None] - d.xy[None], axis=-1)
-        r, c = linear_sum_assignment(np.where(cost <= opts.gate, cost, 1e9))
-        for m, k in zip(r, c, strict=True):
-            if cost[m, k] <= opts.gate:
-                start[m] = d.xy[k]
-    return f0, start, "the labels file"
+    anchors = []
+    for row in rows[np.argsort(sel.frames[rows])]:
+        f = int(sel.frames[row])
+        if f >= len(dets):
+            raise InputError(
+                f"the labels are at frame {f} but the video has {len(dets)} frames",
+                path=labels.source,
+            )
+        missing = [m for m, ok in zip(markers, seen[row], strict=True) if not ok]
+        if missing:
+            raise InputError(
+                f"frame {f} of the labels lacks marker(s) {', '.join(missing)}: "
+                "place every marker in each labelled frame",
+                path=labels.source,
+            )
+        # The labelled positions are approximate: snap each to its detection, within the
+        # gate (a label left unmatched, e.g. on a merged blob, starts from the clicked spot).
+        start = sel.uv[row].copy()
+        d = dets[f]
+        if len(d):
+            cost = np.linalg.norm(start[:, None] - d.xy[None], axis=-1)
+            r, c = linear_sum_assignment(np.where(cost <= opts.gate, cost, 1e9))
+            for m, k in zip(r, c, strict=True):
+                if cost[m, k] <= opts.gate:
+                    start[m] = d.xy[k]
+        anchors.append((f, start))
+    how = "the labels file"
+    if len(anchors) > 1:
+        how += f" (again at frame {', '.join(str(f) for f, _ in anchors[1:])})"
+    return anchors, how
 
 
 def _init_auto(dets: Sequence[Detections], skeleton: Skeleton) -> tuple[int, np.ndarray, str]:
