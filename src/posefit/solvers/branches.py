@@ -445,9 +445,10 @@ def choose_branches(
         for k in free:
             trial = list(g)
             trial[k] = -trial[k]
-            if limits_cost(signs_of(trial)) > base + 1e-9:
+            flipped = signs_of(trial)
+            if limits_cost(flipped) > base + 1e-9:
                 # where both hold a segment, the hinge is named: it alone says which way
-                worse = limits_cost(signs_of(trial), kind=Hinge) > hinge_base + 1e-9
+                worse = limits_cost(flipped, kind=Hinge) > hinge_base + 1e-9
                 decided[k] = "joint_limit" if worse else "distance_limit"
         cost["limits"] = base
     cost["events"] = float(sum(_chain_cost(runs[k], g[k]) for k in range(K)))
