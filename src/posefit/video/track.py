@@ -29,6 +29,7 @@ from ..errors import ConfigError, InputError
 from ..model import Config, Skeleton, Tracks
 from .detect import Detections, DetectorOptions, background_level, detect_markers
 from .reader import open_video
+from .repair import repair_identities
 from .tracker import Tracker
 
 log = logging.getLogger("posefit")
@@ -54,7 +55,10 @@ class TrackOptions(DetectorOptions):
       followed ``lookahead`` frames on and the one that explains them better is kept;
     - ``window``: frames; two markers that shared a blob this recently are settled when they
       part by the smoother of the two pairings over the episode (0: frame by frame only;
-      see :mod:`posefit.video.separation`).
+      see :mod:`posefit.video.separation`);
+    - ``repair``: after tracking, exchange two markers' names between their meetings where
+      the other way round their segments would be too long for the image
+      (:mod:`posefit.video.repair`).
     """
 
     gate: float = 30.0
@@ -66,6 +70,7 @@ class TrackOptions(DetectorOptions):
     ambiguity: float = 10.0
     lookahead: int = 4
     window: int = 10
+    repair: bool = True
 
     def check(self, source: str | None = None) -> None:
         """Raise :class:`ConfigError` naming ``track.KEY`` for a value out of its range."""
@@ -121,6 +126,7 @@ class TrackSummary:
     frames_extra_blobs: int = 0
     init_frame: int = 0
     init_how: str = ""
+    repaired: list[tuple[str, str, int, int]] = field(default_factory=list)
 
     def lines(self) -> list[str]:
         out = [f"identities from {self.init_how} at frame {self.init_frame}"]
@@ -129,6 +135,11 @@ class TrackSummary:
                 f"{name}: seen in {self.seen[m]}/{self.n_frames} frames, lost {self.lost[m]} "
                 f"times, found again {self.reacquired[m]} times, longest gap "
                 f"{self.longest_gap[m]} frames"
+            )
+        for a, b, lo, hi in self.repaired:
+            out.append(
+                f"{a} and {b} exchanged in frames {lo}-{hi}: the other way round, their "
+                "segments were too long for the image scale"
             )
         if self.frames_extra_blobs:
             out.append(
@@ -208,8 +219,14 @@ def associate(
         tracker.run(list(range(f, end)), start, uv, weight)
     f0, start = anchors[0]
     tracker.run(list(range(f0, -1, -1)), start, uv, weight)
+    repaired: list[tuple[int, int, int, int]] = []
+    if opts.repair:
+        uv, repaired = repair_identities(uv, skeleton)
+        for a, b, lo, hi in repaired:
+            weight[lo : hi + 1, [a, b]] = weight[lo : hi + 1, [b, a]]
     summary = _summarise(markers, uv, dets)
     summary.init_frame, summary.init_how = f0, how
+    summary.repaired = [(markers[a], markers[b], lo, hi) for a, b, lo, hi in repaired]
     return Tracks(markers, np.arange(F), uv, weight), summary
 
 
