@@ -1,0 +1,78 @@
+"""Identity repair: swaps that make segments too long for the image scale are undone."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from posefit.model import Segment
+from posefit.skeleton import make_skeleton
+from posefit.video.repair import repair_identities
+
+SCALE = 300.0  # px per metre
+SKELETON = make_skeleton(
+    "pelvis",
+    [
+        Segment("pelvis", "thorax", 0.5),
+        Segment("thorax", "head", 0.25),
+        Segment("thorax", "l_sh", 0.18),
+        Segment("thorax", "r_sh", 0.18),
+        Segment("l_sh", "l_el", 0.3),
+        Segment("r_sh", "r_el", 0.3),
+    ],
+)
+
+
+def upper_body(F: int = 120) -> np.ndarray:
+    """(F, 7, 2) px: a torso seen side-on turning half a circle, so the shoulders pass
+    through each other in the image at mid-clip, the arms swinging in opposition."""
+    t = np.arange(F)
+    idx = {m: i for i, m in enumerate(SKELETON.markers)}
+    uv = np.zeros((F, len(idx), 2))
+    pelvis = np.stack([400 + 0.5 * t, np.full(F, 500.0)], 1)
+    thorax = pelvis - [0, 0.5 * SCALE]
+    half = 0.18 * SCALE * np.cos(np.pi * t / (F - 1))  # the shoulders' half width in view
+    swing = 0.6 * np.sin(2 * np.pi * t / 40)
+    arm = 0.3 * SCALE * np.stack([np.sin(swing), np.cos(swing)], 1)
+    uv[:, idx["pelvis"]] = pelvis
+    uv[:, idx["thorax"]] = thorax
+    uv[:, idx["head"]] = thorax - [0, 0.25 * SCALE]
+    uv[:, idx["l_sh"]] = thorax + np.stack([half, 0 * t], 1)
+    uv[:, idx["r_sh"]] = thorax - np.stack([half, 0 * t], 1)
+    uv[:, idx["l_el"]] = uv[:, idx["l_sh"]] + arm
+    uv[:, idx["r_el"]] = uv[:, idx["r_sh"]] + arm * [-1, 1]
+    return uv
+
+
+def test_a_swap_after_the_shoulders_meet_is_undone():
+    uv = upper_body()
+    a, b = SKELETON.markers.index("l_sh"), SKELETON.markers.index("r_sh")
+    tracked = uv.copy()
+    tracked[66:, [a, b]] = tracked[66:, [b, a]]  # named the wrong way once they parted
+    fixed, swaps = repair_identities(tracked, SKELETON)
+    assert np.allclose(fixed, uv)
+    assert [(s[0], s[1], s[3]) for s in swaps] == [(a, b, 119)]
+    assert 55 <= swaps[0][2] <= 66  # from the end of their meeting
+
+
+def test_right_tracks_and_a_third_markers_error_are_left_alone():
+    uv = upper_body()
+    fixed, swaps = repair_identities(uv, SKELETON)
+    assert swaps == [] and np.array_equal(fixed, uv)
+    # an elbow on a stray blob far off makes its upper arm too long; no exchange of names
+    # between markers that are right mends that, so none is made
+    wrong = uv.copy()
+    wrong[20:35, SKELETON.markers.index("l_el")] += [150.0, 60.0]
+    fixed, swaps = repair_identities(wrong, SKELETON)
+    assert swaps == [] and np.array_equal(fixed, wrong, equal_nan=True)
+
+
+def test_a_gap_is_no_evidence():
+    # the right shoulder unseen after the meeting: moving the left one's name onto the gap
+    # would hide its segments' excess, not explain it
+    uv = upper_body()
+    a, b = SKELETON.markers.index("l_sh"), SKELETON.markers.index("r_sh")
+    tracked = uv.copy()
+    tracked[66:, a] = uv[66:, b]
+    tracked[66:, b] = np.nan
+    _, swaps = repair_identities(tracked, SKELETON)
+    assert all({s[0], s[1]} != {a, b} for s in swaps)
