@@ -22,3 +22,12 @@ def seed_dir() -> Path:
 @pytest.fixture
 def repo() -> Path:
     return REPO
+
+
+@pytest.fixture
+def mocap_dir() -> Path:
+    """../shared/mocap (or $POSEFIT_MOCAP): the CMU clips; the test skips without them."""
+    folder = Path(os.environ.get("POSEFIT_MOCAP", SHARED / "mocap"))
+    if not (folder / "scaled_131_01.bvh").exists():
+        pytest.skip(f"CMU clips not found in {folder}")
+    return folder

@@ -76,3 +76,17 @@ def test_a_gap_is_no_evidence():
     tracked[66:, b] = np.nan
     _, swaps = repair_identities(tracked, SKELETON)
     assert all({s[0], s[1]} != {a, b} for s in swaps)
+
+
+def test_true_tracks_of_a_real_walk_are_never_exchanged(mocap_dir):
+    # the bound must hold on real motion from every standard view, top-down included
+    # (where most segments are foreshortened and the scale from the others runs low)
+    from posefit.mocap import load_clip
+    from posefit.synthetic import mocap_scene
+
+    clip = load_clip(mocap_dir / "scaled_131_01.bvh", "body17")
+    for view in ("side", "side_ortho", "top"):
+        for start in (0, 300):
+            sc = mocap_scene(clip, view, sigma=2.0, start=start, seed=1)
+            _, swaps = repair_identities(sc.tracks.uv, sc.skeleton)
+            assert swaps == [], (view, start)
