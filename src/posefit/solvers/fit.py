@@ -50,6 +50,11 @@ from .init import (
 from .limits import parse_limits
 from .refine import refine_windows
 
+# Pinhole sign passes at most. A parent's depth comes from the signs of the segments above
+# it, read at their parents' depths in the pass before: body17 at 3 m (tests/scenes.py, 1 px,
+# hints, 6 seeds) 90.9 mm after 2 passes, 50.5 after 4, no change after 6; at 5 m
+# (bench/windows.py's pinhole rows) 69.0 -> 70.1 mm, no gain and no real loss.
+MAX_PASSES = 6
 EXACT_RANGE = 0.12  # segment length over its parent's depth beyond which it is read exactly
 PIN = 1e2  # depth-prior weight where a rule fixes the pinhole root depth (px² per px²)
 
@@ -222,10 +227,13 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
         zp = z0
         root0 = backproject_pinhole(uv_f[:, 0], z0, camera)
         z_parent = np.repeat(z0[:, None], K, axis=1)
-        passes = 2  # the second pass reads each segment at its parent's depth, not the root's
+        # Later passes read each segment at its parent's depth, not the root's, from the
+        # signs of the pass before: repeated until the signs settle.
+        passes = MAX_PASSES
     else:
         root0 = uv_f[:, 0].copy()
         passes = 1
+    previous = None
     for pass_no in range(passes):
         if pinhole:
             sx, sy = camera.fx / z_parent, camera.fy / z_parent
@@ -249,6 +257,8 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
             opts.event_context,
             opts.flip_cost,
         )
+        settled = previous is not None and np.array_equal(branches.signs, previous)
+        previous = branches.signs
         branch_idx = np.where(branches.signs > 0, 0, 1)
         d0 = np.take_along_axis(D, branch_idx[:, :, None, None], axis=2)[:, :, 0]
         if pinhole:
@@ -262,8 +272,8 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
                 z0 = _curve(sub, parents, lengths, camera, est.scale, opts, anchor, mid, z0)
                 zp = z0
                 root0 = backproject_pinhole(uv_f[:, 0], z0, camera)
-            if pass_no + 1 == passes:
-                continue  # what follows only feeds the next pass
+            if settled or pass_no + 1 == passes:
+                break  # what follows only feeds the next pass
             z_parent = np.clip(z0[:, None] + rel[:, parents], 1e-3, None)
             # Weak perspective at the parent's depth misreads a segment long against its
             # depth: at 1.6 m a tilted forearm's wrist is 10 % nearer or farther than its
