@@ -11,7 +11,7 @@ from posefit.errors import ConfigError, SolveError
 from posefit.model import Camera, ScaleSpec, Tracks
 from posefit.pipeline import solve
 from posefit.solvers.fit import solve_fit
-from scenes import ARM, TREE, directions, first_frame_hints, mpjpe, scene, signs_of
+from scenes import ARM, BODY17, TREE, directions, first_frame_hints, mpjpe, scene, signs_of
 
 EXACT = 1e-6  # m
 TINY = {"smoothness": 1e-9}  # the smoothness term biases toward less acceleration: ~0 here
@@ -176,12 +176,46 @@ def _close_arm_errors(seeds=range(6)) -> list[float]:
 
 def test_segments_long_against_their_depth_are_read_exactly(monkeypatch):
     # at 1.5 m weak perspective at the parent's depth misreads a tilted forearm's tilt (its
-    # wrist is 10 % nearer or farther than its elbow): read so, 4 of 6 seeds lost the sign
-    # for good (120-230 mm); read on the child's pixel ray, 2-80 mm
+    # wrist is 10 % nearer or farther than its elbow): read so, one of 6 seeds loses the sign
+    # for good (124 mm; 4 did before the reading's own error was counted as noise, MODEL_C);
+    # read on the child's pixel ray, every seed within 5 mm
     exact = _close_arm_errors()
-    assert np.median(exact) < 0.06
+    assert max(exact) < 0.005
     import posefit.solvers.fit as fit_module
 
     monkeypatch.setattr(fit_module, "EXACT_RANGE", np.inf)  # weak perspective everywhere
     weak = _close_arm_errors()
-    assert np.median(weak) > 2 * np.median(exact)
+    assert max(weak) > 0.05
+
+
+def _pinhole_scene(segments, seed: int, noise: float):
+    cam = Camera("pinhole", fx=1000.0, fy=1000.0, cx=640, cy=360)
+    tracks, config, xyz, extra = scene(segments, F=150, seed=seed, camera=cam, noise=noise)
+    depth = float(np.median(extra["root"][:, 2]))  # about 3 m
+    config = dataclasses.replace(
+        config,
+        camera=dataclasses.replace(cam, root_depth=depth),
+        hints=first_frame_hints(xyz, config.skeleton),
+    )
+    return tracks, config, xyz
+
+
+def test_a_noise_free_pinhole_arm_is_exact_whatever_its_motion():
+    # weak perspective at the parent's depth has an error of its own (a tilted segment's far
+    # end looks smaller): taken for exact on noise-free tracks, it misjudged plane passings
+    # on 3 of these 6 seeds (54-121 mm)
+    errors = []
+    for s in range(6):
+        tracks, config, xyz = _pinhole_scene(ARM, s, 0.0)
+        errors.append(mpjpe(solve_fit(tracks, config).poses.xyz, xyz))
+    assert max(errors) < 1e-3, errors
+
+
+def test_pinhole_sign_passes_settle_the_parents_depths():
+    # a parent's depth comes from the signs of the segments above it: two passes left body17
+    # at 3 m at 73 mm over these seeds, passes until the signs settle at 36 mm
+    errors = []
+    for s in range(4):
+        tracks, config, xyz = _pinhole_scene(BODY17, s, 1.0)
+        errors.append(mpjpe(solve_fit(tracks, config).poses.xyz, xyz))
+    assert np.mean(errors) < 0.045, errors

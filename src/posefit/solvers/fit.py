@@ -55,6 +55,12 @@ from .refine import refine_windows
 # hints, 6 seeds) 90.9 mm after 2 passes, 50.5 after 4, no change after 6; at 5 m
 # (bench/windows.py's pinhole rows) 69.0 -> 70.1 mm, no gain and no real loss.
 MAX_PASSES = 6
+# Weak perspective at the parent's depth misreads a segment tilted by z by about
+# z * L / Z of its length (its far end is smaller): the evidence of such a reading gets that
+# much cosine noise at least, or noise-free pinhole tracks pass the model's error off as exact
+# (body17 at 3 m, 6 seeds, sigma 0: 92.2 -> 58.5 mm, the arm 43.5 -> 0.0; 1 px: 44.5 -> 37.3;
+# bench/windows.py's pinhole rows at 5 m within 0.5 mm of their means).
+MODEL_C = 0.1
 EXACT_RANGE = 0.12  # segment length over its parent's depth beyond which it is read exactly
 PIN = 1e2  # depth-prior weight where a rule fixes the pinhole root depth (px² per px²)
 
@@ -241,8 +247,16 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
             sx = sy = np.full((n, K), est.scale)
         planar = segment_vectors_of(uv_f, parents) / np.stack([sx, sy], axis=-1)
         D = candidate_directions(planar, lengths)
+        model = MODEL_C * lengths / np.median(z_parent, axis=0) if pinhole else 0.0
         mag, tau, cos_obs, cos_w, sigma_px = depth_evidence(
-            sub, uv_f, parents, lengths, sx, sy, opts.huber_px if opts.loss == "huber" else None
+            sub,
+            uv_f,
+            parents,
+            lengths,
+            sx,
+            sy,
+            opts.huber_px if opts.loss == "huber" else None,
+            model,
         )
         branches = choose_branches(
             D,

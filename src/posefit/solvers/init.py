@@ -250,6 +250,7 @@ def depth_evidence(
     sx: np.ndarray,
     sy: np.ndarray,
     robust_px: float | None = None,
+    model_cos: np.ndarray | float = 0.0,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float]:
     """How far out of the image plane each segment is, and how well that is known.
 
@@ -261,6 +262,8 @@ def depth_evidence(
     ``cos_obs`` (F, K) the unsmoothed in-plane length over true length and ``cos_w`` (F, K)
     its weight (1 / noise variance, 0 where unobserved), and the pixel noise ``sigma_px``
     estimated from the residuals of the smoothing (robust: median absolute deviation).
+    ``model_cos`` (K,) or scalar: cosine noise of the reading itself (a pinhole read by weak
+    perspective), added in quadrature to the pixel noise in ``cos_w``.
     """
     raw = segment_vectors_of(uv_filled, parents)
     seen = tracks.observed[:, 1:] & tracks.observed[:, parents]
@@ -287,6 +290,6 @@ def depth_evidence(
     dc = sigma_seg * np.sqrt(SG_CENTRE) / (s_mean * lengths)  # noise of cos α, smoothed
     tau = np.clip(TAU_FACTOR * np.sqrt(2 * dc), TAU_MIN, 0.7)
     cos_obs = np.linalg.norm(raw / np.stack([sx, sy], axis=-1), axis=-1) / lengths
-    dc_raw = np.maximum(sigma_seg / (s_mean * lengths), 1e-3)
+    dc_raw = np.maximum(np.hypot(sigma_seg / (s_mean * lengths), model_cos), 1e-3)
     cos_w = w_seg / dc_raw**2
     return mag, tau, cos_obs, cos_w, float(sigma_seg / np.sqrt(2))
