@@ -236,3 +236,21 @@ def test_a_sign_a_distance_decides_is_reported_as_such():
     assert decided["pelvis-hip_l"] == "distance_limit"
     k = sk.markers.index("hip_l") - 1
     assert (result.signs[:, k] == signs_of(xyz, sk)[:, k]).mean() > 0.97
+
+
+def test_a_hint_where_the_segment_lies_in_the_image_plane_is_warned_about():
+    from scenes import directions
+
+    d = directions(120, 2, seed=1, in_plane_at_0=True)  # both segments in the plane at 0
+    tracks, config, xyz, _ = scene(ARM, F=120, d=d, noise=0.5)
+    sk = config.skeleton
+    at0 = first_frame_hints(xyz, sk)
+    result = solve_fit(tracks, dataclasses.replace(config, hints=at0))
+    assert sum("nearly in the image plane" in w for w in result.warnings) == 2
+    # where the segments are clearly tilted, no such warning
+    v = segment_vectors(sk, xyz)
+    tilt = np.abs(v[..., 2]) / np.linalg.norm(v, axis=-1)
+    f = int(np.argmax(tilt.min(axis=1)))
+    assert tilt[f].min() > 0.4
+    result = solve_fit(tracks, dataclasses.replace(config, hints=first_frame_hints(xyz, sk, f)))
+    assert not any("nearly in the image plane" in w for w in result.warnings)

@@ -302,6 +302,7 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
                 at_root = pts - pts[:, :1] + root0[:, None, :]  # root0 may have moved
                 z_parent[:, exact] = _ray_depth(uv_f, at_root, parents, camera)[:, exact]
 
+    warnings += _weak_hints(hints, mag, tau, sub.frames, skeleton)
     windows_info: list[dict] = []
     status = np.array(["ok"] * n, dtype=object)
     if opts.refine:
@@ -419,6 +420,22 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
         warnings=warnings,
         info=info,
     )
+
+
+def _weak_hints(hints, mag, tau, frames: np.ndarray, skeleton) -> list[str]:
+    """Warnings for hints at frames where their segment lies within the plane band: there
+    the image hardly tells toward from away (and, with a pinhole camera off the axis, both
+    mirror points can be nearer than the parent), so a hint may mislead the whole run."""
+    out = []
+    for i, k, _ in hints:
+        if mag[i, k] < tau[k]:
+            seg = skeleton.segments[k]
+            out.append(
+                f"hint at frame {int(frames[i])} ({seg.child}): {seg.parent}-{seg.child} is "
+                f"nearly in the image plane there (tilt about {mag[i, k]:.2f} of its length): "
+                "a hint where it is clearly tilted is safer"
+            )
+    return out
 
 
 def _ray_depth(uv, pts, parents, camera) -> np.ndarray:
