@@ -2,8 +2,8 @@
 walk, calibration accuracy, and video -> 3D against tracks from the truth.
 
 Run: PYTHONPATH=src /work/venv/bin/python bench/tracking.py [--quick] [--window N]
-(``--window 0``: identities settled frame by frame only, as before parting markers were
-settled over an episode).
+[--no-repair] (``--window 0``: identities settled frame by frame only, as before parting
+markers were settled over an episode; ``--no-repair``: without the identity repair).
 Prints tables (medians over repeats where timed). Targets (issue 5): >= 100 frames/s at
 1280x720, centroid RMS < 0.3 px, no identity swaps on the walk, fx/fy/cx/cy within 0.5 %,
 reprojection RMS < 0.3 px, video -> 3D MPJPE within 10 % of the tracks-from-truth result.
@@ -350,8 +350,11 @@ def main() -> int:
     parser.add_argument(
         "--window", type=int, default=TrackOptions.window, help="[track] window (0: off)"
     )
+    parser.add_argument(
+        "--no-repair", dest="repair", action="store_false", help="[track] repair = false"
+    )
     args = parser.parse_args()
-    options = TrackOptions(window=args.window)
+    options = TrackOptions(window=args.window, repair=args.repair)
     with tempfile.TemporaryDirectory() as tmp:
         if MOCAP.exists():
             bench_speed_and_accuracy(Path(tmp), args.quick, options)
