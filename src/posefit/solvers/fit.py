@@ -52,8 +52,8 @@ from .refine import refine_windows
 
 # Pinhole sign passes at most. A parent's depth comes from the signs of the segments above
 # it, read at their parents' depths in the pass before: body17 at 3 m (tests/scenes.py, 1 px,
-# hints, 6 seeds) 90.9 mm after 2 passes, 50.5 after 4, no change after 6; at 5 m
-# (bench/windows.py's pinhole rows) 69.0 -> 70.1 mm, no gain and no real loss.
+# hints, 6 seeds, the sign stage's poses) 90.9 mm after 2 passes, 50.5 after 4, no change
+# after 6; at 5 m (bench/windows.py's pinhole rows) 69.0 -> 70.1 mm, no gain and no real loss.
 MAX_PASSES = 6
 # Weak perspective at the parent's depth misreads a segment tilted by z by about
 # z * L / Z of its length (its far end is smaller): the evidence of such a reading gets that
