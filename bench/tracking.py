@@ -15,6 +15,7 @@ import argparse
 import sys
 import tempfile
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -128,6 +129,7 @@ RADIUS = 0.015  # m: 3 cm markers, 3 to 5 px in radius here
 
 def bench_speed_and_accuracy(tmp: Path, quick: bool, options: TrackOptions) -> None:
     rows_acc, rows_speed = [], []
+    videos: dict[int, tuple] = {}
     radius = RADIUS
     for yaw, noise, blur in (
         (45, 0.0, 0.0),
@@ -175,12 +177,10 @@ def bench_speed_and_accuracy(tmp: Path, quick: bool, options: TrackOptions) -> N
             ]
         )
         rows_speed.append([yaw, noise, blur, F / t_detect, F / t_assoc, F / (t_detect + t_assoc)])
-        if noise == 2.0 and yaw == 45:
-            walk = (skeleton, pts)
-            video = tmp / "walk.mp4"
-            write_video(video, frames, fps)
-            lossless = tmp / "walk.avi"
-            write_video(lossless, frames, fps)
+        if noise == 2.0 and yaw in (45, 0):
+            videos[yaw] = (skeleton, pts, uv, vis)
+            write_video(tmp / f"walk{yaw}.mp4", frames, fps)
+            write_video(tmp / f"walk{yaw}.avi", frames, fps)
     table(
         "Tracking the CMU walk 131_01 (body17, 3 cm markers, 1280x720, labels at frame 0): "
         "centroid error of the detections of isolated markers; swaps: marker-frames on "
@@ -196,18 +196,25 @@ def bench_speed_and_accuracy(tmp: Path, quick: bool, options: TrackOptions) -> N
         rows_speed,
     )
     rows = []
-    skeleton, pts = walk
-    F, M = pts.shape[:2]
-    labels_uv, _ = marker_truth(pts[:1], CAMERA, SIZE, radius)
-    labels = Tracks(skeleton.markers, np.array([0]), labels_uv, np.ones((1, M)))
-    for video in (tmp / "walk.mp4", tmp / "walk.avi"):
-        times = []
-        for _ in range(3):
-            t0 = time.perf_counter()
-            tracks, _ = track_video(str(video), skeleton, options, labels)
-            times.append(time.perf_counter() - t0)
-        rows.append([video.suffix, F / float(np.median(times))])
-    table("End to end, decode included (posefit track), median of 3", ["file", "frames/s"], rows)
+    for yaw, (skeleton, pts, uv, vis) in sorted(videos.items(), reverse=True):
+        F, M = pts.shape[:2]
+        labels = Tracks(skeleton.markers, np.array([0]), uv[:1], np.ones((1, M)))
+        for video in (tmp / f"walk{yaw}.mp4", tmp / f"walk{yaw}.avi"):
+            times = []
+            for _ in range(3 if yaw == 45 else 1):
+                t0 = time.perf_counter()
+                tracks, _ = track_video(str(video), skeleton, options, labels)
+                times.append(time.perf_counter() - t0)
+            bare, _ = track_video(str(video), skeleton, replace(options, repair=False), labels)
+            with_repair = "{} ({})".format(*count_swaps(tracks.uv, uv, vis))
+            without = "{} ({})".format(*count_swaps(bare.uv, uv, vis))
+            rows.append([yaw, video.suffix, F / float(np.median(times)), with_repair, without])
+    table(
+        "End to end, decode included (posefit track; frames/s: median of 3 at 45 deg), 2 px "
+        "noise: swapped marker-frames (episodes) with the identity repair and without",
+        ["view yaw", "file", "frames/s", "swaps", "swaps, no repair"],
+        rows,
+    )
 
 
 def on_other(uv_tr: np.ndarray, uv_true: np.ndarray, tol: float = 3.0) -> np.ndarray:
