@@ -219,3 +219,21 @@ def test_pinhole_sign_passes_settle_the_parents_depths():
         tracks, config, xyz = _pinhole_scene(BODY17, s, 1.0)
         errors.append(mpjpe(solve_fit(tracks, config).poses.xyz, xyz))
     assert np.mean(errors) < 0.045, errors
+
+
+def test_a_near_arm_read_on_its_rays_stays_exact_with_little_noise():
+    # posefit.video.scenes' arm at 1.6 m (both segments read on their children's rays) with
+    # 0.005 px of noise: a weak-perspective noise floor put on such segments too took it from
+    # 0.2 to 40 mm (bench/tracking.py's video -> 3D rows)
+    from posefit.camera import project_pinhole
+    from posefit.model import Config, Hint
+    from posefit.video.scenes import arm
+
+    skeleton, pts = arm(240, 30.0)
+    cam = Camera("pinhole", fx=1000.0, fy=1000.0, cx=643.5, cy=357.5)
+    uv = project_pinhole(pts, cam) + np.random.default_rng(0).normal(0, 0.005, (*pts.shape[:2], 2))
+    tracks = Tracks(skeleton.markers, np.arange(len(pts)), uv, np.ones(uv.shape[:2]))
+    hints = (Hint(0, "elbow", "toward"), Hint(0, "wrist", "toward"))
+    camera = dataclasses.replace(cam, root_depth=float(pts[0, 0, 2]))
+    config = Config(skeleton, camera, ScaleSpec("given"), hints, {})
+    assert mpjpe(solve_fit(tracks, config).poses.xyz, pts - pts[:, :1]) < 1e-3

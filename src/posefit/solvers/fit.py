@@ -58,7 +58,7 @@ MAX_PASSES = 6
 # Weak perspective at the parent's depth misreads a segment tilted by z by about
 # z * L / Z of its length (its far end is smaller): the evidence of such a reading gets that
 # much cosine noise at least, or noise-free pinhole tracks pass the model's error off as exact
-# (body17 at 3 m, 6 seeds, sigma 0: 92.2 -> 58.5 mm, the arm 43.5 -> 0.0; 1 px: 44.5 -> 37.3;
+# (body17 at 3 m, 6 seeds, sigma 0: 92.2 -> 56.7 mm, the arm 43.5 -> 0.0; unchanged at 1 px;
 # bench/windows.py's pinhole rows at 5 m within 0.5 mm of their means).
 MODEL_C = 0.1
 EXACT_RANGE = 0.12  # segment length over its parent's depth beyond which it is read exactly
@@ -240,6 +240,7 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
         root0 = uv_f[:, 0].copy()
         passes = 1
     previous = None
+    exact = np.zeros(K, dtype=bool)  # segments read on their child's ray (pinhole)
     for pass_no in range(passes):
         if pinhole:
             sx, sy = camera.fx / z_parent, camera.fy / z_parent
@@ -247,7 +248,12 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
             sx = sy = np.full((n, K), est.scale)
         planar = segment_vectors_of(uv_f, parents) / np.stack([sx, sy], axis=-1)
         D = candidate_directions(planar, lengths)
-        model = MODEL_C * lengths / np.median(z_parent, axis=0) if pinhole else 0.0
+        model = 0.0
+        if pinhole:
+            # Read on its child's ray, a segment has no weak-perspective error. (A floor there
+            # too, for its parent's placement, took body17 at 3 m and 1 px 44.5 -> 37.3 mm but
+            # bench/tracking.py's arm at 1.6 m and 0.005 px 0.2 -> 40 mm.)
+            model = np.where(exact, 0.0, MODEL_C * lengths / np.median(z_parent, axis=0))
         mag, tau, cos_obs, cos_w, sigma_px = depth_evidence(
             sub,
             uv_f,
