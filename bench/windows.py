@@ -8,6 +8,8 @@ two noise draws each; body17 (thorax-shoulder non-rigid), scale or root depth gi
 view, first-frame hints or none, and the limits: ``all`` (the knee and elbow hinges and the
 hip and shoulder distances of configs/body17.toml), ``hinges`` (the hinges only) or ``none``.
 Table: median and mean MPJPE (mm), mean wrong depth signs (%), share of windows ≤ 50 mm.
+``--hints "most tilted"``: each segment's truth hint at the frame where it is most tilted out
+of the image plane instead of frame 0.
 
     PYTHONPATH=src python bench/windows.py [--jobs 2] [--views side_ortho top side]
         [--limits all hinges none]
@@ -50,7 +52,8 @@ def _solve(args: tuple) -> tuple[float, float]:
         limits=limits != "none",
         distances=limits == "all",
     )
-    config = sc.config(given=True, hints=sc.truth_hints(0) if hints else ())
+    given = {"frame 0": sc.truth_hints(0), "most tilted": sc.tilted_hints(), "none": ()}
+    config = sc.config(given=True, hints=given[hints])
     est = posefit.solve(sc.tracks, config, method="optimize").poses.xyz
     wrong = wrong_sign_fraction(sc.truth.xyz, est, sc.skeleton.parents).fraction
     return mpjpe_mm(sc.truth.xyz, est), 100.0 * wrong
@@ -70,6 +73,13 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seeds", type=int, default=2)
     p.add_argument("--jobs", type=int, default=2, help="worker processes")
     p.add_argument("--limits", nargs="+", choices=LIMITS, default=list(LIMITS))
+    p.add_argument(
+        "--hints",
+        nargs="+",
+        choices=["frame 0", "most tilted", "none"],
+        default=["frame 0", "none"],
+        help="truth hints at frame 0, at each segment's most tilted frame, or none",
+    )
     args = p.parse_args(argv)
     folder, names = mocap_clips()
     if not names:
@@ -78,7 +88,7 @@ def main(argv: list[str] | None = None) -> int:
     rows = [
         (view, hints, limits)
         for view in args.views
-        for hints in (True, False)
+        for hints in args.hints
         for limits in args.limits
     ]
     jobs = [
@@ -100,7 +110,7 @@ def main(argv: list[str] | None = None) -> int:
     for row in rows:
         r = np.array([res for (rw, _), res in zip(jobs, results, strict=True) if rw == row])
         print(
-            f"| {row[0]} | {'frame 0' if row[1] else 'none'} | "
+            f"| {row[0]} | {row[1]} | "
             f"{LIMITS[row[2]]} | {np.median(r[:, 0]):.1f} | "
             f"{r[:, 0].mean():.1f} | {r[:, 1].mean():.1f} | {100 * (r[:, 0] <= 50).mean():.0f} % |"
         )

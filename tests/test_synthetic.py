@@ -154,6 +154,13 @@ def test_naive_with_oracle_signs_and_given_scale_is_exact():
     }
     signs = wrong_sign_fraction(scene.truth.xyz, result.poses.xyz, skeleton.parents)
     assert signs.wrong == 0 and signs.counted > 200
+    # hints where each segment is most tilted: the frame of its largest |Z| over length
+    seg = world[:, 1:] - world[:, :2]
+    tilt = np.abs(seg[..., 2]) / np.linalg.norm(seg, axis=-1)
+    for k, h in enumerate(scene.tilted_hints()):
+        f = int(np.argmax(tilt[:, k]))
+        assert h.frame == f and tilt[f, k] > 0.5
+        assert h.depth == ("toward" if scene.true_signs()[f, k] > 0 else "away")
 
 
 @pytest.mark.parametrize("view", ["side", "side_ortho", "top"])

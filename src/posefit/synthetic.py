@@ -186,6 +186,19 @@ class Scene:
         dz = xyz[:, 1:, 2] - xyz[:, self.skeleton.parents, 2]
         return np.where(dz < 0, 1, -1)
 
+    def tilted_hints(self) -> tuple[Hint, ...]:
+        """One hint per segment: its true depth order at the frame where it is most tilted
+        out of the image plane (where a user would see it point toward or away)."""
+        xyz = self.truth.xyz
+        v = xyz[:, 1:] - xyz[:, self.skeleton.parents]
+        tilt = np.abs(v[..., 2]) / np.linalg.norm(v, axis=-1)
+        at = np.argmax(np.nan_to_num(tilt, nan=-1.0), axis=0)
+        signs = self.true_signs()
+        return tuple(
+            Hint(int(self.tracks.frames[f]), seg.child, TOWARD if signs[f, k] > 0 else "away")
+            for k, (f, seg) in enumerate(zip(at, self.skeleton.segments, strict=True))
+        )
+
     def truth_hints(self, frame_index: int = 0) -> tuple[Hint, ...]:
         """One hint per segment: its true depth order at ``frame_index``."""
         signs = self.true_signs()[frame_index]
