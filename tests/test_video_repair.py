@@ -90,3 +90,18 @@ def test_true_tracks_of_a_real_walk_are_never_exchanged(mocap_dir):
             sc = mocap_scene(clip, view, sigma=2.0, start=start, seed=1)
             _, swaps = repair_identities(sc.tracks.uv, sc.skeleton)
             assert swaps == [], (view, start)
+
+
+def test_no_other_segment_no_judgement():
+    # a shoulder-elbow-wrist chain: the elbow and wrist touch every segment, so nothing is
+    # left to give the image scale, and a long-looking forearm proves nothing
+    sk = make_skeleton("s", [Segment("s", "e", 0.3), Segment("e", "w", 0.25)])
+    t = np.arange(60.0)
+    s_ = np.stack([400 + 0 * t, 300 + 0 * t], 1)
+    e = s_ + np.array([0.0, 90.0])
+    w = e + np.stack([75 * np.sin(0.1 * t), 0 * t], 1)
+    uv = np.stack([s_, e, w], 1)
+    uv[30:, [1, 2]] = uv[30:, [2, 1]]
+    uv[28:30, 1:] = np.nan  # where they "met"
+    fixed, swaps = repair_identities(uv, sk)
+    assert swaps == [] and np.array_equal(fixed, uv, equal_nan=True)

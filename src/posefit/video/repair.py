@@ -142,8 +142,10 @@ def _scale(order: np.ndarray, ranked: np.ndarray, exclude: np.ndarray) -> np.nda
     """(F,) px/m: the largest length ratio among the segments not in ``exclude`` (``order``
     and ``ranked``: (F, K) segments and ratios per frame from the largest), its maximum over
     a window of frames (NaN where none is seen)."""
-    first = np.argmax(~np.isin(order, exclude), axis=1)
+    others = ~np.isin(order, exclude)
+    first = np.argmax(others, axis=1)
     per_frame = np.nan_to_num(ranked[np.arange(len(order)), first], nan=-np.inf)
+    per_frame[~others.any(axis=1)] = -np.inf  # no other segment: no scale to judge by
     w = maximum_filter1d(per_frame, SCALE_WINDOW, mode="nearest")
     return np.where(np.isfinite(w), w, np.nan)
 
