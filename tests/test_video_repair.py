@@ -105,3 +105,22 @@ def test_no_other_segment_no_judgement():
     uv[28:30, 1:] = np.nan  # where they "met"
     fixed, swaps = repair_identities(uv, sk)
     assert swaps == [] and np.array_equal(fixed, uv, equal_nan=True)
+
+
+def test_long_meetings_are_where_two_markers_ran_together_and_parted():
+    from posefit.video.repair import long_meetings
+
+    t = np.arange(60.0)
+    a = np.stack([170 + t, 100 + 0 * t], 1)  # within 16 px of b in frames 23-37
+    b = np.stack([230 - t, 100 + 0 * t], 1)
+    c = np.stack([100 + 0 * t, 400 + 0 * t], 1)  # far from both
+    uv = np.stack([a, b, c], 1)
+    uv[26:34, :2] = np.nan  # a and b one blob for 8 frames: missing, last seen close
+    uv[40:50, 2] = np.nan  # c hidden by itself: no meeting
+    assert long_meetings(uv) == [(0, 1, 23, 37)]
+    # ran together at the very end and never parted: nothing to doubt afterwards
+    assert long_meetings(uv[:30]) == []
+    # too short a meeting
+    short = np.stack([a, b, c], 1)
+    short[:, 1] = np.stack([230 - 7 * t, 100 + 0 * t], 1)  # passing fast: 4 frames close
+    assert long_meetings(short) == []

@@ -107,15 +107,42 @@ def _stretches(pa: np.ndarray, pb: np.ndarray, meet: float) -> list[tuple[int, i
     """[lo, hi) frame ranges after a meeting of two tracks (F, 2) px and up to the next: a
     meeting is a frame where both are missing or where they (or, for one missing, where it
     was last seen) are within ``meet`` px."""
-    seen_a, seen_b = np.isfinite(pa[:, 0]), np.isfinite(pb[:, 0])
-    qa = np.where(seen_a[:, None], pa, _carry(pa))
-    qb = np.where(seen_b[:, None], pb, _carry(pb))
-    with np.errstate(invalid="ignore"):
-        meeting = (np.linalg.norm(qa - qb, axis=1) < meet) | (~seen_a & ~seen_b)
+    meeting = _meeting(pa, pb, meet)
     edges = np.diff(meeting.astype(int))
     starts = np.flatnonzero(edges == -1) + 1  # first frame after a meeting
     ends = np.flatnonzero(edges == 1) + 1  # first frame of the next meeting
     return [(int(s), int(ends[ends > s][0]) if (ends > s).any() else len(pa)) for s in starts]
+
+
+def long_meetings(
+    uv: np.ndarray, min_frames: int = 5, meet: float = MEET_PX
+) -> list[tuple[int, int, int, int]]:
+    """Where two markers ran together for ``min_frames`` frames or more and parted again:
+    (marker a, marker b, first frame, last frame), longest first. ``uv`` (F, M, 2) px. After
+    such a meeting, which is which rests on the tracker's guess (and on the repair)."""
+    M = uv.shape[1]
+    out = []
+    for a in range(M):
+        for b in range(a + 1, M):
+            close = _meeting(uv[:, a], uv[:, b], meet, apart_unseen=False)
+            both = np.isfinite(uv[:, a, 0]) & np.isfinite(uv[:, b, 0])
+            edges = np.diff(np.concatenate([[0], close.astype(int), [0]]))
+            for lo, hi in zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1), strict=True):
+                # a real meeting: seen apart before it and after it
+                if hi - lo >= min_frames and both[:lo].any() and both[hi:].any():
+                    out.append((a, b, int(lo), int(hi - 1)))
+    return sorted(out, key=lambda m: m[2] - m[3])
+
+
+def _meeting(pa: np.ndarray, pb: np.ndarray, meet: float, apart_unseen: bool = True):
+    """(F,) bool: the two tracks within ``meet`` px (a missing one where it was last seen),
+    or, with ``apart_unseen``, both missing wherever they were last seen."""
+    seen_a, seen_b = np.isfinite(pa[:, 0]), np.isfinite(pb[:, 0])
+    qa = np.where(seen_a[:, None], pa, _carry(pa))
+    qb = np.where(seen_b[:, None], pb, _carry(pb))
+    with np.errstate(invalid="ignore"):
+        close = np.linalg.norm(qa - qb, axis=1) < meet
+    return close | (~seen_a & ~seen_b) if apart_unseen else close
 
 
 def _carry(p: np.ndarray) -> np.ndarray:

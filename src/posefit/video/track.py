@@ -29,10 +29,11 @@ from ..errors import ConfigError, InputError
 from ..model import Config, Skeleton, Tracks
 from .detect import Detections, DetectorOptions, background_level, detect_markers
 from .reader import open_video
-from .repair import repair_identities
+from .repair import long_meetings, repair_identities
 from .tracker import Tracker
 
 log = logging.getLogger("posefit")
+MEETINGS_SHOWN = 8  # the longest meetings the summary lists
 
 Progress = Callable[[int, int], None]
 
@@ -127,6 +128,7 @@ class TrackSummary:
     init_frame: int = 0
     init_how: str = ""
     repaired: list[tuple[str, str, int, int]] = field(default_factory=list)
+    meetings: list[tuple[str, str, int, int]] = field(default_factory=list)
 
     def lines(self) -> list[str]:
         out = [f"identities from {self.init_how} at frame {self.init_frame}"]
@@ -141,6 +143,16 @@ class TrackSummary:
                 f"{a} and {b} exchanged in frames {lo}-{hi}: the other way round, their "
                 "segments were too long for the image scale"
             )
+        if self.meetings:
+            out.append(
+                f"{len(self.meetings)} time(s) two markers ran together for 5 frames or more; "
+                "which is which after each is the tracker's guess (check the --rrd recording, "
+                "or label a frame after it):"
+            )
+            for a, b, lo, hi in self.meetings[:MEETINGS_SHOWN]:
+                out.append(f"  {a} and {b}, frames {lo}-{hi}")
+            if len(self.meetings) > MEETINGS_SHOWN:
+                out.append(f"  ... and {len(self.meetings) - MEETINGS_SHOWN} shorter ones")
         if self.frames_extra_blobs:
             out.append(
                 f"{self.frames_extra_blobs} frames had more blobs than markers (extra ignored)"
@@ -227,6 +239,7 @@ def associate(
     summary = _summarise(markers, uv, dets)
     summary.init_frame, summary.init_how = f0, how
     summary.repaired = [(markers[a], markers[b], lo, hi) for a, b, lo, hi in repaired]
+    summary.meetings = [(markers[a], markers[b], lo, hi) for a, b, lo, hi in long_meetings(uv)]
     return Tracks(markers, np.arange(F), uv, weight), summary
 
 
