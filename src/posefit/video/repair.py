@@ -21,6 +21,7 @@ import numpy as np
 from scipy.ndimage import maximum_filter1d
 
 from ..model import Skeleton
+from ..skeleton import segment_vectors
 
 MEET_PX = 16.0  # two markers this close (or vanished together) may have swapped
 SCALE_WINDOW = 31  # frames over which the largest length ratio gives the image scale
@@ -28,6 +29,7 @@ TOLERANCE = 0.10  # a segment may look this much longer than the scale allows (n
 MIN_EXCESS = 2.0  # summed relative excess a stretch must show before it is judged
 GAIN = 4.0  # the names are exchanged only if that lowers the excess this many times
 NO_WORSE = 0.1  # ... and neither marker's own excess grows by more than this
+MEETING_FRAMES = 5  # a meeting this long is one the summary names (long_meetings)
 
 
 def repair_identities(
@@ -45,10 +47,9 @@ def repair_identities(
     if M < 3 or F < 3:
         return out, swaps
     parents = np.concatenate([[-1], skeleton.parents]).astype(int)
-    lengths = skeleton.lengths
     at = [_segments_at(parents, (m,)) for m in range(M)]
     for _ in range(4 * M):  # each round lowers the total excess; this only bounds the loop
-        ratios = _ratios(out, parents, lengths)
+        ratios = _ratios(out, skeleton)
         # Per frame, the segments from the largest length ratio down: the scale without
         # some segments is the first ratio among the others.
         order = np.argsort(-np.nan_to_num(ratios, nan=-1.0), axis=1)
@@ -61,7 +62,7 @@ def repair_identities(
                     continue
                 scale = _scale(order, ranked, np.union1d(at[a], at[b]))
                 for lo, hi in stretches:
-                    gain = _gain(out, parents, lengths, at, scale, a, b, lo, hi)
+                    gain = _gain(out, ratios, skeleton, at, scale, a, b, lo, hi)
                     if gain > 0:
                         found.append((gain, a, b, lo, hi))
         if not found:
@@ -78,21 +79,21 @@ def repair_identities(
     return out, swaps
 
 
-def _gain(out, parents, lengths, at, scale, a: int, b: int, lo: int, hi: int) -> float:
+def _gain(out, ratios, skeleton, at, scale, a: int, b: int, lo: int, hi: int) -> float:
     """How much exchanging ``a`` and ``b`` over frames [lo, hi) lowers the excess of the
-    segments at them (0 if it does not clearly, or if either marker is worse off)."""
+    segments at them (0 if it does not clearly, or if either marker is worse off).
+    ``ratios``: :func:`_ratios` of ``out``."""
     both = np.isfinite(out[lo:hi, a, 0]) & np.isfinite(out[lo:hi, b, 0])
     if both.sum() < 3:
         return 0.0  # a name moved onto a gap would show no excess: no evidence
     frames = np.flatnonzero(both) + lo
-    now = out[frames]
-    trial = now.copy()
+    trial = out[frames]
     trial[:, [a, b]] = trial[:, [b, a]]
+    swapped = _ratios(trial, skeleton)
     per = [
-        (_excess(now, parents, lengths, at[m], scale[frames]),
-         _excess(trial, parents, lengths, at[m], scale[frames]))
+        (_excess(ratios[frames], at[m], scale[frames]), _excess(swapped, at[m], scale[frames]))
         for m in (a, b)
-    ]  # fmt: skip
+    ]
     before, after = per[0][0] + per[1][0], per[0][1] + per[1][1]
     if before < MIN_EXCESS or after * GAIN >= before:
         return 0.0
@@ -115,7 +116,7 @@ def _stretches(pa: np.ndarray, pb: np.ndarray, meet: float) -> list[tuple[int, i
 
 
 def long_meetings(
-    uv: np.ndarray, min_frames: int = 5, meet: float = MEET_PX
+    uv: np.ndarray, min_frames: int = MEETING_FRAMES, meet: float = MEET_PX
 ) -> list[tuple[int, int, int, int]]:
     """Where two markers ran together for ``min_frames`` frames or more and parted again:
     (marker a, marker b, first frame, last frame), longest first. ``uv`` (F, M, 2) px. After
@@ -160,9 +161,9 @@ def _segments_at(parents: np.ndarray, markers: tuple[int, ...]) -> np.ndarray:
     )
 
 
-def _ratios(uv: np.ndarray, parents: np.ndarray, lengths: np.ndarray) -> np.ndarray:
+def _ratios(uv: np.ndarray, skeleton: Skeleton) -> np.ndarray:
     """(F, K) image length (px) over metre length of every segment, NaN where unseen."""
-    return np.linalg.norm(uv[:, 1:] - uv[:, parents[1:]], axis=-1) / lengths
+    return np.linalg.norm(segment_vectors(skeleton, uv), axis=-1) / skeleton.lengths
 
 
 def _scale(order: np.ndarray, ranked: np.ndarray, exclude: np.ndarray) -> np.ndarray:
@@ -177,7 +178,8 @@ def _scale(order: np.ndarray, ranked: np.ndarray, exclude: np.ndarray) -> np.nda
     return np.where(np.isfinite(w), w, np.nan)
 
 
-def _excess(uv, parents, lengths, segs: np.ndarray, scale: np.ndarray) -> float:
-    """Summed relative excess of the segments ``segs`` over the scale's bound."""
-    r = _ratios(uv, parents, lengths)[:, segs] / scale[:, None]
+def _excess(ratios: np.ndarray, segs: np.ndarray, scale: np.ndarray) -> float:
+    """Summed relative excess of the segments ``segs`` over the scale's bound; ``ratios``
+    (n, K) and ``scale`` (n,) of the same frames."""
+    r = ratios[:, segs] / scale[:, None]
     return float(np.maximum(np.nan_to_num(r - 1.0 - TOLERANCE, nan=0.0), 0.0).sum())

@@ -29,7 +29,7 @@ from ..errors import ConfigError, InputError
 from ..model import Config, Skeleton, Tracks
 from .detect import Detections, DetectorOptions, background_level, detect_markers
 from .reader import open_video
-from .repair import long_meetings, repair_identities
+from .repair import MEETING_FRAMES, long_meetings, repair_identities
 from .tracker import Tracker
 
 log = logging.getLogger("posefit")
@@ -145,7 +145,8 @@ class TrackSummary:
             )
         if self.meetings:
             out.append(
-                f"{len(self.meetings)} time(s) two markers ran together for 5 frames or more; "
+                f"{len(self.meetings)} time(s) two markers ran together for {MEETING_FRAMES} "
+                "frames or more; "
                 "which is which after each is the tracker's guess (check the --rrd recording, "
                 "or label a frame after it):"
             )
