@@ -11,6 +11,7 @@ from posefit.errors import ConfigError, SolveError
 from posefit.model import Camera, ScaleSpec, Tracks
 from posefit.pipeline import solve
 from posefit.solvers.fit import solve_fit
+from posefit.synthetic import tilted_hints
 from scenes import ARM, BODY17, TREE, directions, first_frame_hints, mpjpe, scene, signs_of
 
 EXACT = 1e-6  # m
@@ -239,21 +240,6 @@ def test_a_near_arm_read_on_its_rays_stays_exact_with_little_noise():
     assert mpjpe(solve_fit(tracks, config).poses.xyz, pts - pts[:, :1]) < 1e-3
 
 
-def _tilted_hints(xyz, sk):
-    """One hint per segment at the frame where it is most tilted out of the image plane."""
-    from posefit.model import Hint
-    from posefit.skeleton import segment_vectors
-
-    v = segment_vectors(sk, xyz)
-    tilt = np.abs(v[..., 2]) / np.linalg.norm(v, axis=-1)
-    s = signs_of(xyz, sk)
-    frames = np.argmax(tilt, axis=0)
-    return tuple(
-        Hint(int(f), seg.child, "toward" if s[f, k] > 0 else "away")
-        for k, (f, seg) in enumerate(zip(frames, sk.segments, strict=True))
-    )
-
-
 def test_pinhole_with_hints_where_the_segments_are_tilted():
     # frame-0 hints near the image plane are ambiguous through a pinhole (both mirror points
     # of the child's ray can be nearer than the parent): these scenes at 3 m score 36.6 mm
@@ -266,7 +252,8 @@ def test_pinhole_with_hints_where_the_segments_are_tilted():
     ):
         for s in seeds:
             tracks, config, xyz = _pinhole_scene(segs, s, noise)
-            config = dataclasses.replace(config, hints=_tilted_hints(xyz, config.skeleton))
+            hints = tilted_hints(xyz, config.skeleton, tracks.frames)
+            config = dataclasses.replace(config, hints=hints)
             errors[name].append(mpjpe(solve_fit(tracks, config).poses.xyz, xyz))
     assert np.mean(errors["tree"]) < 0.002, errors
     assert np.mean(errors["body17"]) < 0.015, errors

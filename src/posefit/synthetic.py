@@ -31,6 +31,7 @@ from .mocap import (
     tree_order,
 )
 from .model import TOWARD, Camera, Config, Hint, Poses, ScaleSpec, Skeleton, Tracks
+from .skeleton import segment_vectors
 
 Model = Literal["pinhole", "orthographic"]
 GRAVITY = 9.81  # m/s^2
@@ -187,17 +188,8 @@ class Scene:
         return np.where(dz < 0, 1, -1)
 
     def tilted_hints(self) -> tuple[Hint, ...]:
-        """One hint per segment: its true depth order at the frame where it is most tilted
-        out of the image plane (where a user would see it point toward or away)."""
-        xyz = self.truth.xyz
-        v = xyz[:, 1:] - xyz[:, self.skeleton.parents]
-        tilt = np.abs(v[..., 2]) / np.linalg.norm(v, axis=-1)
-        at = np.argmax(np.nan_to_num(tilt, nan=-1.0), axis=0)
-        signs = self.true_signs()
-        return tuple(
-            Hint(int(self.tracks.frames[f]), seg.child, TOWARD if signs[f, k] > 0 else "away")
-            for k, (f, seg) in enumerate(zip(at, self.skeleton.segments, strict=True))
-        )
+        """One hint per segment at the frame where it is most tilted (:func:`tilted_hints`)."""
+        return tilted_hints(self.truth.xyz, self.skeleton, self.tracks.frames)
 
     def truth_hints(self, frame_index: int = 0) -> tuple[Hint, ...]:
         """One hint per segment: its true depth order at ``frame_index``."""
@@ -207,6 +199,19 @@ class Scene:
             Hint(frame, seg.child, TOWARD if s > 0 else "away")
             for seg, s in zip(self.skeleton.segments, signs, strict=True)
         )
+
+
+def tilted_hints(xyz: np.ndarray, skeleton: Skeleton, frames: np.ndarray) -> tuple[Hint, ...]:
+    """One hint per segment: its true depth order at the frame where it is most tilted out of
+    the image plane (where a user would see it point toward or away). ``xyz``: (F, M, 3) m,
+    camera axes; ``frames``: (F,) the frame numbers."""
+    v = segment_vectors(skeleton, xyz)
+    tilt = np.abs(v[..., 2]) / np.linalg.norm(v, axis=-1)
+    at = np.argmax(np.nan_to_num(tilt, nan=-1.0), axis=0)
+    return tuple(
+        Hint(int(frames[f]), seg.child, TOWARD if v[f, k, 2] < 0 else "away")
+        for k, (f, seg) in enumerate(zip(at, skeleton.segments, strict=True))
+    )
 
 
 def observe(
