@@ -295,3 +295,14 @@ def parse_options(cls: type[T], table: Any, *, name: str, source: str | None = N
             )
         values[key] = float(value) if isinstance(default, float) else value
     return cls(**values)
+
+
+def hints_without_data(config: Config, frames: Any) -> list[str]:
+    """Warnings for the config's hints at frames that ``frames`` (the tracks' frame numbers)
+    lack: most often a typo or a trimmed clip. Both methods say so."""
+    have = {int(f) for f in frames}
+    return [
+        f"hint at frame {h.frame} ({h.child}): no such frame with data"
+        for h in config.hints
+        if h.frame not in have
+    ]

@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 
 from ..camera import backproject_pinhole, project_orthographic, project_pinhole
-from ..config import parse_options
+from ..config import hints_without_data, parse_options
 from ..errors import ConfigError, SolveError
 from ..model import Config, Poses, Result, Tracks
 from ..scale import focal_px
@@ -468,13 +468,12 @@ def _curve(sub, parents, lengths, camera, scale, opts, anchor, rel=None, z_prev=
 
 def _hints(config: Config, frames: np.ndarray, skeleton) -> tuple[list, list[str]]:
     index = {int(f): i for i, f in enumerate(frames)}
-    out, warnings = [], []
-    for h in config.hints:
-        if h.frame not in index:
-            warnings.append(f"hint at frame {h.frame} ({h.child}): no such frame with data")
-            continue
-        out.append((index[h.frame], skeleton.segment_of(h.child), 1 if h.depth == "toward" else -1))
-    return out, warnings
+    out = [
+        (index[h.frame], skeleton.segment_of(h.child), 1 if h.depth == "toward" else -1)
+        for h in config.hints
+        if h.frame in index
+    ]
+    return out, hints_without_data(config, frames)
 
 
 def _sign_report(branches, skeleton, frames: np.ndarray) -> dict:

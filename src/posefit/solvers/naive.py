@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from ..config import parse_options
+from ..config import hints_without_data, parse_options
 from ..errors import SolveError
 from ..model import TOWARD, Config, Poses, Result, Tracks
 from ..scale import closed_form_scale, projected_lengths
@@ -121,13 +121,7 @@ def solve_naive(
         warnings.append(
             f"marker(s) never seen: {', '.join(never)}: left empty, with the markers beyond them"
         )
-    # The fit warns the same way: a hint's frame is most often a typo or a trimmed clip.
-    have = set(tracks.frames.tolist())
-    warnings += [
-        f"hint at frame {h.frame} ({h.child}): no such frame with data"
-        for h in config.hints
-        if h.frame not in have
-    ]
+    warnings += hints_without_data(config, tracks.frames)
     n_fail = int(failed.sum())
     if n_fail and not clamp:
         warnings.append(f"cos α > 1 in {n_fail} segment-frame(s): left empty (use --clamp)")
