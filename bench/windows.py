@@ -9,7 +9,11 @@ view, first-frame hints or none, and the limits: ``all`` (the knee and elbow hin
 hip and shoulder distances of configs/body17.toml), ``hinges`` (the hinges only) or ``none``.
 Table: median and mean MPJPE (mm), mean wrong depth signs (%), share of windows ≤ 50 mm.
 ``--hints "most tilted"``: each segment's truth hint at the frame where it is most tilted out
-of the image plane instead of frame 0.
+of the image plane instead of frame 0. ``--hints "frame 0 + asked"`` (or ``"none + asked"``):
+then the fit's hint requests (``posefit solve --suggest-hints``) are answered from the truth,
+except where the true segment is within 0.2 L of the image plane (nobody can tell there),
+and the fit runs again with those hints added: what a user checking the frames posefit names
+gets.
 
     PYTHONPATH=src python bench/windows.py [--jobs 2] [--views side_ortho top side]
         [--limits all hinges none]
@@ -28,13 +32,16 @@ from pathlib import Path
 import numpy as np
 
 import posefit
+from posefit.hint_requests import hint_requests
 from posefit.metrics import mpjpe_mm, wrong_sign_fraction
 from posefit.mocap import load_clip
+from posefit.model import Hint
 from posefit.synthetic import mocap_scene
 
 REPO = Path(__file__).resolve().parents[1]
 STARTS = {"131_01": (0, 130, 260, 395), "131_02": (0, 160, 320, 480, 648)}
 _CLIPS: dict[str, object] = {}
+CLEAR = 0.2  # |ΔZ| / L from which a user answering a hint request can tell the way
 LIMITS = {"all": "knees, elbows, distances", "hinges": "knees, elbows", "none": "none"}
 
 
@@ -52,11 +59,32 @@ def _solve(args: tuple) -> tuple[float, float]:
         limits=limits != "none",
         distances=limits == "all",
     )
+    first, asked = hints.split(" + ") if " + " in hints else (hints, None)
     given = {"frame 0": sc.truth_hints(0), "most tilted": sc.tilted_hints(), "none": ()}
-    config = sc.config(given=True, hints=given[hints])
-    est = posefit.solve(sc.tracks, config, method="optimize").poses.xyz
+    config = sc.config(given=True, hints=given[first])
+    result = posefit.solve(sc.tracks, config, method="optimize")
+    if asked:
+        answers = answer_requests(sc, hint_requests(result.poses, sc.skeleton, config.hints))
+        config = sc.config(given=True, hints=config.hints + answers)
+        result = posefit.solve(sc.tracks, config, method="optimize")
+    est = result.poses.xyz
     wrong = wrong_sign_fraction(sc.truth.xyz, est, sc.skeleton.parents).fraction
     return mpjpe_mm(sc.truth.xyz, est), 100.0 * wrong
+
+
+def answer_requests(scene, requests, clear: float = CLEAR) -> tuple:
+    """The truth's answers to the fit's hint requests, as a user looking at the video would
+    give them: none where the true segment is within ``clear`` of its length of the image
+    plane (there nobody can tell which way it points)."""
+    xyz, frames = scene.truth.xyz, scene.tracks.frames
+    markers = scene.skeleton.markers
+    out = []
+    for r in requests:
+        i = int(np.searchsorted(frames, r.frame))
+        v = xyz[i, markers.index(r.child)] - xyz[i, markers.index(r.parent)]
+        if abs(v[2]) >= clear * np.linalg.norm(v):
+            out.append(Hint(r.frame, r.child, "toward" if v[2] < 0 else "away"))
+    return tuple(out)
 
 
 def mocap_clips() -> tuple[Path, list[str]]:
@@ -76,9 +104,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument(
         "--hints",
         nargs="+",
-        choices=["frame 0", "most tilted", "none"],
+        choices=["frame 0", "most tilted", "none", "frame 0 + asked", "none + asked"],
         default=["frame 0", "none"],
-        help="truth hints at frame 0, at each segment's most tilted frame, or none",
+        help="truth hints at frame 0, at each segment's most tilted frame, or none; "
+        '"+ asked": then the truth answers the fit\'s hint requests (posefit solve '
+        "--suggest-hints), and the fit runs again",
     )
     args = p.parse_args(argv)
     folder, names = mocap_clips()
