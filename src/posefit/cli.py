@@ -13,10 +13,12 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from . import __version__
-from .config import load_config
+from .config import add_hints_file, load_config
 from .errors import InputError, OutputError, PosefitError
+from .hint_requests import hint_requests
 from .io import read_tracks, write_poses
 from .io.atomic import atomic_text, check_output
+from .io.hints import write_hint_requests
 from .pipeline import prepare_tracks, solve_prepared
 from .report import build_report, format_summary
 
@@ -64,8 +66,10 @@ def run_solve(args: argparse.Namespace) -> int:
     out = Path(args.output) if args.output else default_output(tracks_path)
     report_path = Path(args.report) if args.report else None
     rrd_path = Path(args.rrd) if args.rrd else None
-    _check_outputs([tracks_path, Path(args.config)], [out, report_path, rrd_path])
-    config = load_config(args.config)
+    ask_path = Path(args.suggest_hints) if args.suggest_hints else None
+    inputs = [tracks_path, Path(args.config), *map(Path, args.hints)]
+    _check_outputs(inputs, [out, report_path, rrd_path, ask_path])
+    config = _load_config(args)
     tracks = read_tracks(tracks_path)
     options = {"clamp": True} if args.clamp else {}
     if args.clamp and args.method != "naive":
@@ -85,13 +89,30 @@ def run_solve(args: argparse.Namespace) -> int:
         from .viz.recording import write_recording
 
         write_recording(rrd_path, prepared, config, {result.method: result}, spawn=args.spawn)
+    if ask_path is not None:
+        requests = hint_requests(result.poses, config.skeleton, config.hints)
+        write_hint_requests(ask_path, requests)
     print(format_summary(report))
+    if ask_path is not None:
+        print(
+            f"{len(requests)} frame(s) to check in the video: {ask_path} (correct it, then "
+            f"solve again with --hints {ask_path})"
+        )
     print(
         f"wrote {out}"
         + (f", {report_path}" if report_path else "")
         + (f", {rrd_path}" if rrd_path else "")
+        + (f", {ask_path}" if ask_path else "")
     )
     return 0
+
+
+def _load_config(args: argparse.Namespace):
+    """The config, with the ``--hints`` files' hints added."""
+    config = load_config(args.config)
+    for path in args.hints:
+        config = add_hints_file(config, path)
+    return config
 
 
 def run_compare(args: argparse.Namespace) -> int:
@@ -105,7 +126,7 @@ def run_compare(args: argparse.Namespace) -> int:
     if outdir.exists() and not outdir.is_dir():
         raise OutputError("is a file: -o names the folder compare writes into", path=outdir)
     check_output(outdir / "compare.json")
-    config = load_config(args.config)
+    config = _load_config(args)
     tracks = read_tracks(tracks_path)
     truth = read_poses(args.truth) if args.truth else None
     if truth is not None:
@@ -118,6 +139,17 @@ def run_compare(args: argparse.Namespace) -> int:
     print(format_table(comparison))
     print(f"wrote {outdir}/: " + ", ".join(p.name for p in paths))
     return 0
+
+
+def _hints_argument(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--hints",
+        metavar="HINTS.toml",
+        action="append",
+        default=[],
+        help="a TOML file of [[hints]] added to the config's (e.g. a corrected "
+        "--suggest-hints file); may be given more than once",
+    )
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -138,6 +170,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--rrd", help="write a rerun.io recording here")
     p.add_argument("--spawn", action="store_true", help="open the rerun viewer on the result")
     p.add_argument("--clamp", action="store_true", help="naive: clamp cos α > 1 to 1")
+    _hints_argument(p)
+    p.add_argument(
+        "--suggest-hints",
+        metavar="HINTS.toml",
+        help="write the frames where a hint would help most, with the fit's reading there, "
+        "as [[hints]] to check in the video and give back with --hints",
+    )
     p.set_defaults(func=run_solve)
 
     p = sub.add_parser("compare", help="run naive and optimize on the same input, side by side")
@@ -145,6 +184,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-c", "--config", required=True, help="skeleton and camera TOML")
     p.add_argument("--truth", help="ground-truth 3D result CSV to score both methods against")
     p.add_argument("-o", "--output", help="output folder (default: <TRACKS stem>.compare/)")
+    _hints_argument(p)
     p.set_defaults(func=run_compare)
     from .video.commands import register as register_video
 

@@ -33,14 +33,43 @@ _SCALE_SOURCES = (
 def load_config(path: str | Path) -> Config:
     """Read and validate a skeleton/camera TOML file (format: INTERFACE.md)."""
     path = Path(path)
-    raw = read_input(path, what="TOML config", error=ConfigError)
+    return parse_config(_read_toml(path, "TOML config"), source=str(path))
+
+
+def _read_toml(path: Path, what: str) -> dict[str, Any]:
+    raw = read_input(path, what=what, error=ConfigError)
     try:
-        data = tomllib.loads(raw.decode("utf-8"))
+        return tomllib.loads(raw.decode("utf-8"))
     except UnicodeDecodeError:
         raise ConfigError("not a text file (TOML must be UTF-8)", path=path) from None
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"not valid TOML: {exc}", path=path) from None
-    return parse_config(data, source=str(path))
+
+
+def add_hints_file(config: Config, path: str | Path) -> Config:
+    """``config`` with the ``[[hints]]`` of the TOML file ``path`` added (a file holding only
+    hints, such as the one ``posefit solve --suggest-hints`` writes and a user corrects). A
+    hint contradicting one of the config's, or another key than ``hints``, is refused."""
+    path = Path(path)
+    data = _read_toml(path, "hints TOML")
+
+    def fail(where: str, message: str) -> ConfigError:
+        return ConfigError(message, path=path, where=where)
+
+    unknown = sorted(set(data) - {"hints"})
+    if unknown:
+        raise fail(unknown[0], "unknown key; a hints file holds only [[hints]] tables")
+    markers, root = config.skeleton.markers, config.skeleton.root
+    added = _hints(data.get("hints", []), markers, root, fail)
+    have = {(h.frame, h.child): h.depth for h in config.hints}
+    for k, h in enumerate(added):
+        if have.get((h.frame, h.child), h.depth) != h.depth:
+            src = config.source or "the config"
+            raise fail(
+                f"hints[{k + 1}]",
+                f"contradicts {src}'s hint at frame {h.frame} for {h.child!r}",
+            )
+    return dataclasses.replace(config, hints=config.hints + added)
 
 
 def parse_config(data: dict[str, Any], *, source: str | None = None) -> Config:

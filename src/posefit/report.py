@@ -6,6 +6,7 @@ from typing import Any
 
 import numpy as np
 
+from .hint_requests import hint_requests
 from .model import Config, Result, Tracks
 from .pipeline import reprojection_errors
 from .skeleton import segment_name, segment_vectors
@@ -37,7 +38,9 @@ def build_report(tracks: Tracks, config: Config, result: Result) -> dict[str, An
     """A JSON-able summary of ``result`` on prepared ``tracks``.
 
     Reprojection RMS in px over observed, reconstructed points; segment-length error in m
-    (max |length - L| over reconstructed segment-frames); counts of cos α > 1 per segment.
+    (max |length - L| over reconstructed segment-frames); counts of cos α > 1 per segment;
+    ``hint_requests``: the frames where a hint would help most
+    (:func:`posefit.hint_requests.hint_requests`).
     """
     skeleton = config.skeleton
     xyz = result.poses.xyz
@@ -78,6 +81,16 @@ def build_report(tracks: Tracks, config: Config, result: Result) -> dict[str, An
         "warnings": list(result.warnings),
         "wall_time_s": result.wall_time_s,
     }
+    report["hint_requests"] = [
+        {
+            "frame": r.frame,
+            "parent": r.parent,
+            "child": r.child,
+            "fit_reads": r.depth,
+            "tilt": r.tilt,
+        }
+        for r in hint_requests(result.poses, skeleton, config.hints)
+    ]
     if result.signs is not None:
         report["signs_per_frame"] = {n: result.signs[:, k] for k, n in enumerate(names)}
     extra = {k: v for k, v in result.info.items() if k not in ("cos_alpha", "alpha_deg")}
@@ -103,6 +116,7 @@ def format_summary(report: dict[str, Any]) -> str:
         ("reprojection RMS (px)", fmt(report["reprojection_rms_px"], ".3f")),
         ("max length error (m)", fmt(report["segment_length_error_max_m"], ".2e")),
         ("cos α > 1 (segment-frames)", str(report["cos_alpha_gt_1_total"])),
+        ("frames to check for hints", f"{len(report['hint_requests'])}  [--suggest-hints]"),
         ("wall time (s)", fmt(report["wall_time_s"], ".3f")),
     ]
     width = max(len(k) for k, _ in rows)

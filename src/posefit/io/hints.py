@@ -1,0 +1,43 @@
+"""The hint requests file: ``[[hints]]`` tables a user checks against the video and gives
+back with ``posefit solve --hints FILE``."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Sequence
+from pathlib import Path
+
+from ..hint_requests import HintRequest
+from .atomic import atomic_text
+
+HEADER = """\
+# posefit: frames where each segment is clearly out of the image plane in the fit, and
+# which way the fit reads it there. Check each in the video: is the child nearer the camera
+# than its parent ("toward") or farther ("away")? Correct the wrong ones, delete any you
+# cannot tell, and solve again with `posefit solve ... --hints {name}`.
+"""
+
+
+def hint_requests_toml(requests: Sequence[HintRequest], name: str = "THIS_FILE") -> str:
+    """The TOML text of ``requests`` as ``[[hints]]`` tables, each with a comment saying
+    how far out of the plane the fit has the segment there."""
+    lines = [HEADER.format(name=name)]
+    if not requests:
+        lines.append("# (no segment is clearly out of the image plane anywhere: nothing to check)")
+    for r in requests:
+        lines += [
+            "",
+            "[[hints]]",
+            f"frame = {r.frame}",
+            f"child = {json.dumps(r.child, ensure_ascii=False)}",
+            f'depth = "{r.depth}"'
+            f"    # {r.parent} -> {r.child}: {r.tilt:.2f} of its length out of the plane",
+        ]
+    return "\n".join(lines) + "\n"
+
+
+def write_hint_requests(path: str | Path, requests: Sequence[HintRequest]) -> None:
+    """Write ``requests`` to ``path`` atomically (:func:`hint_requests_toml`)."""
+    path = Path(path)
+    with atomic_text(path) as fh:
+        fh.write(hint_requests_toml(requests, path.name))

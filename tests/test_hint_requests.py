@@ -1,0 +1,182 @@
+"""Hint requests: the frames the fit asks a user to check, and the hints given back."""
+
+from __future__ import annotations
+
+import tomllib
+
+import numpy as np
+import pytest
+
+from posefit.cli import main
+from posefit.config import add_hints_file, load_config
+from posefit.errors import ConfigError
+from posefit.hint_requests import hint_requests
+from posefit.io import read_poses, write_poses, write_tracks
+from posefit.io.hints import hint_requests_toml
+from posefit.model import Config, Hint, Poses
+from posefit.pipeline import solve
+from scenes import ARM, mpjpe, scene, signs_of
+
+
+def _tilt(xyz, sk):
+    v = xyz[:, 1:] - xyz[:, sk.parents]
+    return np.abs(v[..., 2]) / np.linalg.norm(v, axis=-1)
+
+
+def test_one_request_per_segment_and_stretch_at_its_most_tilted_frame():
+    tracks, config, xyz, _ = scene(ARM, F=120)
+    sk = config.skeleton
+    poses = Poses(sk.markers, tracks.frames, xyz)
+    requests = hint_requests(poses, sk, every=60)
+    tilt, signs = _tilt(xyz, sk), signs_of(xyz, sk)
+    assert len(requests) == 4  # 2 segments x 2 stretches of 60 frames
+    for r in requests:
+        k = sk.markers.index(r.child) - 1
+        a = 0 if r.frame < 60 else 60
+        assert r.frame == a + int(np.argmax(tilt[a : a + 60, k]))
+        assert r.tilt == pytest.approx(tilt[r.frame, k])
+        assert r.depth == ("toward" if signs[r.frame, k] > 0 else "away")
+        assert r.parent == sk.segments[k].parent
+
+
+def test_a_clear_hint_in_the_stretch_is_not_asked_again_an_unclear_one_is():
+    tracks, config, xyz, _ = scene(ARM, F=120)
+    sk = config.skeleton
+    poses = Poses(sk.markers, tracks.frames, xyz)
+    tilt = _tilt(xyz, sk)
+    first = hint_requests(poses, sk)
+    elbow = next(r for r in first if r.child == "elbow")
+    near_plane = int(np.argmin(tilt[:, 0]))
+    weak = (Hint(near_plane, "elbow", "toward"),)
+    assert any(r.child == "elbow" for r in hint_requests(poses, sk, weak))
+    clear = (elbow.hint(),)
+    assert not any(r.child == "elbow" for r in hint_requests(poses, sk, clear))
+    assert any(r.child == "wrist" for r in hint_requests(poses, sk, clear))
+
+
+def test_a_segment_never_clearly_tilted_is_not_asked():
+    F = 60
+    d = np.zeros((F, 2, 3))
+    d[..., 0] = 1.0  # both segments in the image plane throughout
+    tracks, config, xyz, _ = scene(ARM, F=F, d=d)
+    sk = config.skeleton
+    assert hint_requests(Poses(sk.markers, tracks.frames, xyz), sk) == []
+
+
+def test_answering_the_requests_settles_a_reflection_nothing_else_decides():
+    """No hint and no joint limit: each segment's global reflection is a convention; the
+    truth's answers to the fit's requests (a user looking at the video) fix it."""
+    tracks, config, xyz, _ = scene(ARM, F=150, seed=3, noise=0.5)
+    sk = config.skeleton
+    first = solve(tracks, config, method="optimize")
+    truth_signs = signs_of(xyz, sk)
+    wrong = (first.signs != truth_signs).mean()
+    assert wrong > 0.3  # the convention mirrors a segment here: the case to fix
+    requests = hint_requests(first.poses, sk)
+    answers = tuple(
+        Hint(r.frame, r.child, "toward" if truth_signs[r.frame, k] > 0 else "away")
+        for r in requests
+        for k in [sk.markers.index(r.child) - 1]
+    )
+    assert any(a.depth != r.depth for a, r in zip(answers, requests, strict=True))
+    again = solve(tracks, Config(sk, config.camera, config.scale, answers), method="optimize")
+    assert mpjpe(again.poses.xyz, xyz) < 0.02 < mpjpe(first.poses.xyz, xyz)
+
+
+def test_requests_toml_reads_back_as_the_fit_s_hints(tmp_path):
+    tracks, config, xyz, _ = scene(ARM, F=120)
+    sk = config.skeleton
+    requests = hint_requests(Poses(sk.markers, tracks.frames, xyz), sk, every=60)
+    text = hint_requests_toml(requests, "asked.toml")
+    assert "--hints asked.toml" in text
+    data = tomllib.loads(text)
+    assert [(h["frame"], h["child"], h["depth"]) for h in data["hints"]] == [
+        (r.frame, r.child, r.depth) for r in requests
+    ]
+
+
+ARM_TOML = """root = "shoulder"
+[[segments]]
+parent = "shoulder"
+child = "elbow"
+length = 0.30
+[[segments]]
+parent = "elbow"
+child = "wrist"
+length = 0.25
+[camera]
+scale = 400.0
+"""
+
+
+def _files(tmp_path):
+    tracks, config, xyz, _ = scene(ARM, F=150, seed=3, noise=0.5)
+    t, c, truth = tmp_path / "t.csv", tmp_path / "arm.toml", tmp_path / "truth.csv"
+    write_tracks(t, tracks)
+    c.write_text(ARM_TOML)
+    write_poses(truth, Poses(config.skeleton.markers, tracks.frames, xyz))
+    return t, c, xyz
+
+
+def test_cli_suggest_then_corrected_hints_settle_the_fit(tmp_path, capsys):
+    t, c, xyz = _files(tmp_path)
+    ask, out1, out2 = tmp_path / "ask.toml", tmp_path / "o1.csv", tmp_path / "o2.csv"
+    assert main(["solve", str(t), "-c", str(c), "-o", str(out1), "--suggest-hints", str(ask)]) == 0
+    assert f"solve again with --hints {ask}" in capsys.readouterr().out
+    asked = tomllib.loads(ask.read_text())["hints"]
+    assert asked
+    sk = load_config(c).skeleton
+    signs = signs_of(xyz, sk)
+    text = ask.read_text()
+    for h in asked:  # the user's corrections, from the truth
+        k = sk.markers.index(h["child"]) - 1
+        truth = "toward" if signs[h["frame"], k] > 0 else "away"
+        old = f'frame = {h["frame"]}\nchild = "{h["child"]}"\ndepth = "{h["depth"]}"'
+        text = text.replace(old, old.replace(f'"{h["depth"]}"', f'"{truth}"'))
+    ask.write_text(text)
+    assert main(["solve", str(t), "-c", str(c), "-o", str(out2), "--hints", str(ask)]) == 0
+    before, after = read_poses(out1).xyz, read_poses(out2).xyz
+    assert mpjpe(after, xyz) < 0.02 < mpjpe(before, xyz)
+
+
+def test_a_hints_file_adds_to_the_config_and_refuses_contradictions(tmp_path):
+    c = tmp_path / "arm.toml"
+    c.write_text(ARM_TOML + '[[hints]]\nframe = 3\nchild = "elbow"\ndepth = "toward"\n')
+    config = load_config(c)
+    h = tmp_path / "h.toml"
+    h.write_text('[[hints]]\nframe = 9\nchild = "wrist"\ndepth = "away"\n')
+    assert add_hints_file(config, h).hints == (
+        Hint(3, "elbow", "toward"),
+        Hint(9, "wrist", "away"),
+    )
+    h.write_text('[[hints]]\nframe = 3\nchild = "elbow"\ndepth = "away"\n')
+    with pytest.raises(ConfigError, match=r"h\.toml:hints\[1\]: contradicts .*arm\.toml"):
+        add_hints_file(config, h)
+
+
+BAD_HINT_FILES = {
+    "not a hint table": ('root = "shoulder"\n', "h.toml:root: unknown key"),
+    "unknown child": ('[[hints]]\nframe = 1\nchild = "knee"\ndepth = "away"\n', "hints[1].child"),
+    "bad depth": ('[[hints]]\nframe = 1\nchild = "wrist"\ndepth = "up"\n', "hints[1].depth"),
+    "not TOML": ("[[hints]\n", "h.toml: not valid TOML"),
+}
+
+
+@pytest.mark.parametrize("case", BAD_HINT_FILES)
+def test_cli_bad_hints_file_is_one_line_naming_it(tmp_path, capsys, case):
+    t, c, _ = _files(tmp_path)
+    text, expected = BAD_HINT_FILES[case]
+    h = tmp_path / "h.toml"
+    h.write_text(text)
+    out = tmp_path / "o.csv"
+    assert main(["solve", str(t), "-c", str(c), "-o", str(out), "--hints", str(h)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and expected in err[0], err
+    assert not out.exists()
+
+
+def test_cli_suggest_hints_onto_an_input_is_refused(tmp_path, capsys):
+    t, c, _ = _files(tmp_path)
+    assert main(["solve", str(t), "-c", str(c), "--suggest-hints", str(c)]) == 2
+    assert "refusing to overwrite an input file" in capsys.readouterr().err
+    assert c.read_text() == ARM_TOML
