@@ -175,18 +175,32 @@ def _close_arm_errors(seeds=range(6)) -> list[float]:
     return out
 
 
+def _video_arm_error() -> float:
+    """MPJPE (m) of posefit.video.scenes.arm, 1.6 m from a pinhole camera, 0.5 px noise,
+    root depth given, hinted toward at frame 0."""
+    from posefit.camera import project_pinhole
+    from posefit.model import Config, Hint
+    from posefit.video.scenes import arm
+
+    sk, pts = arm(120, 30.0)
+    cam = Camera("pinhole", fx=1000.0, fy=1000.0, cx=640.0, cy=360.0, root_depth=pts[0, 0, 2])
+    uv = project_pinhole(pts, cam) + 0.5 * np.random.default_rng(0).standard_normal((120, 3, 2))
+    tracks = Tracks(sk.markers, np.arange(120), uv, np.ones((120, 3)))
+    hints = (Hint(0, "elbow", "toward"), Hint(0, "wrist", "toward"))
+    result = solve_fit(tracks, Config(sk, cam, ScaleSpec("given"), hints, {}))
+    return mpjpe(result.poses.xyz, pts - pts[:, :1])
+
+
 def test_segments_long_against_their_depth_are_read_exactly(monkeypatch):
     # at 1.5 m weak perspective at the parent's depth misreads a tilted forearm's tilt (its
-    # wrist is 10 % nearer or farther than its elbow): read so, one of 6 seeds loses the sign
-    # for good (124 mm; 4 did before the reading's own error was counted as noise, MODEL_C);
-    # read on the child's pixel ray, every seed within 5 mm
-    exact = _close_arm_errors()
-    assert max(exact) < 0.005
+    # wrist is 10 % nearer or farther than its elbow); read on the child's pixel ray, every
+    # seed within 5 mm
+    assert max(_close_arm_errors()) < 0.005
+    assert _video_arm_error() < 0.005
     import posefit.solvers.fit as fit_module
 
     monkeypatch.setattr(fit_module, "EXACT_RANGE", np.inf)  # weak perspective everywhere
-    weak = _close_arm_errors()
-    assert max(weak) > 0.05
+    assert _video_arm_error() > 0.05  # 106 mm
 
 
 def _pinhole_scene(segments, seed: int, noise: float):
@@ -257,3 +271,22 @@ def test_pinhole_with_hints_where_the_segments_are_tilted():
             errors[name].append(mpjpe(solve_fit(tracks, config).poses.xyz, xyz))
     assert np.mean(errors["tree"]) < 0.002, errors
     assert np.mean(errors["body17"]) < 0.015, errors
+
+
+def test_a_pinhole_hint_both_readings_satisfy_is_not_used():
+    # the noise-free tree at 3 m, seed 4: at frame 0 both points where the neck's and the
+    # elbow's pixel rays meet their segment's sphere lie nearer the camera than the parent,
+    # so "toward" cannot choose; read as "the nearer point" it mirrored them (219 mm)
+    tracks, config, xyz = _pinhole_scene(TREE, 4, 0.0)
+    result = solve_fit(tracks, config)
+    vague = [w for w in result.warnings if "cannot choose between them" in w]
+    assert [w.split(":")[0] for w in vague] == [
+        "hint at frame 0 (neck)",
+        "hint at frame 0 (elbow_r)",
+    ]
+    assert mpjpe(result.poses.xyz, xyz) < 0.01
+    # and not using them is all that happens: the fit without them in the config is the same
+    kept = tuple(h for h in config.hints if h.child not in ("neck", "elbow_r"))
+    assert solve_fit(tracks, dataclasses.replace(config, hints=kept)).poses.xyz == pytest.approx(
+        result.poses.xyz, abs=1e-6
+    )

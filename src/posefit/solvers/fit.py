@@ -32,13 +32,19 @@ from typing import Any
 import numpy as np
 
 from ..camera import backproject_pinhole, project_orthographic, project_pinhole
-from ..config import hints_without_data, parse_options
+from ..config import parse_options
 from ..errors import ConfigError, SolveError
 from ..model import Config, Poses, Result, Tracks
 from ..scale import focal_px
 from ..skeleton import forward_kinematics, segment_name
 from .branches import choose_branches
 from .depth import depth_curve
+from .hints import (
+    hint_indices,
+    uninformative_hints,
+    vague_hint_warning,
+    weak_hint_warnings,
+)
 from .init import (
     candidate_directions,
     depth_evidence,
@@ -206,7 +212,7 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
     pinhole = camera.model == "pinhole"
     uv_f = fill_tracks(sub, parents)
     seen = sub.observed
-    hints, hint_warn = _hints(config, sub.frames, skeleton)
+    hints, hint_warn = hint_indices(config, sub.frames, skeleton)
     warnings += hint_warn
     K = len(parents)
     zp = wp = None
@@ -285,6 +291,16 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
             d0 = perspective_chain(uv_f, seen, root0, parents, lengths, camera, branches.signs, d0)
             pts = forward_kinematics(skeleton, d0) + root0[:, None, :]
             rel = pts[..., 2] - pts[:, :1, 2]  # (n, M) m, depth relative to the root
+            if pass_no == 0 and hints:
+                # a hint both readings satisfy cannot choose between them: not used (body17
+                # at 3 m, 1 px, 6 seeds 44.5 -> 27.5 mm; bench/windows.py's pinhole 70.1 -> 67.9)
+                vague = uninformative_hints(hints, uv_f, seen, pts, skeleton, camera)
+                warnings += [
+                    vague_hint_warning(h, skeleton, sub.frames)
+                    for h, v in zip(hints, vague, strict=True)
+                    if v
+                ]
+                hints = [h for h, v in zip(hints, vague, strict=True) if not v]
             curved = free_depth or (anchor is not None and anchor.any())
             if curved and pass_no == 0 and opts.depth_smoothing > 0:
                 # the curve again, each segment read at its own depth (near-side limbs)
@@ -308,7 +324,7 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
                 at_root = pts - pts[:, :1] + root0[:, None, :]  # root0 may have moved
                 z_parent[:, exact] = _ray_depth(uv_f, at_root, parents, camera)[:, exact]
 
-    warnings += _weak_hints(hints, mag, tau, sub.frames, skeleton)
+    warnings += weak_hint_warnings(hints, mag, tau, sub.frames, skeleton)
     windows_info: list[dict] = []
     status = np.array(["ok"] * n, dtype=object)
     if opts.refine:
@@ -428,22 +444,6 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
     )
 
 
-def _weak_hints(hints, mag, tau, frames: np.ndarray, skeleton) -> list[str]:
-    """Warnings for hints at frames where their segment lies within the plane band: there
-    the image hardly tells toward from away (and, with a pinhole camera off the axis, both
-    mirror points can be nearer than the parent), so a hint may mislead the whole run."""
-    out = []
-    for i, k, _ in hints:
-        if mag[i, k] < tau[k]:
-            seg = skeleton.segments[k]
-            out.append(
-                f"hint at frame {int(frames[i])} ({seg.child}): {seg.parent}-{seg.child} is "
-                f"nearly in the image plane there (tilt about {mag[i, k]:.2f} of its length): "
-                "a hint where it is clearly tilted is safer"
-            )
-    return out
-
-
 def _ray_depth(uv, pts, parents, camera) -> np.ndarray:
     """(n, K) m: the depth at which weak perspective gives each segment its exact in-plane
     length, the distance of its parent (first-pass positions ``pts`` (n, M, 3) m, camera
@@ -464,16 +464,6 @@ def _curve(sub, parents, lengths, camera, scale, opts, anchor, rel=None, z_prev=
     if anchor is not None and anchor.any():
         z = z * (f / scale) / float(np.median(z[anchor]))
     return z
-
-
-def _hints(config: Config, frames: np.ndarray, skeleton) -> tuple[list, list[str]]:
-    index = {int(f): i for i, f in enumerate(frames)}
-    out = [
-        (index[h.frame], skeleton.segment_of(h.child), 1 if h.depth == "toward" else -1)
-        for h in config.hints
-        if h.frame in index
-    ]
-    return out, hints_without_data(config, frames)
 
 
 def _sign_report(branches, skeleton, frames: np.ndarray) -> dict:

@@ -1,0 +1,99 @@
+"""The fit's hints: their frame indices, which ones a pinhole reading can use, and the
+warnings about them.
+
+A hint gives the depth order in camera Z: the child nearer the camera plane than its
+parent, or farther. Through a pinhole the two readings of a segment are the nearer and the
+farther point at which its child's pixel ray meets the sphere of the segment's length
+around the parent. Along the ray the nearer point also has the smaller camera Z, so a hint
+usually picks one of them. Off the optical axis, for a segment nearly perpendicular to its
+ray, both points can lie on the hint's side of the parent. Then the hint cannot choose
+between them, and reading it as "the nearer point" is a coin toss that a hint enforces
+over the whole run (measured in README, "Hints where the fit asks").
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..config import hints_without_data
+from ..model import Camera, Config, Skeleton
+
+
+def uninformative_hints(
+    hints: list[tuple[int, int, int]],
+    uv: np.ndarray,
+    seen: np.ndarray,
+    points: np.ndarray,
+    skeleton: Skeleton,
+    camera: Camera,
+) -> list[bool]:
+    """Per hint ``(frame index, segment, sign)`` (sign +1: toward), whether both readings of
+    its segment satisfy it at its frame. ``uv`` (F, M, 2) px undistorted tracks, ``seen``
+    (F, M), ``points`` (F, M, 3) m the markers in camera axes from a first reconstruction
+    (the parent's position is taken from there). A hint whose child is unseen there, or
+    whose ray misses the sphere (both readings one point), counts as informative."""
+    out = []
+    for i, k, sign in hints:
+        child = k + 1
+        parent = skeleton.parents[k]
+        P = points[i, parent]
+        if not seen[i, child] or not np.isfinite(P).all():
+            out.append(False)
+            continue
+        q = np.array(
+            [
+                (uv[i, child, 0] - camera.cx) / camera.fx,
+                (uv[i, child, 1] - camera.cy) / camera.fy,
+                1.0,
+            ]
+        )
+        qq, qp = q @ q, q @ P
+        disc = qp**2 - qq * (P @ P - skeleton.lengths[k] ** 2)
+        if disc <= 0:
+            out.append(False)
+            continue
+        root = np.sqrt(disc)
+        # the ray is t q with q_z = 1: the readings' camera Z are the two roots t
+        near, far = (qp - root) / qq, (qp + root) / qq
+        out.append(bool(far < P[2]) if sign > 0 else bool(near > P[2]))
+    return out
+
+
+def hint_indices(config: Config, frames: np.ndarray, skeleton) -> tuple[list, list[str]]:
+    """The config's hints as (frame index, segment, sign +1 toward) on ``frames`` (the frame
+    numbers with data), and warnings for those at frames without data."""
+    index = {int(f): i for i, f in enumerate(frames)}
+    out = [
+        (index[h.frame], skeleton.segment_of(h.child), 1 if h.depth == "toward" else -1)
+        for h in config.hints
+        if h.frame in index
+    ]
+    return out, hints_without_data(config, frames)
+
+
+def weak_hint_warnings(hints, mag, tau, frames: np.ndarray, skeleton) -> list[str]:
+    """Warnings for hints at frames where their segment lies within the plane band: there
+    the image hardly tells toward from away (and, with a pinhole camera off the axis, both
+    mirror points can be nearer than the parent), so a hint may mislead the whole run."""
+    out = []
+    for i, k, _ in hints:
+        if mag[i, k] < tau[k]:
+            seg = skeleton.segments[k]
+            out.append(
+                f"hint at frame {int(frames[i])} ({seg.child}): {seg.parent}-{seg.child} is "
+                f"nearly in the image plane there (tilt about {mag[i, k]:.2f} of its length): "
+                "a hint where it is clearly tilted is safer"
+            )
+    return out
+
+
+def vague_hint_warning(hint, skeleton, frames: np.ndarray) -> str:
+    i, k, sign = hint
+    seg = skeleton.segments[k]
+    side = "nearer the camera than" if sign > 0 else "farther from the camera than"
+    return (
+        f"hint at frame {int(frames[i])} ({seg.child}): through the pinhole both readings of "
+        f"{seg.parent}-{seg.child} there put {seg.child} {side} {seg.parent}, so the hint "
+        "cannot choose between them and is not used; give one where the segment is clearly "
+        "tilted (posefit solve --suggest-hints lists such frames)"
+    )
