@@ -187,10 +187,10 @@ def perspective_chain(
     intersection along the ray). Where the ray misses the sphere, the point of the ray
     nearest the parent; where the child is unseen, ``fallback`` (F, K, 3) unit directions.
 
-    Known limit: the branch programme labels branches by depth order (child nearer the
-    camera plane than its parent), this by order along the ray; the two disagree for a
-    segment nearly perpendicular to the ray away from the optical axis, where the wrong
-    intersection can be picked (seen as ~2 mm MPJPE on a noise-free test scene)."""
+    Hints give the depth order in camera Z, the signs here the order along the ray; the two
+    agree except where both intersections lie on one side of the parent's camera Z (a
+    segment nearly perpendicular to its ray off the optical axis): such hints are not used
+    (:func:`posefit.solvers.hints.uninformative_hints`)."""
     F, K = signs.shape
     pos = np.zeros((F, K + 1, 3))
     pos[:, 0] = root_xyz
