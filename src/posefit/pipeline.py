@@ -35,7 +35,11 @@ def prepare_tracks(tracks: Tracks, config: Config) -> Tracks:
     if unused:
         log.warning("markers not in the config, ignored: %s", ", ".join(unused))
     selected = tracks.select(markers)
-    uv = undistort_points(selected.uv, config.camera)
+    # A weight-0 row is no observation (Tracks.observed): blanked here so that every stage
+    # agrees (the naive method and the scale rules read the pixels, not the weights, and
+    # reconstructed from them while saying the marker was never seen)
+    seen = selected.weight > 0
+    uv = undistort_points(np.where(seen[..., None], selected.uv, np.nan), config.camera)
     return Tracks(markers, selected.frames, uv, selected.weight, selected.time, tracks.source)
 
 

@@ -1,0 +1,60 @@
+"""Inputs of kinds the bundled examples do not have (found by red-teaming the CLI): each must
+give a sane result or one clear line on stderr, never a traceback or a silent wrong number."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from posefit.cli import main
+from posefit.io import read_poses
+from test_cli_errors import ARM
+
+
+def arm_rows(n: int = 30, *, wrist_weight=lambda f: 1.0, elbow=None) -> str:
+    """An arm swinging in the image (px): shoulder fixed at (400, 300), 100 px per metre
+    times the lengths of ``ARM`` (0.3, 0.25 m), both segments in and out of the plane."""
+    lines = ["frame,marker,x,y,weight"]
+    for f in range(n):
+        a, b = 0.9 * np.sin(0.2 * f), 0.7 * np.cos(0.15 * f)
+        e = (400 + 30 * np.cos(a) * np.sin(0.1 * f + 1), 300 + 30 * np.cos(a) * np.cos(0.1 * f))
+        if elbow is not None:
+            e = elbow(f)
+        w = (e[0] + 25 * np.cos(b), e[1] + 25 * np.sin(b) * np.cos(a))
+        lines += [
+            f"{f},s,400,300,1",
+            f"{f},e,{e[0]:.3f},{e[1]:.3f},1",
+            f"{f},w,{w[0]:.3f},{w[1]:.3f},{wrist_weight(f)}",
+        ]
+    return "\n".join(lines) + "\n"
+
+
+def solve(tmp_path, capsys, tracks: str, config: str = ARM, method: str = "optimize"):
+    t, c, out = tmp_path / "t.csv", tmp_path / "c.toml", tmp_path / "out.csv"
+    t.write_text(tracks)
+    c.write_text(config)
+    code = main(["solve", str(t), "-c", str(c), "--method", method, "-o", str(out)])
+    return code, capsys.readouterr().err, out
+
+
+@pytest.mark.parametrize("method", ["optimize", "naive"])
+def test_weight_zero_is_no_observation_for_both_methods(tmp_path, capsys, method):
+    # the naive method used to reconstruct a weight-0 wrist while warning it was never seen
+    code, err, out = solve(tmp_path, capsys, arm_rows(wrist_weight=lambda f: 0), method=method)
+    assert code == 0, err
+    assert "never seen: w" in err
+    poses = read_poses(out)
+    assert np.isnan(poses.xyz[:, 2]).all()
+    assert np.isfinite(poses.xyz[:, 1]).all()
+
+
+@pytest.mark.parametrize("method", ["optimize", "naive"])
+def test_weight_zero_in_one_frame_is_left_empty_there(tmp_path, capsys, method):
+    code, err, out = solve(
+        tmp_path, capsys, arm_rows(wrist_weight=lambda f: 0 if f == 7 else 0.9), method=method
+    )
+    assert code == 0, err
+    xyz = read_poses(out).xyz
+    # a leaf unseen in a frame is left empty there by both methods (never invented)
+    assert np.isnan(xyz[7, 2]).all()
+    assert np.isfinite(np.delete(xyz[:, 2], 7, axis=0)).all()
