@@ -84,7 +84,13 @@ def peak_ratios(
             bias, spread = max_of_normals(max(1.0, n / (half + 1.0)))
         else:
             bias, spread = 0.0, 1.0
-        r[k] = (peak - bias * sigma_len) / lengths[k]
+        lowered = peak - bias * sigma_len
+        if lowered <= 0:
+            # never longer in the image than the noise (pointing at the camera, or its two
+            # markers on one pixel): no bound on the scale (it took the estimate to zero or
+            # below, with log(0) on the way)
+            continue
+        r[k] = lowered / lengths[k]
         e[k] = max(spread * sigma_len, REL_FLOOR * peak) / lengths[k]
         at[k] = i
     return r, e, at
