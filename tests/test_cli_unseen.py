@@ -58,3 +58,16 @@ def test_weight_zero_in_one_frame_is_left_empty_there(tmp_path, capsys, method):
     # a leaf unseen in a frame is left empty there by both methods (never invented)
     assert np.isnan(xyz[7, 2]).all()
     assert np.isfinite(np.delete(xyz[:, 2], 7, axis=0)).all()
+
+
+@pytest.mark.parametrize("method", ["optimize", "naive"])
+def test_segment_pointing_at_the_camera_throughout(tmp_path, capsys, method):
+    # the elbow on the shoulder's pixel in every frame: the upper arm is along the line of
+    # sight; the smallest feasible scale comes from the forearm. It used to be -0.07 px/m
+    # (an error naming "the scale rule") with numpy's RuntimeWarnings on stderr.
+    code, err, out = solve(tmp_path, capsys, arm_rows(elbow=lambda f: (400, 300)), method=method)
+    assert code == 0, err
+    assert "RuntimeWarning" not in err
+    xyz = read_poses(out).xyz
+    # the upper arm comes out (nearly) along Z, its full length
+    assert np.allclose(np.abs(xyz[:, 1, 2]), 0.3, atol=0.01)
