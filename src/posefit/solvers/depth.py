@@ -33,6 +33,7 @@ import numpy as np
 
 from ..model import Tracks
 from .init import NOISE_MARGIN, smoothed_segment_vectors
+from .scale_estimate import length_spikes
 
 ENVELOPE_P = 0.4  # weight of a frame above the envelope is 1 - this: a soft upper quantile
 
@@ -51,8 +52,11 @@ def per_frame_scale(
     reconstruction. A segment on the near side of the body looks larger than one at the
     root's depth (3 % for 0.15 m at 5 m), which the max would otherwise pick; times the gain
     its ratio is the root's scale again."""
-    sm = smoothed_segment_vectors(tracks, parents, max(half, 2))
     raw = tracks.uv[:, 1:, :] - tracks.uv[:, parents, :]
+    # a detection far off in one frame would pull the root that frame's way (a wrist 1,000
+    # px off: the synthetic arm at 4 m came out at 3.2 m), so it weighs nothing here
+    spikes = length_spikes(np.linalg.norm(raw, axis=-1))
+    sm = smoothed_segment_vectors(tracks, parents, max(half, 2), np.where(spikes, 0.0, 1.0))
     resid = (raw - sm)[np.isfinite(raw - sm).all(axis=-1)]
     sigma = 0.0
     if resid.size >= 8:

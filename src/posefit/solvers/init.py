@@ -11,7 +11,13 @@ import numpy as np
 from ..model import Camera, Config, Tracks
 from ..scale import ScaleEstimate, closed_form_scale, projected_lengths
 from ..skeleton import segment_vectors
-from .scale_estimate import mixture_scale, peak_ratios, smoothed_lengths, standard_error
+from .scale_estimate import (
+    length_spikes,
+    mixture_scale,
+    peak_ratios,
+    smoothed_lengths,
+    standard_error,
+)
 from .smoothing import local_quadratic
 
 NOISE_MARGIN = 2.0  # standard deviations taken off each smoothed projected length (old rule)
@@ -114,6 +120,10 @@ def estimate_scale(
             if np.isfinite(lowered).any():
                 facts["lowered_max"] = float(np.nanmax(lowered))
             raw_len = np.linalg.norm(raw, axis=-1)
+            spikes = length_spikes(raw_len)
+            raw_len[spikes] = np.nan
+            if spikes.any():
+                facts["length_spikes_dropped"] = int(spikes.sum())
             # a smoothed peak above every raw length is the smoothing's, not the segment's
             top = np.max(np.where(np.isfinite(raw_len), raw_len, -np.inf), axis=0)
             sm_len = np.fmin(smoothed_lengths(raw_len, tracks.frames, half), top)

@@ -23,6 +23,8 @@ Shapes: F frames, K segments; px, metres, px/m.
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 from scipy.special import log_ndtr
 
@@ -31,6 +33,51 @@ from .smoothing import local_quadratic
 P_PLANE = 0.5  # prior that a segment's track reaches the image plane
 P_OUTLIER = 0.05  # prior that a segment's peak is wrong (non-rigid, mislabelled)
 REL_FLOOR = 1e-6  # relative noise floor: noise-free peaks still have a finite width
+
+
+SPIKE_MADS = 8.0  # a length this many robust deviations above its neighbours' median ...
+SPIKE_REL = 0.2  # ... and this fraction longer than it is a detection error, not a pose
+SPIKE_EDGE_REL = 1.0  # ... (twice the median) within SPIKE_HALF rows of either end
+SPIKE_HALF = 2  # rows either side: outliers up to two frames long are caught
+
+
+def length_spikes(length: np.ndarray, half: int = SPIKE_HALF) -> np.ndarray:
+    """(F, K) bool: frames where a segment's image length ``length`` (F, K) px (NaN where
+    unseen) jumps far above the median of the frames within ``half`` rows either side.
+
+    A rigid segment's image length changes smoothly; one marker detected 1,000 px off in a
+    single frame made that segment look three times its length, and with two segments the
+    mixture below cannot call it an outlier (it took a synthetic arm's min_feasible scale
+    from 465 to 1,402 px/m, 291 mm MPJPE). Only lengths *above* their neighbours are
+    flagged: a too-short one bounds nothing. All three thresholds must be passed (SPIKE_MADS
+    robust deviations of the segment's own scatter about its running median, SPIKE_REL of
+    the median, and SPIKE_REL above the segment's longest unflagged length), so noise and
+    the curvature of a smooth peak never are. The window is
+    short (±2 rows): at ±4, the CMU walk seen from above had its legs' true peaks flagged
+    (a leg's image length rises and falls within a few frames there).
+    """
+    F, K = length.shape
+    if F < 3:
+        return np.zeros((F, K), dtype=bool)
+    pad = np.pad(length, ((half, half), (0, 0)), constant_values=np.nan)
+    windows = np.lib.stride_tricks.sliding_window_view(pad, 2 * half + 1, axis=0)
+    with np.errstate(invalid="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN windows: no median
+        med = np.nanmedian(windows, axis=-1)
+        dev = length - med
+        mad = 1.4826 * np.nanmedian(np.abs(dev), axis=0)
+    # within ``half`` of either end the window is one-sided, and a segment turning fast
+    # toward the line of sight there looks like a spike (the CMU walk from above, frame 0,
+    # noise-free): only a doubling is judged there
+    rel = np.full((F, 1), SPIKE_REL)
+    rel[:half], rel[F - half :] = SPIKE_EDGE_REL, SPIKE_EDGE_REL
+    with np.errstate(invalid="ignore"):
+        local = (dev > SPIKE_MADS * np.nan_to_num(mad)) & (dev > rel * med)
+        # and above everything else the segment shows: only a length that would set the
+        # segment's peak is judged (the CMU walk seen from above, at 1 px, has legs whose
+        # image length rises and falls within a few frames: such frames are real motion)
+        rest = np.where(local | ~np.isfinite(length), -np.inf, length).max(axis=0)
+        return local & (length > (1.0 + SPIKE_REL) * rest)
 
 
 def smoothed_lengths(length: np.ndarray, t: np.ndarray, half: int) -> np.ndarray:
@@ -160,6 +207,7 @@ def mixture_scale(r: np.ndarray, e: np.ndarray) -> tuple[float, int]:
 __all__ = [
     "P_OUTLIER",
     "P_PLANE",
+    "length_spikes",
     "max_of_normals",
     "mixture_scale",
     "peak_ratios",
