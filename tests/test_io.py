@@ -159,3 +159,33 @@ def test_any_line_ending(tmp_path, eol):
     p.write_bytes(eol.join(["frame,marker,x,y", "0,a,1,2", "1,a,3,4", ""]).encode())
     t = read_tracks(p)
     np.testing.assert_array_equal(t.uv[:, 0], [[1, 2], [3, 4]])
+
+
+def test_atomic_output_to_a_pipe_writes_into_it(tmp_path):
+    # -o /dev/stdout, /dev/null: renaming the temporary file over them replaced the device
+    # with a regular file (as root, /dev/full became one); a FIFO stands in for them here
+    import os
+    import stat
+
+    fifo = tmp_path / "pipe"
+    os.mkfifo(fifo)
+    reader = os.open(fifo, os.O_RDONLY | os.O_NONBLOCK)  # so that the writer's open returns
+    try:
+        with atomic_text(fifo) as fh:
+            fh.write("frame,marker,X,Y,Z\n")
+        assert os.read(reader, 1000) == b"frame,marker,X,Y,Z\n"
+    finally:
+        os.close(reader)
+    assert stat.S_ISFIFO(os.stat(fifo).st_mode)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["pipe"]
+
+
+def test_atomic_output_through_a_symlink_keeps_the_link(tmp_path):
+    target = tmp_path / "real.csv"
+    target.write_text("old")
+    link = tmp_path / "link.csv"
+    link.symlink_to(target)
+    with atomic_text(link) as fh:
+        fh.write("new")
+    assert link.is_symlink()
+    assert target.read_text() == "new"

@@ -37,6 +37,19 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
     """
     path = Path(path)
     check_output(path)
+    if path.exists() and not path.is_file():
+        # a device or a pipe (-o /dev/stdout, /dev/null): written in place. Renaming over
+        # it replaced the device with a regular file (as root, /dev/full became one).
+        try:
+            yield path
+        except OSError as exc:
+            if exc.errno in _DISK_ERRORS or exc.filename == str(path):
+                raise OutputError(f"cannot write: {exc.strerror}", path=path) from None
+            raise
+        return
+    if path.is_symlink():
+        # the link's target is the output (renaming over the link would replace the link)
+        path = Path(os.path.realpath(path))
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
