@@ -255,3 +255,31 @@ def test_cli_compare_passes_on_each_methods_warnings(tmp_path, capsys):
     assert "posefit: warning: optimize: scale is a lower bound" in err
     written = json.loads((tmp_path / "o" / "compare.json").read_text())
     assert any("lower bound" in w for w in written["methods"]["optimize"]["warnings"])
+
+
+@pytest.mark.parametrize(
+    ("change", "warning"),
+    [
+        ("millimetres", "the truth's segments are 1e+03 times as long as the config's"),
+        ("first half", "the truth covers 6 of the 12 frames of the tracks"),
+    ],
+)
+def test_check_truth_warns_of_a_truth_that_cannot_score_the_whole_take(
+    tmp_path, caplog, change, warning
+):
+    from posefit.compare import check_truth
+
+    tracks_path, cfg_path, truth = arm_scene(tmp_path, n_frames=12)
+    if change == "millimetres":  # 323,000 mm MPJPE without a word
+        truth = Poses(truth.markers, truth.frames, 1000 * truth.xyz)
+    else:
+        truth = Poses(truth.markers, truth.frames[:6], truth.xyz[:6])
+    config = load_config(cfg_path)
+    with caplog.at_level("WARNING", logger="posefit"):
+        check_truth(truth, config, read_tracks(tracks_path), path="gt.csv")
+    assert [r.getMessage() for r in caplog.records if warning in r.getMessage()]
+    caplog.clear()
+    _, _, whole = arm_scene(tmp_path, n_frames=12)
+    with caplog.at_level("WARNING", logger="posefit"):
+        check_truth(whole, config, read_tracks(tracks_path), path="gt.csv")
+    assert not caplog.records

@@ -166,8 +166,43 @@ def check_truth(truth: Poses, config: Config, tracks: Tracks, *, path: str | Non
             path or "truth",
             int((~keep).sum()),
         )
+    covered = np.isin(tracks.frames, truth.frames)
+    if not covered.all():
+        # not an error (a truth of part of a take), but the scores are then over part of it
+        log.warning(
+            "%s: the truth covers %d of the %d frames of the tracks: only those are scored",
+            path or "truth",
+            int(covered.sum()),
+            covered.size,
+        )
+    ratio = _length_ratio(truth, config)
+    if ratio is not None and not 1 / TRUTH_LENGTH_TOLERANCE < ratio < TRUTH_LENGTH_TOLERANCE:
+        # a truth in millimetres scored 323,000 mm MPJPE without a word
+        log.warning(
+            "%s: the truth's segments are %.3g times as long as the config's (median): is it "
+            "in metres, and of the same subject? The scores compare unlike lengths",
+            path or "truth",
+            ratio,
+        )
     extra = {k: v[keep] for k, v in truth.extra.items()}
     return Poses(truth.markers, truth.frames[keep], truth.xyz[keep], extra)
+
+
+TRUTH_LENGTH_TOLERANCE = 1.25  # truth/config segment length ratio beyond which to warn
+
+
+def _length_ratio(truth: Poses, config: Config) -> float | None:
+    """The median over segments of (the truth's median length / the config's length), or
+    None where the truth never shows a segment."""
+    index = {m: i for i, m in enumerate(truth.markers)}
+    xyz = np.asarray(truth.xyz, dtype=float)
+    ratios = []
+    for seg in config.skeleton.segments:
+        d = np.linalg.norm(xyz[:, index[seg.child]] - xyz[:, index[seg.parent]], axis=-1)
+        d = d[np.isfinite(d)]
+        if d.size:
+            ratios.append(float(np.median(d)) / seg.length)
+    return float(np.median(ratios)) if ratios else None
 
 
 def _span(frames: np.ndarray) -> str:
