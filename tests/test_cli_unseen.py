@@ -71,3 +71,25 @@ def test_segment_pointing_at_the_camera_throughout(tmp_path, capsys, method):
     xyz = read_poses(out).xyz
     # the upper arm comes out (nearly) along Z, its full length
     assert np.allclose(np.abs(xyz[:, 1, 2]), 0.3, atol=0.01)
+
+
+PINHOLE = 'model = "pinhole"\nfx = 1000.0\nfy = 1000.0\ncx = 400.0\ncy = 300.0\n'
+
+
+@pytest.mark.parametrize(
+    ("camera", "warned"),
+    [
+        ("scale = 100.0", False),  # the scale arm_rows draws at
+        ("scale = 50000.0", True),  # 500 times too large: every segment along the sight line
+        (PINHOLE + "root_depth = 10.0", False),
+        (PINHOLE + "root_depth = 0.05", True),
+    ],
+)
+@pytest.mark.parametrize("method", ["optimize", "naive"])
+def test_a_given_scale_far_too_large_is_warned_about(tmp_path, capsys, camera, warned, method):
+    # the data cannot refuse a scale too large (every segment tilts out of the plane to fit):
+    # 50,000 px/m passed without a word
+    config = ARM + f"[camera]\n{camera}\n"
+    code, err, _ = solve(tmp_path, capsys, arm_rows(), config, method=method)
+    assert code == 0, err
+    assert ("no segment ever shows more than" in err) == warned, err

@@ -133,6 +133,22 @@ def consistency_warnings(prepared: Tracks, config: Config, result: Result) -> li
                 f"markers by {typical:.1f} px (median; noise about {float(noise):.2f} px). "
                 "Check both (lengths in metres?)"
             )
+    shortest = _largest_image_share(prepared, config, result)
+    if shortest is not None and shortest < STEEP_SHARE and config.scale.source in _STATED:
+        given = {
+            "orthographic": "[camera] scale (px per metre)",
+            "pinhole": "[camera] root_depth (metres)",
+        }[config.camera.model]
+        if config.scale.source == "reference_distance":
+            given = "the [scale] reference distance"
+        # the data cannot refuse a scale too large (every segment can tilt out of the plane
+        # to fit), so 50,000 px/m for a 465 px/m arm passed without a word
+        out.append(
+            f"with {given} no segment ever shows more than {shortest:.2f} of its length in the "
+            f"image: all would point within {np.degrees(np.arcsin(shortest)):.0f}° of "
+            "the line of sight in every frame. Right for a pendulum seen from above; "
+            "otherwise check that value"
+        )
     if config.camera.model == "pinhole":
         if result.root_depth is not None:
             depth = np.asarray(result.root_depth, dtype=float)[:, None]
@@ -149,6 +165,31 @@ def consistency_warnings(prepared: Tracks, config: Config, result: Result) -> li
                     "[camera] root_depth (metres) right?"
                 )
     return out
+
+
+STEEP_SHARE = 0.1  # image length / true length below which no segment is ever "in view"
+_STATED = ("given", "reference_distance")  # rules that do not look at the segments
+
+
+def _largest_image_share(prepared: Tracks, config: Config, result: Result) -> float | None:
+    """The largest, over segments and frames, image length / (px per metre x true length)
+    at the scale ``result`` used (a pinhole's f / root depth per frame); None if unknown.
+    The 99th percentile per segment, so that one bad detection does not count."""
+    from .scale import focal_px, projected_lengths
+
+    if result.scale:
+        scale = np.full(prepared.n_frames, float(result.scale))
+    elif result.root_depth is not None and config.camera.model == "pinhole":
+        scale = focal_px(config.camera) / np.asarray(result.root_depth, dtype=float)
+    else:
+        return None
+    share = projected_lengths(prepared, config.skeleton) / (
+        scale[:, None] * config.skeleton.lengths
+    )
+    seen = np.isfinite(share).any(axis=0)
+    if not seen.any():
+        return None
+    return float(np.max(np.nanpercentile(share[:, seen], 99, axis=0)))
 
 
 def reprojection_errors(tracks: Tracks, result: Result) -> np.ndarray:
