@@ -246,3 +246,26 @@ def test_video_command_outputs_that_are_folders(tmp_path, capsys):
         tmp_path / "t.csv",
     )
     assert code == 2 and "t.csv: given for two outputs" in err
+
+
+def test_an_undecodable_video_is_one_line_on_the_real_stderr(tmp_path):
+    # FFmpeg writes to file descriptor 2 itself ("[mov,mp4,...] moov atom not found", beside
+    # posefit's line); a fresh process, since FFmpeg reads its log level once
+    import os
+    import subprocess
+    import sys
+
+    bad = tmp_path / "bad.mp4"
+    bad.write_bytes(b"not a video at all" * 50)
+    cfg = tmp_path / "one.toml"
+    cfg.write_text('root = "ball"\n')
+    env = {k: v for k, v in os.environ.items() if k != "OPENCV_FFMPEG_LOGLEVEL"}
+    env["PYTHONPATH"] = str(Path(__file__).resolve().parents[1] / "src")
+    argv = ["track", str(bad), "-c", str(cfg), "-o", str(tmp_path / "t.csv")]
+    proc = subprocess.run(
+        [sys.executable, "-m", "posefit", *argv], env=env, capture_output=True, text=True
+    )
+    assert proc.returncode == 2
+    assert proc.stderr.strip().splitlines() == [
+        f"posefit: error: {bad}: cannot decode as a video (unknown format or corrupt)"
+    ]

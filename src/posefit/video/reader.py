@@ -3,9 +3,15 @@
 from __future__ import annotations
 
 import glob
+import os
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
+
+# FFmpeg's own errors ("[mov,mp4,...] moov atom not found") went to stderr beside posefit's
+# one line about an undecodable file; only its fatal ones now (read at the first capture;
+# a value set by the user wins)
+os.environ.setdefault("OPENCV_FFMPEG_LOGLEVEL", "8")
 
 import cv2
 import numpy as np
