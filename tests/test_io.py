@@ -189,3 +189,15 @@ def test_atomic_output_through_a_symlink_keeps_the_link(tmp_path):
         fh.write("new")
     assert link.is_symlink()
     assert target.read_text() == "new"
+
+
+def test_wide_layout_suffixes_in_any_case(tmp_path):
+    # the long layout's header is read in any case; elbow_X was read as no column at all,
+    # and the file then as one with "no data rows"
+    lower = read_tracks(write(tmp_path, "frame,s_x,s_y,e_x,e_y,e_weight\n0,1,2,3,4,0.5\n"))
+    upper = read_tracks(
+        write(tmp_path, "Frame,s_X,s_Y,e_X,e_Y,e_Weight\n0,1,2,3,4,0.5\n", name="u.csv")
+    )
+    assert upper.markers == lower.markers == ("s", "e")
+    np.testing.assert_array_equal(upper.uv, lower.uv)
+    np.testing.assert_array_equal(upper.weight, lower.weight)

@@ -225,19 +225,21 @@ def _read_wide(path: Path, header: list[str], body: list[list[str]]) -> Tracks:
         raise InputError("missing column 'frame' in the wide layout", path=path, where="1")
     i_f, i_t = lowered.index("frame"), _column(lowered, "time")
     markers, cols = [], []
+
+    def column_of(name: str, suffix: str) -> int | None:
+        # suffixes in any case, as the long layout's header (elbow_X read as no column, and
+        # the file as one with "no data rows"); the marker's name as written
+        hits = [k for k, h in enumerate(header) if h[: len(name)] == name
+                and h[len(name):].lower() == suffix]  # fmt: skip
+        return hits[0] if hits else None
+
     for j, h in enumerate(header):
-        if h.endswith("_x"):
+        if h[-2:].lower() == "_x":
             name = h[:-2]
-            if f"{name}_y" not in header:
+            jy = column_of(name, "_y")
+            if jy is None:
                 raise InputError(f"column {h!r} has no {name}_y beside it", path=path, where="1")
-            wname = f"{name}_weight"
-            cols.append(
-                (
-                    j,
-                    header.index(f"{name}_y"),
-                    header.index(wname) if wname in header else None,
-                )
-            )
+            cols.append((j, jy, column_of(name, "_weight")))
             markers.append(name)
     used = {i_f, i_t} | {c for trio in cols for c in trio}
     ignored = [h for j, h in enumerate(header) if j not in used]
