@@ -50,6 +50,9 @@ def backproject_pinhole(uv: np.ndarray, depth: np.ndarray, camera: Camera) -> np
     return np.stack([x, y, z], axis=-1)
 
 
+UNDISTORT_ITERATIONS = 100
+
+
 def undistort_points(uv: np.ndarray, camera: Camera) -> np.ndarray:
     """Remove lens distortion with OpenCV, keeping pixel units (P = K).
 
@@ -65,6 +68,34 @@ def undistort_points(uv: np.ndarray, camera: Camera) -> np.ndarray:
     if ok.any():
         K = camera.matrix
         dist = np.asarray(camera.distortion, dtype=float)
-        pts = cv2.undistortPoints(flat[ok].reshape(-1, 1, 2).astype(np.float64), K, dist, P=K)
+        # OpenCV's default stops after 5 iterations: 2.5 px off at the corners of a 1080p
+        # image with k1 = -0.4, k2 = 0.2 (a phone's wide lens); 100 converge there
+        criteria = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, UNDISTORT_ITERATIONS, 1e-12)
+        pts = cv2.undistortPoints(
+            flat[ok].reshape(-1, 1, 2).astype(np.float64), K, dist, None, None, K, criteria
+        )
+        out[ok] = pts.reshape(-1, 2)
+    return out.reshape(uv.shape)
+
+
+def distort_points(uv: np.ndarray, camera: Camera) -> np.ndarray:
+    """Apply the lens distortion to undistorted pixels (the inverse of
+    :func:`undistort_points`), ``uv`` (..., 2) px, NaN kept. A camera without distortion
+    returns ``uv``."""
+    if camera.model != "pinhole" or not any(camera.distortion):
+        return uv
+    import cv2
+
+    flat = uv.reshape(-1, 2)
+    ok = np.isfinite(flat).all(axis=1)
+    out = np.full_like(flat, np.nan, dtype=float)
+    if ok.any():
+        rays = np.column_stack(
+            [(flat[ok, 0] - camera.cx) / camera.fx, (flat[ok, 1] - camera.cy) / camera.fy]
+        )
+        rays = np.column_stack([rays, np.ones(len(rays))])
+        pts, _ = cv2.projectPoints(
+            rays, np.zeros(3), np.zeros(3), camera.matrix, np.asarray(camera.distortion, float)
+        )
         out[ok] = pts.reshape(-1, 2)
     return out.reshape(uv.shape)

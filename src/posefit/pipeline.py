@@ -8,7 +8,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from .camera import undistort_points
+from .camera import distort_points, undistort_points
 from .errors import InputError, SolveError
 from .model import Config, Result, Tracks
 
@@ -39,8 +39,34 @@ def prepare_tracks(tracks: Tracks, config: Config) -> Tracks:
     # agrees (the naive method and the scale rules read the pixels, not the weights, and
     # reconstructed from them while saying the marker was never seen)
     seen = selected.weight > 0
-    uv = undistort_points(np.where(seen[..., None], selected.uv, np.nan), config.camera)
+    observed = np.where(seen[..., None], selected.uv, np.nan)
+    uv = undistort_points(observed, config.camera)
+    _check_undistortion(observed, uv, config)
     return Tracks(markers, selected.frames, uv, selected.weight, selected.time, tracks.source)
+
+
+UNDISTORT_TOLERANCE_PX = 0.5  # distorting an undistorted point must give it back this close
+
+
+def _check_undistortion(observed: np.ndarray, uv: np.ndarray, config: Config) -> None:
+    """Warn where OpenCV's iterative undistortion did not invert the distortion: with
+    coefficients that do not fit the image (k1 = -2, or 50 where 0.05 was meant) it returned
+    points hundreds of pixels off, or the input unchanged, and the solve went on silently."""
+    if config.camera.model != "pinhole" or not any(config.camera.distortion):
+        return
+    back = distort_points(uv, config.camera)
+    err = np.linalg.norm(back - observed, axis=-1)
+    bad = np.isfinite(observed).all(axis=-1) & ~(err <= UNDISTORT_TOLERANCE_PX)
+    if bad.any():
+        log.warning(
+            "%s: camera.distortion: undistortion does not invert at %d of %d observations "
+            "(distorted again they land up to %.0f px off): the coefficients do not fit "
+            "this image (their order is k1, k2, p1, p2, k3)",
+            config.source or "config",
+            int(bad.sum()),
+            int(np.isfinite(observed).all(axis=-1).sum()),
+            float(np.nanmax(np.where(bad, err, np.nan))),
+        )
 
 
 def solve(tracks: Tracks, config: Config, method: Method = "optimize", **options: Any) -> Result:
