@@ -93,3 +93,13 @@ def test_a_given_scale_far_too_large_is_warned_about(tmp_path, capsys, camera, w
     code, err, _ = solve(tmp_path, capsys, arm_rows(), config, method=method)
     assert code == 0, err
     assert ("no segment ever shows more than" in err) == warned, err
+
+
+def test_naive_says_why_frames_without_the_root_are_empty(tmp_path, capsys):
+    rows = arm_rows().splitlines()
+    rows = [r for r in rows if not (r.startswith(("3,s,", "4,s,")))]
+    code, err, out = solve(tmp_path, capsys, "\n".join(rows) + "\n", method="naive")
+    assert code == 0, err
+    assert "the root 's' is unseen in 2 frame(s): left empty there" in err
+    xyz = read_poses(out).xyz
+    assert np.isnan(xyz[3:5]).all() and np.isfinite(xyz[5]).all()

@@ -116,6 +116,13 @@ def solve_naive(
             "scale is the smallest feasible one (a lower bound): give [camera] scale or a "
             "[scale] rule if it is known"
         )
+    no_root = int((~tracks.observed[:, 0]).sum())
+    if no_root:
+        # the summary said "45 / 60 frames" and no line said why
+        warnings.append(
+            f"the root {skeleton.root!r} is unseen in {no_root} frame(s): left empty there "
+            "(the closed form measures every depth from it)"
+        )
     never = [m for j, m in enumerate(skeleton.markers) if j and not tracks.observed[:, j].any()]
     if never:
         warnings.append(
