@@ -180,3 +180,20 @@ def test_cli_suggest_hints_onto_an_input_is_refused(tmp_path, capsys):
     assert main(["solve", str(t), "-c", str(c), "--suggest-hints", str(c)]) == 2
     assert "refusing to overwrite an input file" in capsys.readouterr().err
     assert c.read_text() == ARM_TOML
+
+
+def test_an_empty_request_list_does_not_say_no_segment_is_tilted():
+    # the config's hints at every segment's most tilted frames empty the list too; the file
+    # said "no segment is clearly out of the image plane anywhere" of a well-tilted arm
+    tracks, config, xyz, _ = scene(ARM, F=60)
+    sk = config.skeleton
+    tilt = _tilt(xyz, sk)
+    hints = tuple(
+        Hint(int(tracks.frames[np.argmax(tilt[:, k])]), seg.child, "toward")
+        for k, seg in enumerate(sk.segments)
+    )
+    assert tilt.max() > 0.5
+    assert hint_requests(Poses(sk.markers, tracks.frames, xyz), sk, hints) == []
+    text = hint_requests_toml([], "asked.toml")
+    assert "no segment is clearly out of the image plane" not in text
+    assert "already has a hint" in text

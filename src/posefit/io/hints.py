@@ -23,7 +23,12 @@ def hint_requests_toml(requests: Sequence[HintRequest], name: str = "THIS_FILE")
     how far out of the plane the fit has the segment there."""
     lines = [HEADER.format(name=name)]
     if not requests:
-        lines.append("# (no segment is clearly out of the image plane anywhere: nothing to check)")
+        # not "no segment is out of the plane": with the config's hints already pinning every
+        # tilted stretch the list is empty too (an arm hinted at its most tilted frames)
+        lines.append(
+            "# (nothing to check: every stretch where a segment is clearly out of the image "
+            "plane already has a hint, or no segment ever is)"
+        )
     for r in requests:
         lines += [
             "",
