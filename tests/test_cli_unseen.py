@@ -103,3 +103,22 @@ def test_naive_says_why_frames_without_the_root_are_empty(tmp_path, capsys):
     assert "the root 's' is unseen in 2 frame(s): left empty there" in err
     xyz = read_poses(out).xyz
     assert np.isnan(xyz[3:5]).all() and np.isfinite(xyz[5]).all()
+
+
+@pytest.mark.parametrize(
+    ("jump", "loss", "warned"),
+    [(0, "l2", False), (1000, "l2", True), (1000, "huber", False)],
+)
+def test_a_far_off_detection_with_squared_errors_is_named(tmp_path, capsys, jump, loss, warned):
+    # one wrist 1,000 px off pulled the whole window of an l2 fit, without a word
+    rows = arm_rows(60).splitlines()
+    for j, r in enumerate(rows):
+        if r.startswith("15,w,"):
+            f, m, x, y, w = r.split(",")
+            rows[j] = f"{f},{m},{float(x) + jump:.3f},{y},{w}"
+    config = ARM + f'[camera]\nscale = 100.0\n[fit]\nloss = "{loss}"\n'
+    code, err, _ = solve(tmp_path, capsys, "\n".join(rows) + "\n", config)
+    assert code == 0, err
+    assert ("lie far from the fit (the worst" in err) == warned, err
+    if warned:
+        assert "'w' at frame 15" in err

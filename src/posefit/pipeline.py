@@ -143,10 +143,12 @@ def consistency_warnings(prepared: Tracks, config: Config, result: Result) -> li
     out = []
     err = reprojection_errors(prepared, result)
     noise = result.info.get("noise_px_estimate")
+    misfit = False
     if result.method == "optimize" and np.isfinite(err).any() and noise is not None:
         # The median, so that a few outlier detections do not raise it.
         typical = float(np.nanmedian(err))
         if typical > max(5.0 * float(noise), 2.0):
+            misfit = True
             if config.scale.source == "given":
                 given = {
                     "orthographic": "[camera] scale (px per metre)",
@@ -175,6 +177,26 @@ def consistency_warnings(prepared: Tracks, config: Config, result: Result) -> li
             "the line of sight in every frame. Right for a pendulum seen from above; "
             "otherwise check that value"
         )
+    loss = result.info.get("options", {}).get("loss")
+    # only where the fit is good elsewhere: a misfit everywhere is the lengths' or scale's
+    if (
+        not misfit
+        and result.method == "optimize"
+        and loss == "l2"
+        and noise is not None
+        and np.isfinite(err).any()
+    ):
+        far = err > max(OUTLIER_NOISES * float(noise), OUTLIER_MIN_PX)
+        if far.any():
+            # squared errors let one detection 1,000 px off pull the whole window (the
+            # synthetic arm at 4 m: 5.1 -> 91.5 mm; with loss = "huber" 5.7 mm), unsaid
+            i, m = np.unravel_index(int(np.nanargmax(np.where(far, err, -1.0))), err.shape)
+            out.append(
+                f"{int(far.sum())} observation(s) lie far from the fit (the worst "
+                f"{float(err[i, m]):.0f} px, {prepared.markers[m]!r} at frame "
+                f"{int(prepared.frames[i])}; noise about {float(noise):.2f} px): detection "
+                'errors? [fit] loss = "huber" keeps them from pulling their neighbours'
+            )
     if config.camera.model == "pinhole":
         if result.root_depth is not None:
             depth = np.asarray(result.root_depth, dtype=float)[:, None]
@@ -193,6 +215,8 @@ def consistency_warnings(prepared: Tracks, config: Config, result: Result) -> li
     return out
 
 
+OUTLIER_NOISES = 20.0  # a residual this many noise estimates ...
+OUTLIER_MIN_PX = 20.0  # ... and pixels away is a detection error, not noise
 STEEP_SHARE = 0.1  # image length / true length below which no segment is ever "in view"
 _STATED = ("given", "reference_distance")  # rules that do not look at the segments
 
