@@ -8,7 +8,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from .camera import undistort_points
+from .camera import distort_points, undistort_points
 from .errors import InputError, SolveError
 from .model import Config, Result, Tracks
 
@@ -35,8 +35,38 @@ def prepare_tracks(tracks: Tracks, config: Config) -> Tracks:
     if unused:
         log.warning("markers not in the config, ignored: %s", ", ".join(unused))
     selected = tracks.select(markers)
-    uv = undistort_points(selected.uv, config.camera)
+    # A weight-0 row is no observation (Tracks.observed): blanked here so that every stage
+    # agrees (the naive method and the scale rules read the pixels, not the weights, and
+    # reconstructed from them while saying the marker was never seen)
+    seen = selected.weight > 0
+    observed = np.where(seen[..., None], selected.uv, np.nan)
+    uv = undistort_points(observed, config.camera)
+    _check_undistortion(observed, uv, config)
     return Tracks(markers, selected.frames, uv, selected.weight, selected.time, tracks.source)
+
+
+UNDISTORT_TOLERANCE_PX = 0.5  # distorting an undistorted point must give it back this close
+
+
+def _check_undistortion(observed: np.ndarray, uv: np.ndarray, config: Config) -> None:
+    """Warn where OpenCV's iterative undistortion did not invert the distortion: with
+    coefficients that do not fit the image (k1 = -2, or 50 where 0.05 was meant) it returned
+    points hundreds of pixels off, or the input unchanged, and the solve went on silently."""
+    if config.camera.model != "pinhole" or not any(config.camera.distortion):
+        return
+    back = distort_points(uv, config.camera)
+    err = np.linalg.norm(back - observed, axis=-1)
+    bad = np.isfinite(observed).all(axis=-1) & ~(err <= UNDISTORT_TOLERANCE_PX)
+    if bad.any():
+        log.warning(
+            "%s: camera.distortion: undistortion does not invert at %d of %d observations "
+            "(distorted again they land up to %.0f px off): the coefficients do not fit "
+            "this image (their order is k1, k2, p1, p2, k3)",
+            config.source or "config",
+            int(bad.sum()),
+            int(np.isfinite(observed).all(axis=-1).sum()),
+            float(np.nanmax(np.where(bad, err, np.nan))),
+        )
 
 
 def solve(tracks: Tracks, config: Config, method: Method = "optimize", **options: Any) -> Result:
@@ -113,10 +143,12 @@ def consistency_warnings(prepared: Tracks, config: Config, result: Result) -> li
     out = []
     err = reprojection_errors(prepared, result)
     noise = result.info.get("noise_px_estimate")
+    misfit = False
     if result.method == "optimize" and np.isfinite(err).any() and noise is not None:
         # The median, so that a few outlier detections do not raise it.
         typical = float(np.nanmedian(err))
         if typical > max(5.0 * float(noise), 2.0):
+            misfit = True
             if config.scale.source == "given":
                 given = {
                     "orthographic": "[camera] scale (px per metre)",
@@ -128,6 +160,42 @@ def consistency_warnings(prepared: Tracks, config: Config, result: Result) -> li
                 f"the segment lengths and {given} do not fit the tracks: the fit misses the "
                 f"markers by {typical:.1f} px (median; noise about {float(noise):.2f} px). "
                 "Check both (lengths in metres?)"
+            )
+    shortest = _largest_image_share(prepared, config, result)
+    if shortest is not None and shortest < STEEP_SHARE and config.scale.source in _STATED:
+        given = {
+            "orthographic": "[camera] scale (px per metre)",
+            "pinhole": "[camera] root_depth (metres)",
+        }[config.camera.model]
+        if config.scale.source == "reference_distance":
+            given = "the [scale] reference distance"
+        # the data cannot refuse a scale too large (every segment can tilt out of the plane
+        # to fit), so 50,000 px/m for a 465 px/m arm passed without a word
+        out.append(
+            f"with {given} no segment ever shows more than {shortest:.2f} of its length in the "
+            f"image: all would point within {np.degrees(np.arcsin(shortest)):.0f}° of "
+            "the line of sight in every frame. Right for a pendulum seen from above; "
+            "otherwise check that value"
+        )
+    loss = result.info.get("options", {}).get("loss")
+    # only where the fit is good elsewhere: a misfit everywhere is the lengths' or scale's
+    if (
+        not misfit
+        and result.method == "optimize"
+        and loss == "l2"
+        and noise is not None
+        and np.isfinite(err).any()
+    ):
+        far = err > max(OUTLIER_NOISES * float(noise), OUTLIER_MIN_PX)
+        if far.any():
+            # squared errors let one detection 1,000 px off pull the whole window (the
+            # synthetic arm at 4 m: 5.1 -> 91.5 mm; with loss = "huber" 5.7 mm), unsaid
+            i, m = np.unravel_index(int(np.nanargmax(np.where(far, err, -1.0))), err.shape)
+            out.append(
+                f"{int(far.sum())} observation(s) lie far from the fit (the worst "
+                f"{float(err[i, m]):.0f} px, {prepared.markers[m]!r} at frame "
+                f"{int(prepared.frames[i])}; noise about {float(noise):.2f} px): detection "
+                'errors? [fit] loss = "huber" keeps them from pulling their neighbours'
             )
     if config.camera.model == "pinhole":
         if result.root_depth is not None:
@@ -145,6 +213,33 @@ def consistency_warnings(prepared: Tracks, config: Config, result: Result) -> li
                     "[camera] root_depth (metres) right?"
                 )
     return out
+
+
+OUTLIER_NOISES = 20.0  # a residual this many noise estimates ...
+OUTLIER_MIN_PX = 20.0  # ... and pixels away is a detection error, not noise
+STEEP_SHARE = 0.1  # image length / true length below which no segment is ever "in view"
+_STATED = ("given", "reference_distance")  # rules that do not look at the segments
+
+
+def _largest_image_share(prepared: Tracks, config: Config, result: Result) -> float | None:
+    """The largest, over segments and frames, image length / (px per metre x true length)
+    at the scale ``result`` used (a pinhole's f / root depth per frame); None if unknown.
+    The 99th percentile per segment, so that one bad detection does not count."""
+    from .scale import focal_px, projected_lengths
+
+    if result.scale:
+        scale = np.full(prepared.n_frames, float(result.scale))
+    elif result.root_depth is not None and config.camera.model == "pinhole":
+        scale = focal_px(config.camera) / np.asarray(result.root_depth, dtype=float)
+    else:
+        return None
+    share = projected_lengths(prepared, config.skeleton) / (
+        scale[:, None] * config.skeleton.lengths
+    )
+    seen = np.isfinite(share).any(axis=0)
+    if not seen.any():
+        return None
+    return float(np.max(np.nanpercentile(share[:, seen], 99, axis=0)))
 
 
 def reprojection_errors(tracks: Tracks, result: Result) -> np.ndarray:
