@@ -217,3 +217,15 @@ def test_spawn_without_a_path_uses_a_temporary_file(monkeypatch, caplog):
     written.unlink()
     with pytest.raises(ValueError, match="spawn"):
         write_recording(None, tracks, cfg, results)
+
+
+def test_hint_requests_are_text_at_their_frames(tmp_path):
+    from posefit.hint_requests import hint_requests
+
+    path, cfg, _tracks, _xyz, results = write(tmp_path, vd.ORTHO, n_frames=30)
+    requests = hint_requests(results["optimize"].poses, cfg.skeleton, cfg.hints)
+    assert requests  # the arm leaves the image plane in this scene
+    logged = read(path)["/hints/requests"].rows["TextLog:text"]
+    assert sorted(logged) == sorted({r.frame for r in requests})
+    for r in requests:
+        assert any(f"is {r.child} nearer the camera than {r.parent}?" in t for t in logged[r.frame])

@@ -19,6 +19,8 @@ Entity layout (``<m>`` a method name, ``<seg>`` a ``parent-child`` segment name)
     plots/scale/<m>                    Scalars: px per metre (orthographic)
     plots/root_depth/<m>               Scalars: root depth, metres (pinhole)
     plots/uncertainty/<m>/<key>/<mk>   Scalars: ``Poses.extra[key]`` per marker, if any
+    hints/requests                     TextLog at the frames the fit asks a user to check
+                                       (``posefit solve --suggest-hints``), if any
 
 ``<image>`` is ``world/camera/image`` (under the Pinhole, so the 3D view shows it in the
 frustum) for a pinhole camera and ``image`` (its own 2D space) for an orthographic one.
@@ -45,6 +47,7 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from ..camera import backproject_pinhole
+from ..hint_requests import hint_requests
 from ..io.atomic import atomic_path
 from ..model import Config, Result, Tracks
 from .series import (
@@ -59,6 +62,7 @@ from .series import (
 log = logging.getLogger("posefit")
 
 APP_ID = "posefit"
+HINTS_ENTITY = "hints/requests"  # text at the frames the fit asks a user to check
 OBSERVED_CLASS = 0
 # The fit first: it is what the camera stand-in and the 3D view are built around.
 METHOD_ORDER = ("optimize", "naive")
@@ -130,6 +134,22 @@ class _Writer:
             self._points(f"{self.image}/{m}", uv, np.isfinite(uv).all(axis=-1), classes[m])
             self._method_series(m, r)
         self._camera(results, methods)
+        self._hint_requests(results, methods)
+
+    def _hint_requests(self, results: dict[str, Result], methods: list[str]) -> None:
+        """The frames the fit asks a user to check (:mod:`posefit.hint_requests`), as text
+        at those frames: a click in the viewer's list jumps there."""
+        m = "optimize" if "optimize" in results else methods[0]
+        requests = hint_requests(results[m].poses, self.skeleton, self.config.hints)
+        if not requests:
+            return
+        rows = np.searchsorted(self.tracks.frames, [r.frame for r in requests])
+        texts = [
+            f"frame {r.frame}: is {r.child} nearer the camera than {r.parent}? {m} says "
+            f"{r.depth} ({r.tilt:.2f} of the segment's length out of the image plane)"
+            for r in requests
+        ]
+        self._send(HINTS_ENTITY, rows, rr.TextLog.columns(text=texts, level=["INFO"] * len(texts)))
 
     # -- helpers ---------------------------------------------------------------------------
 
@@ -310,6 +330,7 @@ def _blueprint(config: Config, results: dict[str, Result], methods: list[str]) -
         tabs.append(rrb.TimeSeriesView(origin="plots/root_depth", name="Root depth (m)"))
     if any(r.poses.extra for r in results.values()):
         tabs.append(rrb.TimeSeriesView(origin="plots/uncertainty", name="Uncertainty"))
+    tabs.append(rrb.TextLogView(origin=HINTS_ENTITY, name="Frames to check (hints)"))
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Vertical(
