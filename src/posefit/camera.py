@@ -53,6 +53,16 @@ def backproject_pinhole(uv: np.ndarray, depth: np.ndarray, camera: Camera) -> np
 UNDISTORT_ITERATIONS = 100
 
 
+def _finite_points(uv: np.ndarray, fn) -> np.ndarray:
+    """``fn`` applied to the finite points of ``uv`` (..., 2) as an (N, 2) array; NaN kept."""
+    flat = uv.reshape(-1, 2)
+    ok = np.isfinite(flat).all(axis=1)
+    out = np.full_like(flat, np.nan, dtype=float)
+    if ok.any():
+        out[ok] = fn(flat[ok])
+    return out.reshape(uv.shape)
+
+
 def undistort_points(uv: np.ndarray, camera: Camera) -> np.ndarray:
     """Remove lens distortion with OpenCV, keeping pixel units (P = K).
 
@@ -62,20 +72,19 @@ def undistort_points(uv: np.ndarray, camera: Camera) -> np.ndarray:
         return uv
     import cv2
 
-    flat = uv.reshape(-1, 2)
-    ok = np.isfinite(flat).all(axis=1)
-    out = np.full_like(flat, np.nan, dtype=float)
-    if ok.any():
-        K = camera.matrix
-        dist = np.asarray(camera.distortion, dtype=float)
-        # OpenCV's default stops after 5 iterations: 2.5 px off at the corners of a 1080p
-        # image with k1 = -0.4, k2 = 0.2 (a phone's wide lens); 100 converge there
-        criteria = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, UNDISTORT_ITERATIONS, 1e-12)
-        pts = cv2.undistortPoints(
-            flat[ok].reshape(-1, 1, 2).astype(np.float64), K, dist, None, None, K, criteria
+    K = camera.matrix
+    dist = np.asarray(camera.distortion, dtype=float)
+    # OpenCV's default stops after 5 iterations: 2.5 px off at the corners of a 1080p
+    # image with k1 = -0.4, k2 = 0.2 (a phone's wide lens); 100 converge there
+    criteria = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, UNDISTORT_ITERATIONS, 1e-12)
+
+    def undistort(pts: np.ndarray) -> np.ndarray:
+        out = cv2.undistortPoints(
+            pts.reshape(-1, 1, 2).astype(np.float64), K, dist, None, None, K, criteria
         )
-        out[ok] = pts.reshape(-1, 2)
-    return out.reshape(uv.shape)
+        return out.reshape(-1, 2)
+
+    return _finite_points(uv, undistort)
 
 
 def distort_points(uv: np.ndarray, camera: Camera) -> np.ndarray:
@@ -86,16 +95,14 @@ def distort_points(uv: np.ndarray, camera: Camera) -> np.ndarray:
         return uv
     import cv2
 
-    flat = uv.reshape(-1, 2)
-    ok = np.isfinite(flat).all(axis=1)
-    out = np.full_like(flat, np.nan, dtype=float)
-    if ok.any():
+    def distort(pts: np.ndarray) -> np.ndarray:
         rays = np.column_stack(
-            [(flat[ok, 0] - camera.cx) / camera.fx, (flat[ok, 1] - camera.cy) / camera.fy]
+            [(pts[:, 0] - camera.cx) / camera.fx, (pts[:, 1] - camera.cy) / camera.fy]
         )
         rays = np.column_stack([rays, np.ones(len(rays))])
-        pts, _ = cv2.projectPoints(
+        out, _ = cv2.projectPoints(
             rays, np.zeros(3), np.zeros(3), camera.matrix, np.asarray(camera.distortion, float)
         )
-        out[ok] = pts.reshape(-1, 2)
-    return out.reshape(uv.shape)
+        return out.reshape(-1, 2)
+
+    return _finite_points(uv, distort)
