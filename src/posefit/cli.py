@@ -77,7 +77,8 @@ def run_solve(args: argparse.Namespace) -> int:
         options = {}
     prepared = prepare_tracks(tracks, config)
     result = solve_prepared(prepared, config, method=args.method, **options)
-    report = build_report(prepared, config, result)
+    requests = hint_requests(result.poses, config.skeleton, config.hints)
+    report = build_report(prepared, config, result, requests)
     for w in result.warnings:
         log.warning("%s", w)
     write_poses(out, result.poses)
@@ -90,7 +91,6 @@ def run_solve(args: argparse.Namespace) -> int:
 
         write_recording(rrd_path, prepared, config, {result.method: result}, spawn=args.spawn)
     if ask_path is not None:
-        requests = hint_requests(result.poses, config.skeleton, config.hints)
         write_hint_requests(ask_path, requests)
     print(format_summary(report))
     if ask_path is not None:

@@ -6,7 +6,7 @@ from typing import Any
 
 import numpy as np
 
-from .hint_requests import hint_requests
+from .hint_requests import HintRequest, hint_requests
 from .model import Config, Result, Tracks
 from .pipeline import reprojection_errors
 from .skeleton import segment_name, segment_vectors
@@ -34,13 +34,15 @@ def _jsonable(value: Any) -> Any:
     return value
 
 
-def build_report(tracks: Tracks, config: Config, result: Result) -> dict[str, Any]:
+def build_report(
+    tracks: Tracks, config: Config, result: Result, requests: list[HintRequest] | None = None
+) -> dict[str, Any]:
     """A JSON-able summary of ``result`` on prepared ``tracks``.
 
     Reprojection RMS in px over observed, reconstructed points; segment-length error in m
     (max |length - L| over reconstructed segment-frames); counts of cos α > 1 per segment;
-    ``hint_requests``: the frames where a hint would help most
-    (:func:`posefit.hint_requests.hint_requests`).
+    ``hint_requests``: the frames where a hint would help most (``requests``, else
+    :func:`posefit.hint_requests.hint_requests` of the result).
     """
     skeleton = config.skeleton
     xyz = result.poses.xyz
@@ -89,7 +91,9 @@ def build_report(tracks: Tracks, config: Config, result: Result) -> dict[str, An
             "fit_reads": r.depth,
             "tilt": r.tilt,
         }
-        for r in hint_requests(result.poses, skeleton, config.hints)
+        for r in (
+            hint_requests(result.poses, skeleton, config.hints) if requests is None else requests
+        )
     ]
     if result.signs is not None:
         report["signs_per_frame"] = {n: result.signs[:, k] for k, n in enumerate(names)}

@@ -8,7 +8,7 @@ around the parent. Along the ray the nearer point also has the smaller camera Z,
 usually picks one of them. Off the optical axis, for a segment nearly perpendicular to its
 ray, both points can lie on the hint's side of the parent. Then the hint cannot choose
 between them, and reading it as "the nearer point" is a coin toss that a hint enforces
-over the whole run (measured in README, "Hints where the fit asks").
+over the whole run (measured in README, the fit's stage 2).
 """
 
 from __future__ import annotations
@@ -88,6 +88,7 @@ def weak_hint_warnings(hints, mag, tau, frames: np.ndarray, skeleton) -> list[st
 
 
 def vague_hint_warning(hint, skeleton, frames: np.ndarray) -> str:
+    """The warning for a hint :func:`uninformative_hints` leaves out."""
     i, k, sign = hint
     seg = skeleton.segments[k]
     side = "nearer the camera than" if sign > 0 else "farther from the camera than"
