@@ -197,3 +197,16 @@ def test_an_empty_request_list_does_not_say_no_segment_is_tilted():
     text = hint_requests_toml([], "asked.toml")
     assert "no segment is clearly out of the image plane" not in text
     assert "already has a hint" in text
+
+
+def test_cli_suggest_hints_with_nothing_to_ask_says_so(tmp_path, capsys):
+    t, c, xyz = _files(tmp_path)
+    sk = load_config(c).skeleton
+    requests = hint_requests(Poses(sk.markers, np.arange(len(xyz)), xyz), sk)
+    hinted = tmp_path / "hinted.toml"
+    hinted.write_text(ARM_TOML + hint_requests_toml(requests))
+    ask = tmp_path / "ask.toml"
+    assert main(["solve", str(t), "-c", str(hinted), "-o", str(tmp_path / "o.csv"),
+                 "--suggest-hints", str(ask)]) == 0  # fmt: skip
+    assert "no frame to check" in capsys.readouterr().out
+    assert "hints" not in tomllib.loads(ask.read_text())

@@ -93,11 +93,13 @@ def run_solve(args: argparse.Namespace) -> int:
     if ask_path is not None:
         write_hint_requests(ask_path, requests)
     print(format_summary(report))
-    if ask_path is not None:
+    if ask_path is not None and requests:
         print(
             f"{len(requests)} frame(s) to check in the video: {ask_path} (correct it, then "
             f"solve again with --hints {ask_path})"
         )
+    elif ask_path is not None:
+        print(f"no frame to check: the hints already pin every clearly tilted stretch ({ask_path})")
     print(
         f"wrote {out}"
         + (f", {report_path}" if report_path else "")
