@@ -210,3 +210,13 @@ def test_cli_suggest_hints_with_nothing_to_ask_says_so(tmp_path, capsys):
                  "--suggest-hints", str(ask)]) == 0  # fmt: skip
     assert "no frame to check" in capsys.readouterr().out
     assert "hints" not in tomllib.loads(ask.read_text())
+
+
+def test_the_fit_s_own_readings_given_back_change_nothing():
+    tracks, config, _xyz, _ = scene(ARM, F=150, seed=3, noise=0.5)
+    first = solve(tracks, config, method="optimize")
+    echoed = tuple(r.hint() for r in hint_requests(first.poses, config.skeleton))
+    assert echoed
+    again = solve(tracks, Config(config.skeleton, config.camera, config.scale, echoed))
+    assert np.array_equal(again.signs, first.signs)
+    assert again.poses.xyz == pytest.approx(first.poses.xyz, abs=1e-9)
