@@ -17,6 +17,7 @@ import numpy as np
 
 from ..config import hints_without_data
 from ..model import Camera, Config, Skeleton
+from .init import ray_sphere
 
 
 def uninformative_hints(
@@ -35,26 +36,15 @@ def uninformative_hints(
     out = []
     for i, k, sign in hints:
         child = k + 1
-        parent = skeleton.parents[k]
-        P = points[i, parent]
+        P = points[i, skeleton.parents[k]]
         if not seen[i, child] or not np.isfinite(P).all():
             out.append(False)
             continue
-        q = np.array(
-            [
-                (uv[i, child, 0] - camera.cx) / camera.fx,
-                (uv[i, child, 1] - camera.cy) / camera.fy,
-                1.0,
-            ]
-        )
-        qq, qp = q @ q, q @ P
-        disc = qp**2 - qq * (P @ P - skeleton.lengths[k] ** 2)
-        if disc <= 0:
+        _, near, far = ray_sphere(uv[i, child], P, skeleton.lengths[k], camera)
+        if near == far:  # the ray misses the sphere (or touches it): one reading
             out.append(False)
             continue
-        root = np.sqrt(disc)
-        # the ray is t q with q_z = 1: the readings' camera Z are the two roots t
-        near, far = (qp - root) / qq, (qp + root) / qq
+        # the readings' camera Z are near and far (the ray at depth 1 is q)
         out.append(bool(far < P[2]) if sign > 0 else bool(near > P[2]))
     return out
 

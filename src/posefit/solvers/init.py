@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..camera import backproject_pinhole
 from ..model import Camera, Config, Tracks
 from ..scale import ScaleEstimate, closed_form_scale, projected_lengths
 from ..skeleton import segment_vectors
@@ -182,6 +183,21 @@ def candidate_directions(planar: np.ndarray, lengths: np.ndarray) -> np.ndarray:
     return out
 
 
+def ray_sphere(
+    uv: np.ndarray, P: np.ndarray, length: np.ndarray | float, camera: Camera
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Where the ray of pixel ``uv`` (..., 2) px meets the sphere of radius ``length`` (m)
+    around ``P`` (..., 3) m, camera axes: the ray ``t q`` with ``q`` (..., 3) at depth 1, and
+    the two ``t`` (..., ) nearer and farther, which are the points' camera Z. Where the ray
+    misses the sphere both are the ``t`` of the ray's point nearest ``P``."""
+    q = backproject_pinhole(uv, 1.0, camera)
+    qq = (q * q).sum(-1)
+    qp = (q * P).sum(-1)
+    disc = qp**2 - qq * ((P * P).sum(-1) - np.asarray(length) ** 2)
+    root = np.sqrt(np.clip(disc, 0.0, None))
+    return q, (qp - root) / qq, (qp + root) / qq
+
+
 def perspective_chain(
     uv_filled: np.ndarray,
     seen: np.ndarray,
@@ -207,19 +223,8 @@ def perspective_chain(
     out = np.empty((F, K, 3))
     for k in range(K):
         P = pos[:, parents[k]]
-        q = np.stack(
-            [
-                (uv_filled[:, k + 1, 0] - camera.cx) / camera.fx,
-                (uv_filled[:, k + 1, 1] - camera.cy) / camera.fy,
-                np.ones(F),
-            ],
-            axis=-1,
-        )
-        qq = (q * q).sum(-1)
-        qp = (q * P).sum(-1)
-        disc = qp**2 - qq * ((P * P).sum(-1) - lengths[k] ** 2)
-        root = np.sqrt(np.clip(disc, 0.0, None))
-        lam = (qp - signs[:, k] * root) / qq
+        q, near, far = ray_sphere(uv_filled[:, k + 1], P, lengths[k], camera)
+        lam = np.where(signs[:, k] > 0, near, far)
         d = lam[:, None] * q - P
         n = np.linalg.norm(d, axis=-1, keepdims=True)
         d = np.where(n > 1e-12, d / np.where(n > 0, n, 1.0), fallback[:, k])
