@@ -204,6 +204,36 @@ def test_body17_hinges_resolve_the_reflection_on_a_real_walk():
     assert errors[True] < 0.5 * errors[False]
 
 
+def test_a_hint_inside_a_plane_passing_holds_whatever_the_passing_is_judged(monkeypatch):
+    """131_01 from the side, from BVH frame 130: the right thigh's frame-0 hint (0.14 L from
+    the plane, toward) falls inside a near-plane stretch, and the thigh crosses 4 frames
+    later. With every plane passing decided from the truth, the hint must still put the
+    thigh on its side: read on the side where the event's spline happened to cross (before
+    frame 0), it mirrored the thigh for 110 frames (297 mm at the knee)."""
+    import posefit.solvers.branches as branches
+    from posefit.synthetic import mocap_scene
+
+    sc = mocap_scene(_cmu_clip("131_01"), "side_ortho", sigma=1.0, start=130, seed=1)
+    truth = sc.true_signs()
+    all_runs = branches.all_runs
+
+    def decided_by_truth(mag, *args, **kwargs):
+        out = all_runs(mag, *args, **kwargs)
+        for k, runs in enumerate(out):
+            sign = [truth[a + int(np.argmax(mag[a : b + 1, k])), k] for a, b in runs.spans]
+            for r in range(len(sign) - 1):
+                runs.events[r] = [0.0, 1e6] if sign[r] == sign[r + 1] else [1e6, 0.0]
+        return out
+
+    monkeypatch.setattr(branches, "all_runs", decided_by_truth)
+    result = solve_fit(sc.tracks, sc.config(given=True, hints=sc.truth_hints(0)))
+    k = sc.skeleton.markers.index("right_knee") - 1
+    v = segment_vectors(sc.skeleton, sc.truth.xyz)[:, k]
+    tilted = np.abs(v[:, 2]) > 0.3 * np.linalg.norm(v, axis=-1)
+    assert tilted.sum() > 50  # the thigh is clearly out of the plane for most of the window
+    assert (result.signs[tilted, k] != truth[tilted, k]).sum() <= 2
+
+
 def _cmu_clip(name: str):
     """A CMU walk from ../shared/mocap (or $POSEFIT_MOCAP); the test skips without it."""
     import os

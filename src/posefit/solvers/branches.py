@@ -54,6 +54,22 @@ class Runs:
     spans: np.ndarray
     side: np.ndarray  # (F, 2) sign of a near-plane frame relative to the run before it
     in_band: np.ndarray  # (F,) event index of a near-plane frame, -1 in a run
+    windows: list = field(default_factory=list)  # per event (frame indices, split)
+    acc_var: float = 0.0  # the events' acceleration prior
+    norm: np.ndarray = field(default_factory=lambda: np.ones(0))  # per event, cost divisor
+    raw: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))  # (E, 2) costs as solved
+    # events holding a hinted frame (see :func:`hinted_events`): event -> (2, 2) extra cost
+    # of (left run's state, hypothesis), and (2, 2, F) frame sides relative to the left run
+    hinted: dict = field(default_factory=dict)
+
+    def transition(self, r: int) -> np.ndarray:
+        """(2, 2) cost of going from run ``r``'s state (0: +1, 1: -1) to run ``r+1``'s."""
+        keep, flip = self.events[r]
+        trans = np.array([[keep, flip], [flip, keep]])
+        if r in self.hinted:
+            extra = self.hinted[r][0]  # (state of run r, hypothesis)
+            trans = trans + np.array([[extra[0, 0], extra[0, 1]], [extra[1, 1], extra[1, 0]]])
+        return trans
 
     def frame_signs(self, g: np.ndarray) -> np.ndarray:
         """(F,) sign of every frame given the run signs ``g`` (R,)."""
@@ -64,15 +80,11 @@ class Runs:
             left = g[e[band]]
             hyp = (g[e[band] + 1] != left).astype(int)
             out[band] = left * self.side[np.flatnonzero(band), hyp]
+        for r, (_, side) in self.hinted.items():
+            at = np.flatnonzero(e == r)
+            state, hyp = int(g[r] < 0), int(g[r + 1] != g[r])
+            out[at] = g[r] * side[state, hyp, at]
         return out.astype(int)
-
-    def hint_run(self, i: int, sign: int) -> tuple[int, int]:
-        """The run and its sign that a hint (frame index ``i``, ``sign``) implies."""
-        e = self.in_band[i]
-        if e < 0:
-            return int(self.owner[i]), sign
-        hyp = int(np.argmin(self.events[e]))
-        return int(e), int(sign * self.side[i, hyp])
 
 
 @dataclass
@@ -217,12 +229,15 @@ def _finish_runs(plan: dict, events: np.ndarray, zs: np.ndarray, F: int, flip_co
             np.full(F, -1),
         )
     windows, starts, ends = plan["windows"], plan["starts"], plan["ends"]
+    norm, raw = np.ones(len(windows)), events
     if events.size:
         # the costs are χ²-like only if the noise and acceleration scales are right; where the
         # better hypothesis itself misfits (cost per frame > 1: a smooth real motion seen
         # without noise, the noise then estimated from the motion), the margin is worth less
         n = np.array([idx.size for idx, _ in windows], dtype=float)
-        events = events / np.maximum(1.0, events.min(axis=1) / n)[:, None]
+        norm = np.maximum(1.0, events.min(axis=1) / n)
+        raw = events
+        events = events / norm[:, None]
         # a crossing must be shown, not just allowed: on the CMU walks (side views, arms
         # swinging near the plane) this took the median MPJPE with hints from 101 to 40 mm
         events = events + np.array([0.0, flip_cost])
@@ -240,7 +255,9 @@ def _finish_runs(plan: dict, events: np.ndarray, zs: np.ndarray, F: int, flip_co
     in_band = np.zeros(F, dtype=int) - 1  # event index of a near-plane frame, else -1
     for r in range(starts.size - 1):
         in_band[ends[r] + 1 : starts[r + 1]] = r
-    return Runs(plan["owner"], events, plan["spans"], side, in_band)
+    return Runs(
+        plan["owner"], events, plan["spans"], side, in_band, windows, plan["acc_var"], norm, raw
+    )
 
 
 def event_costs(
@@ -341,6 +358,127 @@ def _event_splines(t, cos_obs, w, mag, windows, N: int, acc_var: np.ndarray, ite
     return np.stack([cost[:E], cost[E:]], axis=1), np.stack([z[:E], z[E:]], axis=1)
 
 
+HINT_MARGIN = 0.03  # |z| at which a hinted frame's spline is held on the hint's side
+
+
+def hinted_events(
+    runs: Runs,
+    hints: list[tuple[int, int]],
+    t: np.ndarray,
+    cos_obs: np.ndarray,
+    w: np.ndarray,
+    mag: np.ndarray,
+    flip_cost: float = FLIP_COST,
+) -> dict:
+    """:attr:`Runs.hinted` for one segment's hints ``(frame index, sign)`` that fall inside
+    near-plane stretches; ``t``, ``cos_obs``, ``w``, ``mag`` (F,) as for :func:`find_runs`.
+
+    A hint there states the sign of one frame of an event, which the event's two hypotheses
+    alone do not: where a crossing lies inside its stretch is the spline's guess, and a hint
+    read against that guess can mirror the segment for the rest of the sequence (131_01's
+    right thigh crosses 4 frames after a frame-0 hint of -0.14 L; read on the spline's side
+    of frame 0 it came out mirrored over 110 frames). So each hypothesis is solved twice, with
+    the run before the event on either side, its spline held to the hinted side at the
+    hinted frames; the costs join the chain programme's transitions. A combination that needs
+    more sign changes than its hypothesis (a keep with a hinted frame on the far side: a brief
+    visit across) pays ``flip_cost`` for each, unless the event runs into the sequence's
+    start or end."""
+    by_event: dict[int, list[tuple[int, int]]] = {}
+    for i, sign in hints:
+        e = int(runs.in_band[i])
+        if e >= 0:
+            by_event.setdefault(e, []).append((i, sign))
+    out = {}
+    F = runs.owner.size
+    for e, hs in by_event.items():
+        idx, split = runs.windows[e]
+        cons = [(int(np.searchsorted(idx, i)), sign) for i, sign in hs]
+        cost, z, changes = _hinted_splines(t, cos_obs, w, mag, idx, split, runs.acc_var, cons)
+        extra = (cost - runs.raw[e][None, :]) / runs.norm[e]
+        # an event running into the sequence's start or end has an empty run on that side,
+        # whose sign is bookkeeping: its spline may cross there unpaid, as unhinted ones do
+        if runs.in_band[0] != e and runs.in_band[-1] != e:
+            extra = extra + flip_cost * np.maximum(changes - np.array([0, 1]), 0)
+        rule = np.where(np.arange(idx.size) < split, 1.0, -1.0)
+        side = np.ones((2, 2, F))
+        for state in (0, 1):
+            for hyp in (0, 1):
+                fallback = np.ones(idx.size) if hyp == 0 else rule
+                zz = z[state, hyp]
+                side[state, hyp, idx] = np.where(np.abs(zz) > 1e-9, np.sign(zz), fallback)
+        out[e] = (extra, side)
+    return out
+
+
+def _hinted_splines(t, cos_obs, w, mag, idx, split, acc_var, cons):
+    """(2, 2) costs and (2, 2, n) splines of one event's frames ``idx`` (n,) per (state of the
+    run before it, 0: +1, 1: -1; hypothesis keep / flip), each held to the relative side
+    ``sign * state`` at the constrained positions ``cons`` [(position in idx, sign)], at
+    least ``HINT_MARGIN`` off the plane; also (2, 2) the sign changes each combination's
+    starting pattern has."""
+    n = idx.size
+    tt = t[idx].astype(float)
+    cc, ww = cos_obs[idx], w[idx]
+    mm = np.clip(mag[idx], 0.0, 0.99)
+    D2 = np.zeros((max(n - 2, 0), n))
+    if n >= 3:
+        h1, h2 = tt[1:-1] - tt[:-2], tt[2:] - tt[1:-1]
+        sc = 2.0 / (h1 + h2)
+        r = np.arange(n - 2)
+        D2[r, r], D2[r, r + 1], D2[r, r + 2] = sc / h1, -sc * (1 / h1 + 1 / h2), sc / h2
+    S = D2.T @ D2 / acc_var
+    pos = np.array([p for p, _ in cons])
+    eye = np.eye(n)
+
+    def solve(z, req):
+        """Batched: ``z`` (B, n) starts, ``req`` (B, P) sides; (B,) costs and (B, n)."""
+        z = z.copy()
+        for _ in range(ITER):
+            root = np.sqrt(np.clip(1 - z**2, 1e-6, None))
+            J = z / root
+            A = S + (1e-9 + ww * J * J)[:, :, None] * eye
+            g = -ww * J * (cc - root) - z @ S
+            # projected Gauss-Newton: a hinted frame at its bound that the step would push
+            # across stays where it is
+            free = np.ones_like(z)
+            free[:, pos] = ~((req * z[:, pos] <= HINT_MARGIN + 1e-9) & (req * g[:, pos] < 0))
+            A = A * free[:, :, None] * free[:, None, :] + (1 - free)[:, :, None] * eye
+            step = np.linalg.solve(A, (g * free)[..., None])[..., 0]
+            z = np.clip(z + np.clip(step, -0.2, 0.2), -0.99, 0.99)
+            z[:, pos] = req * np.maximum(req * z[:, pos], HINT_MARGIN)
+        root = np.sqrt(np.clip(1 - z**2, 1e-6, None))
+        cost = (ww * (cc - root) ** 2).sum(1) + ((z @ D2.T) ** 2).sum(1) / acc_var
+        return cost, z
+
+    combos = [(state, hyp) for state in (0, 1) for hyp in (0, 1)]
+    sides, reqs = np.ones((4, n)), np.zeros((4, pos.size))
+    changes = np.zeros((2, 2), dtype=int)
+    for c, (state, hyp) in enumerate(combos):
+        req = np.array([sign * (1 - 2 * state) for _, sign in cons], dtype=float)
+        if hyp == 1:
+            lo = int(pos[req > 0].max()) + 1 if (req > 0).any() else 0
+            hi = int(pos[req < 0].min()) if (req < 0).any() else n
+            sides[c] = np.where(np.arange(n) < min(max(split, lo), hi), 1.0, -1.0)
+        sides[c, pos] = req
+        reqs[c] = req
+        changes[state, hyp] = int(np.count_nonzero(np.diff(sides[c])))
+    z0 = sides * mm
+    z0[:, pos] = reqs * np.maximum(mm[pos], HINT_MARGIN)
+    cost, zs = solve(z0, reqs)
+    # Gauss-Newton on an even data term keeps to the basin it starts in: a spline that runs
+    # through the plane from its start stays a crossing held off it at the hinted frame (a
+    # kink) where a touch fits. So each combination starts again from the others' magnitudes.
+    pairs = [(c, o) for c in range(4) for o in range(4) if o != c]
+    again, z_again = solve(
+        np.array([sides[c] * np.abs(zs[o]) for c, o in pairs]), reqs[[c for c, _ in pairs]]
+    )
+    for (c, _), ca, za in zip(pairs, again, z_again, strict=True):
+        if ca < cost[c]:
+            cost[c], zs[c] = ca, za
+    cost, zs = cost.reshape(2, 2), zs.reshape(2, 2, n)
+    return cost, zs, changes
+
+
 ACC_LAG = 4
 
 
@@ -365,10 +503,7 @@ def chain(runs: Runs, unary: np.ndarray) -> np.ndarray:
     V = unary[0].copy()
     back = np.zeros((R, 2), dtype=int)
     for r in range(1, R):
-        keep, flip = runs.events[r - 1]
-        # to state j from state i: keep if i == j else flip
-        trans = np.array([[keep, flip], [flip, keep]])
-        tot = V[:, None] + trans
+        tot = V[:, None] + runs.transition(r - 1)
         back[r] = tot.argmin(axis=0)
         V = tot.min(axis=0) + unary[r]
     out = np.empty(R, dtype=int)
@@ -379,10 +514,8 @@ def chain(runs: Runs, unary: np.ndarray) -> np.ndarray:
 
 
 def _chain_cost(runs: Runs, g: np.ndarray) -> float:
-    if g.size < 2:
-        return 0.0
-    same = g[1:] == g[:-1]
-    return float(np.where(same, runs.events[:, 0], runs.events[:, 1]).sum())
+    state = (g < 0).astype(int)
+    return float(sum(runs.transition(r)[state[r], state[r + 1]] for r in range(g.size - 1)))
 
 
 def choose_branches(
@@ -412,11 +545,15 @@ def choose_branches(
     hinted = np.zeros(K, dtype=bool)
     for k in range(K):
         u = np.zeros((runs[k].spans.shape[0], 2))
-        for i, kk, sign in hints:
-            if kk == k:
-                r, sg = runs[k].hint_run(i, sign)
-                u[r, 1 if sg > 0 else 0] += BIG
-                hinted[k] = True
+        mine = [(i, sign) for i, kk, sign in hints if kk == k]
+        for i, sign in mine:
+            if runs[k].in_band[i] < 0:  # in a run: that run's sign
+                u[runs[k].owner[i], 1 if sign > 0 else 0] += BIG
+        if mine:
+            hinted[k] = True
+            runs[k].hinted = hinted_events(
+                runs[k], mine, frames, cos_obs[:, k], cos_w[:, k], mag[:, k], flip_cost
+            )
         base_unary.append(u)
     g = [chain(runs[k], base_unary[k]) for k in range(K)]
     for k in np.flatnonzero(~hinted):  # the convention for a free reflection
