@@ -284,3 +284,24 @@ def test_a_hint_where_the_segment_lies_in_the_image_plane_is_warned_about():
     assert tilt[f].min() > 0.4
     result = solve_fit(tracks, dataclasses.replace(config, hints=first_frame_hints(xyz, sk, f)))
     assert not any("nearly in the image plane" in w for w in result.warnings)
+
+
+@pytest.mark.parametrize("speed", [3.0, 4.0])
+def test_a_passing_faster_than_the_segment_moves_elsewhere_is_judged_a_crossing(speed):
+    # a segment held at 0.6 of its length out of the plane, crossing to -0.6 once within
+    # about 2 x speed frames: its acceleration prior, measured on the slow frames, is too
+    # stiff for that turn, so both hypotheses misfit and the straighter "touch" won (none
+    # of these 5 draws was judged a crossing); solved again with the prior widened by the
+    # misfit, every one is
+    from posefit.solvers.branches import find_runs
+
+    t = np.arange(120)
+    z = 0.6 * np.tanh(-(t - 60) / speed) + 0.03 * np.sin(t / 9)
+    for seed in range(5):
+        noise = 0.005 * np.random.default_rng(seed).standard_normal(t.size)
+        cos = np.sqrt(1 - z**2) + noise  # a 200 px segment's length at about 1 px
+        mag = np.sqrt(1 - np.clip(cos, None, 1.0) ** 2)
+        runs = find_runs(mag, t, 0.15, cos, np.full(t.size, 1 / 0.005**2), 15)
+        assert runs.events.shape == (1, 2)
+        keep, flip = runs.events[0]
+        assert flip < keep, seed

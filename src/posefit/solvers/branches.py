@@ -42,6 +42,9 @@ BIG = 1e12  # cost of a run sign a hint forbids
 EXHAUSTIVE_MAX = 12  # free limited segments up to which all global flips are tried
 BUCKET = 16  # frames: events' splines are solved in groups padded to a multiple of this
 CHUNK = 48  # events per batched spline solve
+# an event whose better hypothesis costs more than this per frame is solved again with its
+# acceleration prior widened by that misfit (see all_runs)
+REFIT_MISFIT = 2.0
 
 
 @dataclass
@@ -153,9 +156,25 @@ def all_runs(
     # each segment's windows index its own column: shift them into one flat frame axis
     flat = [(idx + F * k, split) for k, plan in enumerate(plans) for idx, split in plan["windows"]]
     acc_var = np.array([plan["acc_var"] for plan in plans for _ in plan["windows"]])
-    events, zs = event_costs(
-        np.tile(t, mag.shape[1]), cos_obs.T.ravel(), w.T.ravel(), mag.T.ravel(), flat, acc_var
-    )
+    data = (np.tile(t, mag.shape[1]), cos_obs.T.ravel(), w.T.ravel(), mag.T.ravel())
+    events, zs = event_costs(*data, flat, acc_var)
+    # The prior comes from the segment's median acceleration, too stiff for a passing faster
+    # than the segment moves elsewhere (a shank's swing): neither spline can follow the turn,
+    # and the straighter "touch" won. Where the better one misfits, both are solved again with
+    # the prior widened by that misfit (bench/windows.py's means with frame-0 hints
+    # 44.0 -> 42.0 mm orthographic, 67.6 -> 64.9 pinhole; the synthetic scenes of
+    # tests/scenes.py, whose motion is smooth, barely misfit and did not move. Thresholds
+    # 1.0 / 1.5 / 3.0: 42.2 / 39.7 / 41.7 and 64.8 / 65.0 / 66.9 mm, but 1.0 and 1.5 made
+    # synthetic body17 at 2 px worse, 93.9 -> 98.1 mm.)
+    if events.size and REFIT_MISFIT:
+        n = np.array([idx.size for idx, _ in flat], dtype=float)
+        misfit = events.min(axis=1) / n
+        again = np.flatnonzero(misfit > REFIT_MISFIT)
+        if again.size:
+            ev2, zs2 = event_costs(*data, [flat[e] for e in again], acc_var[again] * misfit[again])
+            events[again] = ev2
+            zs[again, :, : zs2.shape[2]] = zs2
+            zs[again, :, zs2.shape[2] :] = 0.0
     out, at = [], 0
     for plan in plans:
         n = len(plan["windows"])
