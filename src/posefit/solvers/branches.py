@@ -58,7 +58,7 @@ class Runs:
     side: np.ndarray  # (F, 2) sign of a near-plane frame relative to the run before it
     in_band: np.ndarray  # (F,) event index of a near-plane frame, -1 in a run
     windows: list = field(default_factory=list)  # per event (frame indices, split)
-    acc_var: float = 0.0  # the events' acceleration prior
+    acc_var: np.ndarray = field(default_factory=lambda: np.zeros(0))  # per event, its prior
     norm: np.ndarray = field(default_factory=lambda: np.ones(0))  # per event, cost divisor
     raw: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))  # (E, 2) costs as solved
     # events holding a hinted frame (see :func:`hinted_events`): event -> (2, 2) extra cost
@@ -162,7 +162,7 @@ def all_runs(
     # than the segment moves elsewhere (a shank's swing): neither spline can follow the turn,
     # and the straighter "touch" won. Where the better one misfits, both are solved again with
     # the prior widened by that misfit (bench/windows.py's means with frame-0 hints
-    # 44.0 -> 42.0 mm orthographic, 67.6 -> 64.9 pinhole; the synthetic scenes of
+    # 44.0 -> 41.2 mm orthographic, 67.6 -> 65.9 pinhole; the synthetic scenes of
     # tests/scenes.py, whose motion is smooth, barely misfit and did not move. Thresholds
     # 1.0 / 1.5 / 3.0: 42.2 / 39.7 / 41.7 and 64.8 / 65.0 / 66.9 mm, but 1.0 and 1.5 made
     # synthetic body17 at 2 px worse, 93.9 -> 98.1 mm.)
@@ -171,14 +171,17 @@ def all_runs(
         misfit = events.min(axis=1) / n
         again = np.flatnonzero(misfit > REFIT_MISFIT)
         if again.size:
-            ev2, zs2 = event_costs(*data, [flat[e] for e in again], acc_var[again] * misfit[again])
+            acc_var[again] *= misfit[again]
+            ev2, zs2 = event_costs(*data, [flat[e] for e in again], acc_var[again])
             events[again] = ev2
             zs[again, :, : zs2.shape[2]] = zs2
             zs[again, :, zs2.shape[2] :] = 0.0
     out, at = [], 0
     for plan in plans:
         n = len(plan["windows"])
-        out.append(_finish_runs(plan, events[at : at + n], zs[at : at + n], F, flip_cost))
+        runs = _finish_runs(plan, events[at : at + n], zs[at : at + n], F, flip_cost)
+        runs.acc_var = acc_var[at : at + n]
+        out.append(runs)
         at += n
     return out
 
@@ -274,9 +277,7 @@ def _finish_runs(plan: dict, events: np.ndarray, zs: np.ndarray, F: int, flip_co
     in_band = np.zeros(F, dtype=int) - 1  # event index of a near-plane frame, else -1
     for r in range(starts.size - 1):
         in_band[ends[r] + 1 : starts[r + 1]] = r
-    return Runs(
-        plan["owner"], events, plan["spans"], side, in_band, windows, plan["acc_var"], norm, raw
-    )
+    return Runs(plan["owner"], events, plan["spans"], side, in_band, windows, norm=norm, raw=raw)
 
 
 def event_costs(
@@ -412,7 +413,8 @@ def hinted_events(
     for e, hs in by_event.items():
         idx, split = runs.windows[e]
         cons = [(int(np.searchsorted(idx, i)), sign) for i, sign in hs]
-        cost, z, changes = _hinted_splines(t, cos_obs, w, mag, idx, split, runs.acc_var, cons)
+        acc = float(runs.acc_var[e])
+        cost, z, changes = _hinted_splines(t, cos_obs, w, mag, idx, split, acc, cons)
         extra = (cost - runs.raw[e][None, :]) / runs.norm[e]
         # an event running into the sequence's start or end has an empty run on that side,
         # whose sign is bookkeeping: its spline may cross there unpaid, as unhinted ones do
