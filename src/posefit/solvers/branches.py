@@ -442,11 +442,8 @@ def _hinted_splines(t, cos_obs, w, mag, idx, split, acc_var, cons):
     cc, ww = cos_obs[idx], w[idx]
     mm = np.clip(mag[idx], 0.0, 0.99)
     D2 = np.zeros((max(n - 2, 0), n))
-    if n >= 3:
-        h1, h2 = tt[1:-1] - tt[:-2], tt[2:] - tt[1:-1]
-        sc = 2.0 / (h1 + h2)
-        r = np.arange(n - 2)
-        D2[r, r], D2[r, r + 1], D2[r, r + 2] = sc / h1, -sc * (1 / h1 + 1 / h2), sc / h2
+    r = np.arange(D2.shape[0])
+    D2[r[:, None], r[:, None] + np.arange(3)] = accel_coefficients(tt)
     S = D2.T @ D2 / acc_var
     pos = np.array([p for p, _ in cons])
     eye = np.eye(n)
@@ -535,8 +532,15 @@ def chain(runs: Runs, unary: np.ndarray) -> np.ndarray:
 
 
 def _chain_cost(runs: Runs, g: np.ndarray) -> float:
-    state = (g < 0).astype(int)
-    return float(sum(runs.transition(r)[state[r], state[r + 1]] for r in range(g.size - 1)))
+    """The chain programme's cost of the run signs ``g`` (R,): :meth:`Runs.transition`'s
+    entries summed, without building them (the limits' sweeps call this often)."""
+    if g.size < 2:
+        return 0.0
+    same = g[1:] == g[:-1]
+    cost = float(np.where(same, runs.events[:, 0], runs.events[:, 1]).sum())
+    for r, (extra, _) in runs.hinted.items():
+        cost += float(extra[int(g[r] < 0), int(not same[r])])
+    return cost
 
 
 def choose_branches(
