@@ -363,19 +363,34 @@ def _event_splines(t, cos_obs, w, mag, windows, N: int, acc_var: np.ndarray, ite
     cc, ww = np.tile(cc, (2, 1)), np.tile(ww, (2, 1))
     side = np.concatenate([np.ones((E, N)), np.where(right, -1.0, 1.0)])
     z = side * np.tile(np.clip(mm, 0, 0.99), (2, 1))
-    eye = np.eye(N)
-    for _ in range(iterations):
-        root = np.sqrt(np.clip(1 - z**2, 1e-6, None))
-        res = cc - root
-        J = z / root
-        A = S + eye * 1e-9 + (ww * J * J)[:, :, None] * eye
-        g = -ww * J * res - np.matmul(S, z[..., None])[..., 0]
-        step = np.linalg.solve(A, g[..., None])[..., 0]
-        z = np.clip(z + np.clip(step, -0.2, 0.2), -0.99, 0.99)
+    z = _spline_steps(S, cc, ww, z, iterations)
     root = np.sqrt(np.clip(1 - z**2, 1e-6, None))
     acc = np.matmul(D2, z[..., None])[..., 0]
     cost = (ww * (cc - root) ** 2).sum(1) + (acc**2).sum(1) / np.tile(acc_var, 2)
     return np.stack([cost[:E], cost[E:]], axis=1), np.stack([z[:E], z[E:]], axis=1)
+
+
+def _spline_steps(S, cc, ww, z, iterations: int, pos=None, req=None) -> np.ndarray:
+    """Gauss-Newton on ``Σ ww (cc - sqrt(1 - z²))² + z S z`` for a batch: ``S`` (B, N, N) or
+    (N, N), ``cc``, ``ww`` (B, N) or (N,), starts ``z`` (B, N). With ``pos`` (P,) and
+    ``req`` (B, P) the frames ``pos`` are held at least ``HINT_MARGIN`` on the sides ``req``
+    (projected: a frame at its bound that the step would push across stays where it is)."""
+    eye = np.eye(z.shape[-1])
+    for _ in range(iterations):
+        root = np.sqrt(np.clip(1 - z**2, 1e-6, None))
+        J = z / root
+        A = S + eye * 1e-9 + (ww * J * J)[..., None] * eye
+        g = -ww * J * (cc - root) - np.matmul(S, z[..., None])[..., 0]
+        if pos is not None:
+            free = np.ones_like(z)
+            free[:, pos] = ~((req * z[:, pos] <= HINT_MARGIN + 1e-9) & (req * g[:, pos] < 0))
+            A = A * free[:, :, None] * free[:, None, :] + (1 - free)[:, :, None] * eye
+            g = g * free
+        step = np.linalg.solve(A, g[..., None])[..., 0]
+        z = np.clip(z + np.clip(step, -0.2, 0.2), -0.99, 0.99)
+        if pos is not None:
+            z[:, pos] = req * np.maximum(req * z[:, pos], HINT_MARGIN)
+    return z
 
 
 HINT_MARGIN = 0.03  # |z| at which a hinted frame's spline is held on the hint's side
@@ -446,24 +461,10 @@ def _hinted_splines(t, cos_obs, w, mag, idx, split, acc_var, cons):
     D2[r[:, None], r[:, None] + np.arange(3)] = accel_coefficients(tt)
     S = D2.T @ D2 / acc_var
     pos = np.array([p for p, _ in cons])
-    eye = np.eye(n)
 
     def solve(z, req):
         """Batched: ``z`` (B, n) starts, ``req`` (B, P) sides; (B,) costs and (B, n)."""
-        z = z.copy()
-        for _ in range(ITER):
-            root = np.sqrt(np.clip(1 - z**2, 1e-6, None))
-            J = z / root
-            A = S + (1e-9 + ww * J * J)[:, :, None] * eye
-            g = -ww * J * (cc - root) - z @ S
-            # projected Gauss-Newton: a hinted frame at its bound that the step would push
-            # across stays where it is
-            free = np.ones_like(z)
-            free[:, pos] = ~((req * z[:, pos] <= HINT_MARGIN + 1e-9) & (req * g[:, pos] < 0))
-            A = A * free[:, :, None] * free[:, None, :] + (1 - free)[:, :, None] * eye
-            step = np.linalg.solve(A, (g * free)[..., None])[..., 0]
-            z = np.clip(z + np.clip(step, -0.2, 0.2), -0.99, 0.99)
-            z[:, pos] = req * np.maximum(req * z[:, pos], HINT_MARGIN)
+        z = _spline_steps(S, cc, ww, z.copy(), ITER, pos, req)
         root = np.sqrt(np.clip(1 - z**2, 1e-6, None))
         cost = (ww * (cc - root) ** 2).sum(1) + ((z @ D2.T) ** 2).sum(1) / acc_var
         return cost, z
