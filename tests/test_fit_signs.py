@@ -305,3 +305,28 @@ def test_a_passing_faster_than_the_segment_moves_elsewhere_is_judged_a_crossing(
         assert runs.events.shape == (1, 2)
         keep, flip = runs.events[0]
         assert flip < keep, seed
+
+
+@pytest.mark.parametrize(
+    "hints", [[(57, 1), (63, -1)], [(57, -1), (63, 1)], [(63, -1)], [(57, 1)], [(57, -1)]]
+)
+def test_hints_inside_a_near_plane_stretch_hold_at_their_frames_and_fix_the_reflection(hints):
+    # a segment turning slowly through the image plane at frame 60 (band 0.15: frames
+    # 50-70 are near it), hinted inside that stretch only: every hinted frame gets its
+    # hinted side, and the rest of the sequence the reflection those hints imply
+    from posefit.solvers.branches import chain, find_runs, hinted_events
+
+    t = np.arange(120)
+    z = np.clip((60 - t) / 40 * 0.6, -0.6, 0.6)
+    truth = np.where(z < 0, -1, 1)
+    w = np.full(t.size, 1e4)
+    cos = np.sqrt(1 - z**2) + 0.01 * np.random.default_rng(1).standard_normal(t.size)
+    mag = np.sqrt(1 - np.clip(cos, None, 1.0) ** 2)
+    runs = find_runs(mag, t, 0.15, cos, w, 15)
+    assert runs.events.shape[0] == 1 and all(runs.in_band[i] == 0 for i, _ in hints)
+    runs.hinted = hinted_events(runs, hints, t, cos, w, mag)
+    signs = runs.frame_signs(chain(runs, np.zeros((runs.spans.shape[0], 2))))
+    assert all(signs[i] == sign for i, sign in hints)
+    # the hints agree with the truth, or with its mirror image
+    reflection = hints[0][1] * truth[hints[0][0]]
+    assert (signs == reflection * truth).mean() > 0.95
