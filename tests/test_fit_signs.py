@@ -330,3 +330,33 @@ def test_hints_inside_a_near_plane_stretch_hold_at_their_frames_and_fix_the_refl
     # the hints agree with the truth, or with its mirror image
     reflection = hints[0][1] * truth[hints[0][0]]
     assert (signs == reflection * truth).mean() > 0.95
+
+
+def test_every_hint_holds_at_its_frame_in_the_sign_stage(monkeypatch):
+    # hints (true) at random frames, in runs and inside near-plane stretches alike: the
+    # sign stage must give each hinted frame its hinted sign
+    import posefit.solvers.branches as branches
+    import posefit.solvers.fit as fit
+
+    seen = []
+
+    def spy(*args, **kwargs):
+        out = branches.choose_branches(*args, **kwargs)
+        seen.append([out.signs[i, k] == sign for i, k, sign in args[4]])
+        return out
+
+    monkeypatch.setattr(fit, "choose_branches", spy)
+    for segs in (ARM, TREE):
+        for seed in range(3):
+            tracks, config, xyz, _ = scene(segs, F=120, seed=seed, noise=1.0, scale=200.0)
+            sk = config.skeleton
+            truth = signs_of(xyz, sk)
+            rng = np.random.default_rng(seed)
+            hints = [
+                Hint(int(tracks.frames[f]), seg.child, "toward" if truth[f, k] > 0 else "away")
+                for k, seg in enumerate(sk.segments)
+                for f in rng.choice(120, size=3, replace=False)
+            ]
+            solve_fit(tracks, dataclasses.replace(config, hints=tuple(hints)))
+    assert sum(len(s) for s in seen) > 30
+    assert all(all(s) for s in seen)
