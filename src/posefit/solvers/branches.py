@@ -258,7 +258,6 @@ def _finish_runs(plan: dict, events: np.ndarray, zs: np.ndarray, F: int, flip_co
         # without noise, the noise then estimated from the motion), the margin is worth less
         n = np.array([idx.size for idx, _ in windows], dtype=float)
         norm = np.maximum(1.0, events.min(axis=1) / n)
-        raw = events
         events = events / norm[:, None]
         # a crossing must be shown, not just allowed: on the CMU walks (side views, arms
         # swinging near the plane) this took the median MPJPE with hints from 101 to 40 mm
@@ -268,16 +267,21 @@ def _finish_runs(plan: dict, events: np.ndarray, zs: np.ndarray, F: int, flip_co
     side = np.ones((F, 2))
     for r, (idx, split) in enumerate(windows):
         i0, i1 = ends[r] + 1, starts[r + 1] - 1
+        band = (idx >= i0) & (idx <= i1)
         for col in (0, 1):
-            z = zs[r, col, : idx.size]
-            rule = np.where(np.arange(idx.size) < split, 1.0, 1.0 if col == 0 else -1.0)
-            sg = np.where(np.abs(z) > 1e-9, np.sign(z), rule)
-            band = (idx >= i0) & (idx <= i1)
-            side[idx[band], col] = sg[band]
+            side[idx[band], col] = _spline_sides(zs[r, col, : idx.size], split, col)[band]
     in_band = np.zeros(F, dtype=int) - 1  # event index of a near-plane frame, else -1
     for r in range(starts.size - 1):
         in_band[ends[r] + 1 : starts[r + 1]] = r
     return Runs(plan["owner"], events, plan["spans"], side, in_band, windows, norm=norm, raw=raw)
+
+
+def _spline_sides(z: np.ndarray, split: int, hyp: int) -> np.ndarray:
+    """Which side of the plane each frame of an event's spline ``z`` (n,) is on, relative to
+    the run before it; where the spline says exactly 0, the hypothesis ``hyp`` (0 keep,
+    1 flip) decides, the sign changing at ``split``."""
+    rule = np.where((np.arange(z.size) < split) | (hyp == 0), 1.0, -1.0)
+    return np.where(np.abs(z) > 1e-9, np.sign(z), rule)
 
 
 def event_costs(
@@ -435,13 +439,10 @@ def hinted_events(
         # whose sign is bookkeeping: its spline may cross there unpaid, as unhinted ones do
         if runs.in_band[0] != e and runs.in_band[-1] != e:
             extra = extra + flip_cost * np.maximum(changes - np.array([0, 1]), 0)
-        rule = np.where(np.arange(idx.size) < split, 1.0, -1.0)
         side = np.ones((2, 2, F))
         for state in (0, 1):
             for hyp in (0, 1):
-                fallback = np.ones(idx.size) if hyp == 0 else rule
-                zz = z[state, hyp]
-                side[state, hyp, idx] = np.where(np.abs(zz) > 1e-9, np.sign(zz), fallback)
+                side[state, hyp, idx] = _spline_sides(z[state, hyp], split, hyp)
         out[e] = (extra, side)
     return out
 
