@@ -33,15 +33,13 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..model import Skeleton
+from .event_splines import event_costs, hinted_splines
 from .limits import Hinge, Limit, involved_segments, limit_cost
 
 MIN_RUN = 3
 FLIP_COST = 3.0  # prior cost of a sign change, in the events' χ² units
-ITER = 10  # Gauss-Newton steps of an event's spline
 BIG = 1e12  # cost of a run sign a hint forbids
 EXHAUSTIVE_MAX = 12  # free limited segments up to which all global flips are tried
-BUCKET = 16  # frames: events' splines are solved in groups padded to a multiple of this
-CHUNK = 48  # events per batched spline solve
 # an event whose better hypothesis costs more than this per frame is solved again with its
 # acceleration prior widened by that misfit (see all_runs)
 REFIT_MISFIT = 2.0
@@ -100,18 +98,6 @@ class Branches:
     decided_by: list[str]
     runs: list[list[tuple[int, int, int, str, float]]]
     cost: dict = field(default_factory=dict)
-
-
-def accel_coefficients(frames: np.ndarray) -> np.ndarray:
-    """(F-2, 3) weights (a, b, c) with x'' ≈ a x[i-1] + b x[i] + c x[i+1], per frame², for
-    frame numbers ``frames`` (F,) with gaps (the three-point formula on an uneven grid)."""
-    t = frames.astype(float)
-    if t.size < 3:
-        return np.zeros((0, 3))
-    h1 = t[1:-1] - t[:-2]
-    h2 = t[2:] - t[1:-1]
-    s = 2.0 / (h1 + h2)
-    return np.stack([s / h1, -s * (1 / h1 + 1 / h2), s / h2], axis=1)
 
 
 def find_runs(
@@ -284,122 +270,6 @@ def _spline_sides(z: np.ndarray, split: int, hyp: int) -> np.ndarray:
     return np.where(np.abs(z) > 1e-9, np.sign(z), rule)
 
 
-def event_costs(
-    t: np.ndarray,
-    cos_obs: np.ndarray,
-    w: np.ndarray,
-    mag: np.ndarray,
-    windows: list[tuple[np.ndarray, int]],
-    acc_var: float | np.ndarray,
-    iterations: int = ITER,
-) -> tuple[np.ndarray, np.ndarray]:
-    """(E, 2) cost of (keep, flip) for each event, batched.
-
-    For each event, ``windows[e] = (idx, split)``: the frames it spans and the index (into
-    ``idx``) of its first frame after the sign would change. Each hypothesis is the smoothest
-    signed depth ``z`` explaining the observed cosines (in-plane length / true length):
-    ``min_z Σ w (cos_obs - sqrt(1 - z²))² + Σ (z'')² / acc_var`` by Gauss-Newton from the
-    magnitudes signed as the hypothesis says. The model is even in ``z``, so near the plane
-    the data rightly say nothing of the sign and the acceleration prior decides: a crossing
-    is a smooth line through zero, a false one a V; a genuine touch a parabola, a false
-    crossing a fold. ``w``: (F,) 1 / noise variance of the cosine (0 where unobserved).
-    Also returns the solutions (E, 2, N) (relative to the left side's sign +1), whose signs
-    tell on which side of the plane the frames of the near-plane stretch are.
-    """
-    E = len(windows)
-    if E == 0:
-        return np.zeros((0, 2)), np.zeros((0, 2, 0))
-    sizes = np.array([idx.size for idx, _ in windows])
-    # events are solved in groups padded to a common length (a multiple of BUCKET frames):
-    # one long near-plane stretch must not make every event's dense solve as large as its
-    # own (10,000 body17 frames: the sign stage took a third of the fit)
-    groups = np.maximum(3, -(-sizes // BUCKET) * BUCKET)
-    out = np.zeros((E, 2))
-    zs = np.zeros((E, 2, int(groups.max())))
-    acc = np.broadcast_to(np.asarray(acc_var, dtype=float), (E,))
-    for size in np.unique(groups):
-        same = np.flatnonzero(groups == size)
-        # in chunks: all at once, 1,000 body17 frames' arrays outgrew the caches (sign stage
-        # 240 -> 300 ms); one segment at a time, 100 frames paid numpy's per-call overhead
-        for sel in np.array_split(same, -(-same.size // CHUNK)):
-            o, z = _event_splines(t, cos_obs, w, mag, [windows[e] for e in sel], int(size),
-                                  acc[sel], iterations)  # fmt: skip
-            out[sel] = o
-            zs[sel, :, :size] = z
-    return out, zs
-
-
-def _event_splines(t, cos_obs, w, mag, windows, N: int, acc_var: np.ndarray, iterations: int):
-    """:func:`event_costs` for events of at most ``N`` frames, padded to ``N``; ``acc_var``
-    (E,) per event."""
-    E = len(windows)
-    tt = np.zeros((E, N))
-    cc = np.zeros((E, N))
-    ww = np.zeros((E, N))
-    mm = np.zeros((E, N))
-    right = np.zeros((E, N), dtype=bool)
-    for e, (idx, split) in enumerate(windows):
-        n = idx.size
-        tt[e, :n] = t[idx]
-        tt[e, n:] = t[idx[-1]] + np.arange(1, N - n + 1)  # padding: unobserved, free
-        cc[e, :n], ww[e, :n], mm[e, :n] = cos_obs[idx], w[idx], mag[idx]
-        mm[e, n:] = mag[idx[-1]]
-        right[e, split:] = True
-    h1 = tt[:, 1:-1] - tt[:, :-2]
-    h2 = tt[:, 2:] - tt[:, 1:-1]
-    sc = 2.0 / (h1 + h2)
-    D2 = np.zeros((E, N - 2, N))
-    r = np.arange(N - 2)
-    D2[:, r, r], D2[:, r, r + 1], D2[:, r, r + 2] = sc / h1, -sc * (1 / h1 + 1 / h2), sc / h2
-    # padding frames are outside the event: its spline must not pay for them. (Paid for, a
-    # straight continuation ran into the ±0.99 clip, so an event's cost depended on the
-    # other events' lengths; real crossings a few frames before the sequence's end were
-    # judged touches: body17 at 1 px, 26.7 -> 22.0 mm when this was done for those only;
-    # for all events bench/windows.py's means moved 0.2-1.2 mm down, 131_01's side
-    # orthographic window with hints 51 -> 57 mm.) Not the frames before an event cut by
-    # the sequence's start: freeing those made the CMU arm worse (131_01 side, 1 px, scale
-    # estimated: 105 -> 169 mm), probably via the frame-0 hints
-    n_free = np.array([idx.size for idx, _ in windows])
-    D2 = D2 * (r[None, :] + 2 < n_free[:, None])[..., None]
-    # both hypotheses in one batch: rows 0..E-1 keep the sign, E..2E-1 flip it at the split
-    S = np.tile(np.matmul(D2.transpose(0, 2, 1), D2) / acc_var[:, None, None], (2, 1, 1))
-    D2 = np.tile(D2, (2, 1, 1))
-    cc, ww = np.tile(cc, (2, 1)), np.tile(ww, (2, 1))
-    side = np.concatenate([np.ones((E, N)), np.where(right, -1.0, 1.0)])
-    z = side * np.tile(np.clip(mm, 0, 0.99), (2, 1))
-    z = _spline_steps(S, cc, ww, z, iterations)
-    root = np.sqrt(np.clip(1 - z**2, 1e-6, None))
-    acc = np.matmul(D2, z[..., None])[..., 0]
-    cost = (ww * (cc - root) ** 2).sum(1) + (acc**2).sum(1) / np.tile(acc_var, 2)
-    return np.stack([cost[:E], cost[E:]], axis=1), np.stack([z[:E], z[E:]], axis=1)
-
-
-def _spline_steps(S, cc, ww, z, iterations: int, pos=None, req=None) -> np.ndarray:
-    """Gauss-Newton on ``Σ ww (cc - sqrt(1 - z²))² + z S z`` for a batch: ``S`` (B, N, N) or
-    (N, N), ``cc``, ``ww`` (B, N) or (N,), starts ``z`` (B, N). With ``pos`` (P,) and
-    ``req`` (B, P) the frames ``pos`` are held at least ``HINT_MARGIN`` on the sides ``req``
-    (projected: a frame at its bound that the step would push across stays where it is)."""
-    eye = np.eye(z.shape[-1])
-    for _ in range(iterations):
-        root = np.sqrt(np.clip(1 - z**2, 1e-6, None))
-        J = z / root
-        A = S + eye * 1e-9 + (ww * J * J)[..., None] * eye
-        g = -ww * J * (cc - root) - np.matmul(S, z[..., None])[..., 0]
-        if pos is not None:
-            free = np.ones_like(z)
-            free[:, pos] = ~((req * z[:, pos] <= HINT_MARGIN + 1e-9) & (req * g[:, pos] < 0))
-            A = A * free[:, :, None] * free[:, None, :] + (1 - free)[:, :, None] * eye
-            g = g * free
-        step = np.linalg.solve(A, g[..., None])[..., 0]
-        z = np.clip(z + np.clip(step, -0.2, 0.2), -0.99, 0.99)
-        if pos is not None:
-            z[:, pos] = req * np.maximum(req * z[:, pos], HINT_MARGIN)
-    return z
-
-
-HINT_MARGIN = 0.03  # |z| at which a hinted frame's spline is held on the hint's side
-
-
 def hinted_events(
     runs: Runs,
     hints: list[tuple[int, int]],
@@ -433,7 +303,7 @@ def hinted_events(
         idx, split = runs.windows[e]
         cons = [(int(np.searchsorted(idx, i)), sign) for i, sign in hs]
         acc = float(runs.acc_var[e])
-        cost, z, changes = _hinted_splines(t, cos_obs, w, mag, idx, split, acc, cons)
+        cost, z, changes = hinted_splines(t, cos_obs, w, mag, idx, split, acc, cons)
         extra = (cost - runs.raw[e][None, :]) / runs.norm[e]
         # an event running into the sequence's start or end has an empty run on that side,
         # whose sign is bookkeeping: its spline may cross there unpaid, as unhinted ones do
@@ -445,58 +315,6 @@ def hinted_events(
                 side[state, hyp, idx] = _spline_sides(z[state, hyp], split, hyp)
         out[e] = (extra, side)
     return out
-
-
-def _hinted_splines(t, cos_obs, w, mag, idx, split, acc_var, cons):
-    """(2, 2) costs and (2, 2, n) splines of one event's frames ``idx`` (n,) per (state of the
-    run before it, 0: +1, 1: -1; hypothesis keep / flip), each held to the relative side
-    ``sign * state`` at the constrained positions ``cons`` [(position in idx, sign)], at
-    least ``HINT_MARGIN`` off the plane; also (2, 2) the sign changes each combination's
-    starting pattern has."""
-    n = idx.size
-    tt = t[idx].astype(float)
-    cc, ww = cos_obs[idx], w[idx]
-    mm = np.clip(mag[idx], 0.0, 0.99)
-    D2 = np.zeros((max(n - 2, 0), n))
-    r = np.arange(D2.shape[0])
-    D2[r[:, None], r[:, None] + np.arange(3)] = accel_coefficients(tt)
-    S = D2.T @ D2 / acc_var
-    pos = np.array([p for p, _ in cons])
-
-    def solve(z, req):
-        """Batched: ``z`` (B, n) starts, ``req`` (B, P) sides; (B,) costs and (B, n)."""
-        z = _spline_steps(S, cc, ww, z.copy(), ITER, pos, req)
-        root = np.sqrt(np.clip(1 - z**2, 1e-6, None))
-        cost = (ww * (cc - root) ** 2).sum(1) + ((z @ D2.T) ** 2).sum(1) / acc_var
-        return cost, z
-
-    combos = [(state, hyp) for state in (0, 1) for hyp in (0, 1)]
-    sides, reqs = np.ones((4, n)), np.zeros((4, pos.size))
-    changes = np.zeros((2, 2), dtype=int)
-    for c, (state, hyp) in enumerate(combos):
-        req = np.array([sign * (1 - 2 * state) for _, sign in cons], dtype=float)
-        if hyp == 1:
-            lo = int(pos[req > 0].max()) + 1 if (req > 0).any() else 0
-            hi = int(pos[req < 0].min()) if (req < 0).any() else n
-            sides[c] = np.where(np.arange(n) < min(max(split, lo), hi), 1.0, -1.0)
-        sides[c, pos] = req
-        reqs[c] = req
-        changes[state, hyp] = int(np.count_nonzero(np.diff(sides[c])))
-    z0 = sides * mm
-    z0[:, pos] = reqs * np.maximum(mm[pos], HINT_MARGIN)
-    cost, zs = solve(z0, reqs)
-    # Gauss-Newton on an even data term keeps to the basin it starts in: a spline that runs
-    # through the plane from its start stays a crossing held off it at the hinted frame (a
-    # kink) where a touch fits. So each combination starts again from the others' magnitudes.
-    pairs = [(c, o) for c in range(4) for o in range(4) if o != c]
-    again, z_again = solve(
-        np.array([sides[c] * np.abs(zs[o]) for c, o in pairs]), reqs[[c for c, _ in pairs]]
-    )
-    for (c, _), ca, za in zip(pairs, again, z_again, strict=True):
-        if ca < cost[c]:
-            cost[c], zs[c] = ca, za
-    cost, zs = cost.reshape(2, 2), zs.reshape(2, 2, n)
-    return cost, zs, changes
 
 
 ACC_LAG = 4

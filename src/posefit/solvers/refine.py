@@ -10,7 +10,7 @@ import logging
 import numpy as np
 
 from . import nlp
-from .branches import accel_coefficients
+from .smoothing import accel_coefficients
 
 log = logging.getLogger("posefit")
 progress = logging.getLogger("posefit.progress")

@@ -1,5 +1,7 @@
-"""A local quadratic in time (a Savitzky-Golay filter that respects frame gaps and missing
-points), shared by the scale estimate and the noise estimate of the fit."""
+"""Smoothing in time on frame numbers with gaps: a local quadratic (a Savitzky-Golay filter
+that respects frame gaps and missing points, shared by the scale estimate and the noise
+estimate of the fit) and the three-point second difference (the smoothness terms of the
+event splines and of the refinement)."""
 
 from __future__ import annotations
 
@@ -47,3 +49,15 @@ def local_quadratic(
     out = coef[..., 0]
     out[~enough] = np.nan
     return out
+
+
+def accel_coefficients(frames: np.ndarray) -> np.ndarray:
+    """(..., F-2, 3) weights (a, b, c) with x'' ≈ a x[i-1] + b x[i] + c x[i+1], per frame², for
+    frame numbers ``frames`` (..., F) with gaps (the three-point formula on an uneven grid)."""
+    t = np.asarray(frames, dtype=float)
+    if t.shape[-1] < 3:
+        return np.zeros((*t.shape[:-1], 0, 3))
+    h1 = t[..., 1:-1] - t[..., :-2]
+    h2 = t[..., 2:] - t[..., 1:-1]
+    s = 2.0 / (h1 + h2)
+    return np.stack([s / h1, -s * (1 / h1 + 1 / h2), s / h2], axis=-1)
