@@ -85,6 +85,32 @@ def test_track_with_labels_and_rrd(arm_scene, tmp_path, capsys):
     assert np.nanmax(np.linalg.norm(tracks.uv - truth.uv, axis=-1)[both]) < 0.5
 
 
+def test_track_with_a_marker_labelled_in_a_later_frame_only(arm_scene, tmp_path, capsys):
+    # The wrist is left out of the labelled frame 10 (an empty cell) and placed at frame 20:
+    # it is tracked from there on, and not before.
+    stem = arm_scene.with_suffix("")
+    truth = read_tracks(f"{stem}.true_tracks.csv")
+    w = truth.markers.index("wrist")
+    rows = ["frame,marker,x,y"]
+    for m, name in enumerate(truth.markers):
+        x, y = truth.uv[10, m] + 3.0
+        rows.append(f"10,{name},{x:.1f},{y:.1f}" if m != w else f"10,{name},,")
+    rows.append(f"20,wrist,{truth.uv[20, w, 0] - 2:.1f},{truth.uv[20, w, 1]:.1f}")
+    labels = tmp_path / "labels.csv"
+    labels.write_text("\n".join(rows) + "\n")
+    out = tmp_path / "t.csv"
+    code, text, _ = _run(
+        capsys, "track", arm_scene, "-c", f"{stem}.toml", "-o", out, "--labels", labels, "--quiet"
+    )
+    assert code == 0, text
+    tracks = read_tracks(out).select(truth.markers)
+    assert not np.isfinite(tracks.uv[:20, w, 0]).any()
+    later = np.isfinite(truth.uv[20:, w, 0])
+    assert np.isfinite(tracks.uv[20:, w, 0])[later].mean() > 0.9
+    both = np.isfinite(tracks.uv[..., 0]) & np.isfinite(truth.uv[..., 0])
+    assert np.nanmax(np.linalg.norm(tracks.uv - truth.uv, axis=-1)[both]) < 0.5
+
+
 def test_calibrate_command_writes_a_camera_table(arm_scene, tmp_path, capsys):
     stem = arm_scene.with_suffix("")
     out = tmp_path / "camera.toml"

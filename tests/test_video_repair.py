@@ -54,6 +54,24 @@ def test_a_swap_after_the_shoulders_meet_is_undone():
     assert 55 <= swaps[0][2] <= 66  # from the end of their meeting
 
 
+def test_a_labelled_frame_keeps_its_names_and_cuts_the_stretch():
+    # The shoulders were named the wrong way once they parted, until a user's label at
+    # frame 90 put them right. The stretch from their meeting to the end is half wrong,
+    # half right: as a whole no exchange helps it; cut at the labelled frame, the wrong
+    # half is exchanged and the labelled names kept.
+    uv = upper_body()
+    a, b = SKELETON.markers.index("l_sh"), SKELETON.markers.index("r_sh")
+    tracked = uv.copy()
+    tracked[66:90, [a, b]] = tracked[66:90, [b, a]]
+    unpinned, _ = repair_identities(tracked, SKELETON)
+    assert not np.allclose(unpinned[66:90], uv[66:90])
+    pinned = np.zeros(uv.shape[:2], bool)
+    pinned[90, [a, b]] = True
+    fixed, swaps = repair_identities(tracked, SKELETON, pinned=pinned)
+    assert np.allclose(fixed, uv)
+    assert [(s[0], s[1], s[3]) for s in swaps] == [(a, b, 89)]
+
+
 def test_right_tracks_and_a_third_markers_error_are_left_alone():
     uv = upper_body()
     fixed, swaps = repair_identities(uv, SKELETON)

@@ -171,10 +171,62 @@ def test_a_second_labelled_frame_mends_a_swap_from_there_on():
     assert summary.init_frame == 0 and "again at frame 40" in summary.init_how
 
 
-def test_a_labelled_frame_lacking_a_marker_is_refused():
+def _swap_scene(with_c: bool = True):
+    """Two markers alike (a, b) meet, run together for 5 frames and go back the way they
+    came, so the tracker takes them to have passed each other; c (a's child) moves on its
+    own, far from both."""
+    t = np.arange(60.0)
+    x = np.where(t < 30, 5 * t, 300 - 5 * t)  # to the meeting point and back
+    a = np.stack([100 + x, 100 + 0 * t], 1)
+    b = np.stack([400 - x, 102 + 0 * t], 1)
+    c = np.stack([250 + 40 * np.sin(t / 9), 300 + 2 * t], 1)
+    dets = []
+    for f in range(60):
+        pair = [(a[f] + b[f]) / 2] if np.linalg.norm(a[f] - b[f]) < 12 else [a[f], b[f]]
+        dets.append(_dets(pair + ([c[f]] if with_c else []), area=50.0))
+        if len(pair) == 1:  # the merged blob is twice a marker's area
+            d = dets[-1]
+            d.area[np.argmin(np.linalg.norm(d.xy - pair[0], axis=1))] = 100.0
+    skeleton = make_skeleton("a", [Segment("a", "b", 1.0), Segment("a", "c", 1.0)])
+    return dets, skeleton, np.stack([a, b, c], 1)
+
+
+def test_a_labelled_frame_placing_some_markers_mends_their_swap_and_leaves_the_others():
+    dets, skeleton, true = _swap_scene()
+    once = Tracks(("a", "b", "c"), np.array([0]), true[:1], np.ones((1, 3)))
+    before, _ = associate(dets, skeleton, labels=once)
+    assert np.allclose(before.uv[45, 0], true[45, 1])  # the swap this is for
+    assert np.allclose(before.uv[:, 2], true[:, 2])
+    # frame 40 places a and b only (c's cells empty), roughly: within the gate
+    uv = np.stack([true[0], true[40] + [3.0, -2.0]])
+    uv[1, 2] = np.nan
+    twice = Tracks(("a", "b", "c"), np.array([0, 40]), uv, np.ones((2, 3)))
+    after, summary = associate(dets, skeleton, labels=twice)
+    assert np.allclose(after.uv[40:, :2], true[40:, :2])
+    assert np.allclose(after.uv[:25], true[:25])
+    assert np.array_equal(after.uv[:, 2], before.uv[:, 2])  # c carried on, untouched
+    assert "again at frame 40" in summary.init_how
+
+
+def test_a_marker_hidden_in_the_first_labelled_frame_starts_where_it_is_placed():
+    dets, skeleton, true = _swap_scene()
+    for f in range(12):  # c is hidden at first
+        keep = np.linalg.norm(dets[f].xy - true[f, 2], axis=1) > 1e-9
+        dets[f] = Detections(*(v[keep] for v in vars(dets[f]).values() if v is not None))
+    uv = np.stack([true[0], true[15]])
+    uv[0, 2] = np.nan  # frame 0 cannot place c; frame 15 places c only
+    uv[1, :2] = np.nan
+    labels = Tracks(("a", "b", "c"), np.array([0, 15]), uv, np.ones((2, 3)))
+    tracks, _ = associate(dets, skeleton, labels=labels)
+    assert np.isnan(tracks.uv[:15, 2]).all()
+    assert np.allclose(tracks.uv[15:, 2], true[15:, 2])
+    assert np.allclose(tracks.uv[:25, :2], true[:25, :2])
+
+
+def test_a_marker_placed_in_no_labelled_frame_is_refused():
     frames = np.array([0, 5])
-    uv = np.array([[[1.0, 1.0], [5.0, 5.0]], [[1.0, 1.0], [np.nan, np.nan]]])
+    uv = np.array([[[1.0, 1.0], [np.nan, np.nan]], [[1.0, 1.0], [np.nan, np.nan]]])
     labels = Tracks(("a", "b"), frames, uv, np.ones((2, 2)))
     dets = [_dets([(1, 1), (5, 5)])] * 8
-    with pytest.raises(InputError, match="frame 5 of the labels lacks marker"):
+    with pytest.raises(InputError, match=r"place marker\(s\) b in no frame"):
         associate(dets, _chain("a", "b"), labels=labels)

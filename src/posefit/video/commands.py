@@ -32,8 +32,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("-o", "--output", required=True, help="tracks CSV to write")
     p.add_argument(
         "--labels",
-        help="tracks CSV placing every marker (approximately) in one frame, "
-        "to tell the markers apart; more labelled frames restart the identities there",
+        help="tracks CSV placing the markers (approximately) in one frame or more, to tell "
+        "them apart; a later frame placing some markers (e.g. two that swapped) puts those "
+        "right from there on",
     )
     p.add_argument("--rrd", help="also write a rerun recording of the frames and detections")
     p.add_argument("--quiet", action="store_true", help="no progress line")

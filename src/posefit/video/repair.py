@@ -33,13 +33,15 @@ MEETING_FRAMES = 5  # a meeting this long is one the summary names (long_meeting
 
 
 def repair_identities(
-    uv: np.ndarray, skeleton: Skeleton, meet: float = MEET_PX
+    uv: np.ndarray, skeleton: Skeleton, meet: float = MEET_PX, pinned: np.ndarray | None = None
 ) -> tuple[np.ndarray, list[tuple[int, int, int, int]]]:
     """Swap back the stretches where two markers' names break the segment lengths.
 
-    ``uv``: (F, M, 2) px tracks in skeleton order (NaN where missing). Returns the repaired
-    copy and the swaps made: (marker a, marker b, first frame, last frame) indices. The
-    stretch whose exchange helps most is taken first, then the others are judged again.
+    ``uv``: (F, M, 2) px tracks in skeleton order (NaN where missing); ``pinned``: (F, M)
+    bool, the cells a user labelled, whose names are kept (a stretch is cut there). Returns
+    the repaired copy and the swaps made: (marker a, marker b, first frame, last frame)
+    indices. The stretch whose exchange helps most is taken first, then the others are
+    judged again.
     """
     out = uv.copy()
     F, M = uv.shape[:2]
@@ -58,6 +60,8 @@ def repair_identities(
         for a in range(1, M):
             for b in range(a + 1, M):
                 stretches = _stretches(out[:, a], out[:, b], meet)
+                if pinned is not None:
+                    stretches = _cut(stretches, np.flatnonzero(pinned[:, a] | pinned[:, b]))
                 if not stretches:
                     continue
                 scale = _scale(order, ranked, np.union1d(at[a], at[b]))
@@ -113,6 +117,19 @@ def _stretches(pa: np.ndarray, pb: np.ndarray, meet: float) -> list[tuple[int, i
     starts = np.flatnonzero(edges == -1) + 1  # first frame after a meeting
     ends = np.flatnonzero(edges == 1) + 1  # first frame of the next meeting
     return [(int(s), int(ends[ends > s][0]) if (ends > s).any() else len(pa)) for s in starts]
+
+
+def _cut(stretches: list[tuple[int, int]], at: np.ndarray) -> list[tuple[int, int]]:
+    """The [lo, hi) ranges with the frames ``at`` taken out (each range split there)."""
+    out = []
+    for lo, hi in stretches:
+        for f in at[(at >= lo) & (at < hi)]:
+            if f > lo:
+                out.append((lo, int(f)))
+            lo = int(f) + 1
+        if hi > lo:
+            out.append((lo, hi))
+    return out
 
 
 def long_meetings(

@@ -2,8 +2,9 @@
 
 Detection runs once over all frames; association then runs forward from the frame where the
 identities are known (the labels' frame, or the first frame where they are unambiguous) and
-backward from it to frame 0; further labelled frames restart the forward pass from their
-positions. Each step predicts every marker at constant velocity and solves
+backward from it to frame 0; a further labelled frame that places every marker restarts the
+forward pass from its positions, one that places some markers puts those on their spots and
+lets the others carry on. Each step predicts every marker at constant velocity and solves
 the assignment of detections to markers by total distance (Hungarian method, scipy's
 ``linear_sum_assignment``) in two rounds: first the markers seen in the previous frame, within
 ``gate`` px of their prediction, then the lost ones, with a gate that widens by half of
@@ -147,8 +148,9 @@ class TrackSummary:
             out.append(
                 f"{len(self.meetings)} time(s) two markers ran together for {MEETING_FRAMES} "
                 "frames or more; "
-                "which is which after each is the tracker's guess (check the --rrd recording, "
-                "or label a frame after it):"
+                "which is which after each is the tracker's guess (check the --rrd recording; "
+                "to mend a swap, add the two markers' positions in a frame after it to "
+                "--labels):"
             )
             for a, b, lo, hi in self.meetings[:MEETINGS_SHOWN]:
                 out.append(f"  {a} and {b}, frames {lo}-{hi}")
@@ -225,16 +227,24 @@ def associate(
     uv = np.full((F, M, 2), np.nan)
     weight = np.zeros((F, M))
     tracker = Tracker(dets, np.concatenate([[-1], skeleton.parents]).astype(int), opts)
-    # Each labelled frame starts the identities afresh up to the next one: a user mends a
-    # swap (markers alike, crossing side-on) by labelling a frame after it.
-    ends = [f for f, _ in anchors[1:]] + [F]
-    for (f, start), end in zip(anchors, ends, strict=True):
-        tracker.run(list(range(f, end)), start, uv, weight)
+    # A labelled frame that places every marker starts the identities afresh up to the next
+    # such frame; one that places some markers puts those on their spots and lets the others
+    # carry on. So a user mends a swap (markers alike, crossing side-on) by labelling the two
+    # markers in a frame after it.
+    passes = [i for i, (_, start) in enumerate(anchors) if i == 0 or np.isfinite(start).all()]
+    for n, i in enumerate(passes):
+        end = anchors[passes[n + 1]][0] if n + 1 < len(passes) else F
+        later = passes[n + 1] if n + 1 < len(passes) else len(anchors)
+        placed = {f: start for f, start in anchors[i + 1 : later]}
+        tracker.run(list(range(anchors[i][0], end)), anchors[i][1], uv, weight, placed)
     f0, start = anchors[0]
     tracker.run(list(range(f0, -1, -1)), start, uv, weight)
     repaired: list[tuple[int, int, int, int]] = []
     if opts.repair:
-        uv, repaired = repair_identities(uv, skeleton)
+        pinned = np.zeros((F, M), bool)
+        for f, start in anchors if labels is not None else []:
+            pinned[f] = np.isfinite(start[:, 0])
+        uv, repaired = repair_identities(uv, skeleton, pinned=pinned)
         for a, b, lo, hi in repaired:
             weight[lo : hi + 1, [a, b]] = weight[lo : hi + 1, [b, a]]
     summary = _summarise(markers, uv, dets)
@@ -260,6 +270,13 @@ def _init_from_labels(
     rows = np.flatnonzero(seen.any(axis=1))
     if len(rows) == 0:
         raise InputError("the labels file has no positions", path=labels.source)
+    nowhere = [m for m, ok in zip(markers, seen.any(axis=0), strict=True) if not ok]
+    if nowhere:
+        raise InputError(
+            f"the labels place marker(s) {', '.join(nowhere)} in no frame: give each marker's "
+            "position in at least one labelled frame",
+            path=labels.source,
+        )
     anchors = []
     for row in rows[np.argsort(sel.frames[rows])]:
         f = int(sel.frames[row])
@@ -268,19 +285,12 @@ def _init_from_labels(
                 f"the labels are at frame {f} but the video has {len(dets)} frames",
                 path=labels.source,
             )
-        missing = [m for m, ok in zip(markers, seen[row], strict=True) if not ok]
-        if missing:
-            raise InputError(
-                f"frame {f} of the labels lacks marker(s) {', '.join(missing)}: "
-                "place every marker in each labelled frame",
-                path=labels.source,
-            )
         # The labelled positions are approximate: snap each to its detection, within the
         # gate (a label left unmatched, e.g. on a merged blob, starts from the clicked spot).
-        start = sel.uv[row].copy()
+        start = np.where(seen[row][:, None], sel.uv[row], np.nan)
         d = dets[f]
         if len(d):
-            cost = np.linalg.norm(start[:, None] - d.xy[None], axis=-1)
+            cost = np.nan_to_num(np.linalg.norm(start[:, None] - d.xy[None], axis=-1), nan=1e9)
             r, c = linear_sum_assignment(np.where(cost <= opts.gate, cost, 1e9))
             for m, k in zip(r, c, strict=True):
                 if cost[m, k] <= opts.gate:

@@ -70,9 +70,18 @@ class Tracker:
             for m in range(len(parent))
         ]
 
-    def run(self, frames: list[int], start: np.ndarray, uv: np.ndarray, weight: np.ndarray):
-        """Track over ``frames`` in order from ``start`` (M, 2) px, writing ``uv`` (F, M, 2)
-        and ``weight`` (F, M) at those frames."""
+    def run(
+        self,
+        frames: list[int],
+        start: np.ndarray,
+        uv: np.ndarray,
+        weight: np.ndarray,
+        placed: dict[int, np.ndarray] | None = None,
+    ):
+        """Track over ``frames`` in order from ``start`` (M, 2) px (NaN: a marker not placed
+        yet), writing ``uv`` (F, M, 2) and ``weight`` (F, M) at those frames. ``placed``:
+        frame -> (M, 2) px, markers a user placed there (NaN for the others), which take
+        those spots whatever the pass had them do; the others carry on."""
         st = State.start(start, self.opts.gate)
         M = st.pos.shape[0]
         # What the pass has seen, by pass index: positions (detections and halves of merged
@@ -82,16 +91,39 @@ class Tracker:
         self.partner = np.full((len(frames), M), -1)
         self.shared = np.full((M, M), -NEVER)
         self.settled = np.full((M, M), -NEVER)
+        self.placed_at = np.full(M, -NEVER)  # pass index where a user last placed a marker
         for i, f in enumerate(frames):
             self._i = i
-            pred, cost_fn, matched = self._assign(st, f)
+            self._fixed = np.zeros(M, bool)
+            if placed and f in placed:
+                self._place(st, placed[f])
+            pred, cost_fn, matched = self._assign(st, f, self._fixed)
             matched = self._resolve(st, frames, i, pred, cost_fn, matched)
             matched = self._separate(st, frames, i, pred, matched, uv, weight)
             self._update(st, f, matched, pred, uv, weight)
 
+    def _place(self, st: State, xy: np.ndarray) -> None:
+        """Markers a user placed at this frame start afresh there: their velocity, gate, usual
+        blob size and distances to their skeleton neighbours were learnt on what may have
+        been another marker's path (or on two markers run together), and a pair they shared
+        a blob with is settled by the placing."""
+        fixed = np.isfinite(xy[:, 0])
+        self._fixed = fixed
+        st.pos[fixed] = xy[fixed]
+        st.vel[fixed] = 0.0
+        st.missed[fixed] = 0
+        st.small_run[fixed] = 0
+        st.area_ref[fixed] = np.nan
+        st.innov[fixed] = (self.opts.gate / GATE_SIGMAS) ** 2
+        st.seg[fixed] = np.nan
+        st.seg[np.isin(self.parent, np.flatnonzero(fixed))] = np.nan
+        self.placed_at[fixed] = self._i
+        self.settled[fixed, :] = self.shared[fixed, :]
+        self.settled[:, fixed] = self.shared[:, fixed]
+
     # -- one frame --------------------------------------------------------------------
 
-    def _assign(self, st: State, f: int):
+    def _assign(self, st: State, f: int, fixed: np.ndarray | None = None):
         opts, d = self.opts, self.dets[f]
         M = st.pos.shape[0]
         steps = np.minimum(st.missed + 1, opts.max_coast)
@@ -120,8 +152,14 @@ class Tracker:
 
         matched = np.full(M, -1)
         taken = np.zeros(len(d), bool)
-        active = np.flatnonzero(st.missed == 0)
-        lost = np.flatnonzero((st.missed > 0) & np.isfinite(st.pos[:, 0]))
+        fixed = np.zeros(M, bool) if fixed is None else fixed
+        for m in np.flatnonzero(fixed):
+            # a placed marker takes the detection it was snapped to (none: it is missing)
+            at = np.flatnonzero(~taken & (np.abs(d.xy - st.pos[m]).max(axis=1) < 1e-6))
+            if at.size:
+                matched[m], taken[at[0]] = at[0], True
+        active = np.flatnonzero((st.missed == 0) & ~fixed)
+        lost = np.flatnonzero((st.missed > 0) & np.isfinite(st.pos[:, 0]) & ~fixed)
         for group in (active, lost):
             free = np.flatnonzero(~taken)
             if len(group) == 0 or len(free) == 0:
@@ -158,7 +196,7 @@ class Tracker:
         opts = self.opts
         if opts.lookahead <= 0 or i + 1 >= len(frames):
             return matched
-        ms = np.flatnonzero(matched >= 0)
+        ms = np.flatnonzero((matched >= 0) & ~self._fixed)
         if len(ms) < 2:
             return matched
         ks = matched[ms]
@@ -197,7 +235,7 @@ class Tracker:
             return matched
         d = self.dets[frames[i]]
         merged = self._merged(st, d, matched, pred)
-        own = (matched >= 0) & ~merged[np.maximum(matched, 0)]
+        own = (matched >= 0) & ~merged[np.maximum(matched, 0)] & ~self._fixed
         for m, n in zip(*np.nonzero(np.triu(recent, 1)), strict=True):
             if not (own[m] and own[n]):
                 continue
@@ -244,9 +282,11 @@ class Tracker:
         frames that the smoothest paths take the other way round from the history."""
         opts = self.opts
         lo = max(i - opts.window - PART_AHEAD, 0)
-        # From their first shared frame on, which of the two was which is in question.
+        # From their first shared frame on, which of the two was which is in question, but
+        # not where a user placed either of them, nor before.
         together = np.flatnonzero(self.partner[lo:i, m] == n)
         first = lo + together[0] if len(together) else self.shared[m, n]
+        first = max(first, int(self.placed_at[[m, n]].max()) + 1)
         nb = [[q for q in self.nbrs[m] if q != n], [q for q in self.nbrs[n] if q != m]]
         A = max(len(nb[0]), len(nb[1]))
         times, pos, free, anchors = [], [], [], []
