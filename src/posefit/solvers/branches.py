@@ -281,6 +281,24 @@ def hinted_events(
 ) -> dict:
     """:attr:`Runs.hinted` for one segment's hints ``(frame index, sign)`` that fall inside
     near-plane stretches; ``t``, ``cos_obs``, ``w``, ``mag`` (F,) as for :func:`find_runs`.
+    See :func:`all_hinted_events`."""
+    data = (cos_obs[:, None], w[:, None], mag[:, None])
+    return all_hinted_events([runs], [hints], t, *data, flip_cost)[0]
+
+
+def all_hinted_events(
+    runs: list[Runs],
+    hints: list[list[tuple[int, int]]],
+    t: np.ndarray,
+    cos_obs: np.ndarray,
+    w: np.ndarray,
+    mag: np.ndarray,
+    flip_cost: float = FLIP_COST,
+) -> list[dict]:
+    """:attr:`Runs.hinted` of every segment, from its hints ``(frame index, sign)`` that fall
+    inside near-plane stretches (``hints[k]`` for ``runs[k]``); ``cos_obs``, ``w``, ``mag``
+    (F, K) as for :func:`all_runs`. The splines of all segments' hinted events are solved in
+    one batch.
 
     A hint there states the sign of one frame of an event, which the event's two hypotheses
     alone do not: where a crossing lies inside its stretch is the spline's guess, and a hint
@@ -292,28 +310,36 @@ def hinted_events(
     more sign changes than its hypothesis (a keep with a hinted frame on the far side: a brief
     visit across) pays ``flip_cost`` for each, unless the event runs into the sequence's
     start or end."""
-    by_event: dict[int, list[tuple[int, int]]] = {}
-    for i, sign in hints:
-        e = int(runs.in_band[i])
-        if e >= 0:
-            by_event.setdefault(e, []).append((i, sign))
-    out = {}
-    F = runs.owner.size
-    for e, hs in by_event.items():
-        idx, split = runs.windows[e]
-        cons = [(int(np.searchsorted(idx, i)), sign) for i, sign in hs]
-        acc = float(runs.acc_var[e])
-        cost, z, changes = hinted_splines(t, cos_obs, w, mag, idx, split, acc, cons)
-        extra = (cost - runs.raw[e][None, :]) / runs.norm[e]
+    F = t.size
+    jobs, where = [], []
+    for k, (r, hs) in enumerate(zip(runs, hints, strict=True)):
+        by_event: dict[int, list[tuple[int, int]]] = {}
+        for i, sign in hs:
+            e = int(r.in_band[i])
+            if e >= 0:
+                by_event.setdefault(e, []).append((i, sign))
+        for e, he in by_event.items():
+            idx, split = r.windows[e]
+            cons = [(int(np.searchsorted(idx, i)), sign) for i, sign in he]
+            # each segment's frames index its own column: shift them into one flat axis
+            jobs.append((idx + F * k, split, float(r.acc_var[e]), cons))
+            where.append((k, e))
+    K = len(runs)
+    data = (np.tile(t, K), cos_obs.T.ravel(), w.T.ravel(), mag.T.ravel())
+    out: list[dict] = [{} for _ in runs]
+    for (k, e), (cost, z, changes) in zip(where, hinted_splines(*data, jobs), strict=True):
+        r = runs[k]
+        idx, split = r.windows[e]
+        extra = (cost - r.raw[e][None, :]) / r.norm[e]
         # an event running into the sequence's start or end has an empty run on that side,
         # whose sign is bookkeeping: its spline may cross there unpaid, as unhinted ones do
-        if runs.in_band[0] != e and runs.in_band[-1] != e:
+        if r.in_band[0] != e and r.in_band[-1] != e:
             extra = extra + flip_cost * np.maximum(changes - np.array([0, 1]), 0)
         side = np.ones((2, 2, F))
         for state in (0, 1):
             for hyp in (0, 1):
                 side[state, hyp, idx] = _spline_sides(z[state, hyp], split, hyp)
-        out[e] = (extra, side)
+        out[k][e] = (extra, side)
     return out
 
 
@@ -387,19 +413,16 @@ def choose_branches(
     F, K = D.shape[:2]
     runs = all_runs(mag, frames, tau, cos_obs, cos_w, n_context, flip_cost)
     base_unary = []
-    hinted = np.zeros(K, dtype=bool)
+    mine = [[(i, sign) for i, kk, sign in hints if kk == k] for k in range(K)]
+    hinted = np.array([bool(m) for m in mine])
     for k in range(K):
         u = np.zeros((runs[k].spans.shape[0], 2))
-        mine = [(i, sign) for i, kk, sign in hints if kk == k]
-        for i, sign in mine:
+        for i, sign in mine[k]:
             if runs[k].in_band[i] < 0:  # in a run: that run's sign
                 u[runs[k].owner[i], 1 if sign > 0 else 0] += BIG
-        if mine:
-            hinted[k] = True
-            runs[k].hinted = hinted_events(
-                runs[k], mine, frames, cos_obs[:, k], cos_w[:, k], mag[:, k], flip_cost
-            )
         base_unary.append(u)
+    for k, h in enumerate(all_hinted_events(runs, mine, frames, cos_obs, cos_w, mag, flip_cost)):
+        runs[k].hinted = h
     g = [chain(runs[k], base_unary[k]) for k in range(K)]
     for k in np.flatnonzero(~hinted):  # the convention for a free reflection
         i = int(np.argmax(mag[:, k]))

@@ -135,13 +135,14 @@ def _prior_bands(coef: np.ndarray, B: int, N: int) -> np.ndarray:
     return ab
 
 
-def spline_steps(coef, cc, ww, z, iterations: int, pos=None, req=None) -> np.ndarray:
+def spline_steps(coef, cc, ww, z, iterations: int, hold=None) -> np.ndarray:
     """Gauss-Newton on :func:`spline_cost` for a batch: ``coef`` (B, N-2, 3) or (N-2, 3),
-    ``cc``, ``ww`` (B, N) or (N,), starts ``z`` (B, N). With ``pos`` (P,) and ``req`` (B, P)
-    the frames ``pos`` are held at least ``HINT_MARGIN`` on the sides ``req`` (projected: a
+    ``cc``, ``ww`` (B, N) or (N,), starts ``z`` (B, N). With ``hold`` (B, N) in {-1, 0, +1}
+    the frames where it is ±1 are held at least ``HINT_MARGIN`` on that side (projected: a
     frame at its bound that the step would push across stays where it is)."""
     B, N = z.shape
     prior = _prior_bands(coef, B, N)
+    held = None if hold is None else hold != 0
     # the batch as one block-diagonal system: the bands of neighbouring blocks never meet,
     # since each block's bands are zero outside it
     for _ in range(iterations):
@@ -151,10 +152,9 @@ def spline_steps(coef, cc, ww, z, iterations: int, pos=None, req=None) -> np.nda
         ab[:, 2] += 1e-9 + ww * J * J
         acc = second_differences(coef, z)
         g = -ww * J * (cc - root) - _transpose_differences(coef, acc, N)
-        if pos is not None:
-            free = np.ones_like(z)
-            free[:, pos] = ~((req * z[:, pos] <= HINT_MARGIN + 1e-9) & (req * g[:, pos] < 0))
-            # a held frame's row and column become the identity's
+        if held is not None:
+            free = (~(held & (hold * z <= HINT_MARGIN + 1e-9) & (hold * g < 0))).astype(float)
+            # a frame held at its bound: its row and column become the identity's
             for band, shift in ((0, 2), (1, 1), (3, -1), (4, -2)):
                 ab[:, band] *= free * np.roll(free, shift, axis=1)
             ab[:, 2] = ab[:, 2] * free + (1 - free)
@@ -162,8 +162,8 @@ def spline_steps(coef, cc, ww, z, iterations: int, pos=None, req=None) -> np.nda
         flat = ab.transpose(1, 0, 2).reshape(5, B * N)
         step = sla.solve_banded((2, 2), flat, g.ravel(), check_finite=False).reshape(B, N)
         z = np.clip(z + np.clip(step, -0.2, 0.2), -0.99, 0.99)
-        if pos is not None:
-            z[:, pos] = req * np.maximum(req * z[:, pos], HINT_MARGIN)
+        if held is not None:
+            z = np.where(held, hold * np.maximum(hold * z, HINT_MARGIN), z)
     return z
 
 
@@ -176,47 +176,73 @@ def _transpose_differences(coef: np.ndarray, acc: np.ndarray, N: int) -> np.ndar
     return out
 
 
-def hinted_splines(t, cos_obs, w, mag, idx, split, acc_var, cons):
-    """(2, 2) costs and (2, 2, n) splines of one event's frames ``idx`` (n,) per (state of the
-    run before it, 0: +1, 1: -1; hypothesis keep / flip), each held to the relative side
-    ``sign * state`` at the constrained positions ``cons`` [(position in idx, sign)], at
-    least ``HINT_MARGIN`` off the plane; also (2, 2) the sign changes each combination's
-    starting pattern has."""
-    n = idx.size
-    cc, ww = cos_obs[idx], w[idx]
-    mm = np.clip(mag[idx], 0.0, 0.99)
-    coef = accel_coefficients(t[idx]) / np.sqrt(acc_var)
-    pos = np.array([p for p, _ in cons])
-
-    def solve(z, req):
-        """Batched: ``z`` (B, n) starts, ``req`` (B, P) sides; (B,) costs and (B, n)."""
-        z = spline_steps(coef, cc, ww, z.copy(), ITER, pos, req)
-        return spline_cost(coef, cc, ww, z), z
-
+def hinted_splines(
+    t: np.ndarray,
+    cos_obs: np.ndarray,
+    w: np.ndarray,
+    mag: np.ndarray,
+    jobs: list[tuple[np.ndarray, int, float, list[tuple[int, int]]]],
+) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """Hinted events, batched: for each job ``(idx, split, acc_var, cons)`` (an event's
+    frames ``idx`` (n,) into the data arrays, as for :func:`event_costs`; its prior; the
+    constrained positions ``cons`` [(position in idx, sign)]), the (2, 2) costs and (2, 2, n)
+    splines per (state of the run before it, 0: +1, 1: -1; hypothesis keep / flip), each
+    held to the relative side ``sign * state`` at the constrained positions, at least
+    ``HINT_MARGIN`` off the plane; and (2, 2) the sign changes each combination's starting
+    pattern has."""
+    if not jobs:
+        return []
+    N = max(3, max(idx.size for idx, *_ in jobs))
     combos = [(state, hyp) for state in (0, 1) for hyp in (0, 1)]
-    sides, reqs = np.ones((4, n)), np.zeros((4, pos.size))
-    changes = np.zeros((2, 2), dtype=int)
-    for c, (state, hyp) in enumerate(combos):
-        req = np.array([sign * (1 - 2 * state) for _, sign in cons], dtype=float)
-        if hyp == 1:
-            lo = int(pos[req > 0].max()) + 1 if (req > 0).any() else 0
-            hi = int(pos[req < 0].min()) if (req < 0).any() else n
-            sides[c] = np.where(np.arange(n) < min(max(split, lo), hi), 1.0, -1.0)
-        sides[c, pos] = req
-        reqs[c] = req
-        changes[state, hyp] = int(np.count_nonzero(np.diff(sides[c])))
+    rows = {k: [] for k in ("tt", "cc", "ww", "mm", "sides", "hold", "n", "acc")}
+    changes_all = []
+    for idx, split, acc_var, cons in jobs:
+        n = idx.size
+        pos = np.array([p for p, _ in cons])
+        tt = np.concatenate([t[idx], t[idx[-1]] + np.arange(1, N - n + 1)])  # padding: free
+        pad = np.zeros(N - n)
+        mm = np.concatenate([np.clip(mag[idx], 0.0, 0.99), pad])
+        changes = np.zeros((2, 2), dtype=int)
+        for state, hyp in combos:
+            req = np.array([sign * (1 - 2 * state) for _, sign in cons], dtype=float)
+            side = np.ones(N)
+            if hyp == 1:
+                lo = int(pos[req > 0].max()) + 1 if (req > 0).any() else 0
+                hi = int(pos[req < 0].min()) if (req < 0).any() else n
+                side[:n] = np.where(np.arange(n) < min(max(split, lo), hi), 1.0, -1.0)
+            side[pos] = req
+            hold = np.zeros(N)
+            hold[pos] = req
+            changes[state, hyp] = int(np.count_nonzero(np.diff(side[:n])))
+            for k, v in (("tt", tt), ("cc", np.concatenate([cos_obs[idx], pad])),
+                         ("ww", np.concatenate([w[idx], pad])), ("mm", mm), ("sides", side),
+                         ("hold", hold), ("n", n), ("acc", acc_var)):  # fmt: skip
+                rows[k].append(v)
+        changes_all.append(changes)
+    tt, cc, ww, mm, sides, hold = (np.array(rows[k]) for k in ("tt", "cc", "ww", "mm", "sides",
+                                                             "hold"))  # fmt: skip
+    n_free, acc = np.array(rows["n"]), np.array(rows["acc"])
+    coef = accel_coefficients(tt) / np.sqrt(acc)[:, None, None]
+    coef = coef * (np.arange(N - 2)[None, :] + 2 < n_free[:, None])[..., None]
     z0 = sides * mm
-    z0[:, pos] = reqs * np.maximum(mm[pos], HINT_MARGIN)
-    cost, zs = solve(z0, reqs)
+    z0 = np.where(hold != 0, hold * np.maximum(mm, HINT_MARGIN), z0)
+    zs = spline_steps(coef, cc, ww, z0, ITER, hold)
+    cost = spline_cost(coef, cc, ww, zs)
     # Gauss-Newton on an even data term keeps to the basin it starts in: a spline that runs
     # through the plane from its start stays a crossing held off it at the hinted frame (a
     # kink) where a touch fits. So each combination starts again from the others' magnitudes.
-    pairs = [(c, o) for c in range(4) for o in range(4) if o != c]
-    again, z_again = solve(
-        np.array([sides[c] * np.abs(zs[o]) for c, o in pairs]), reqs[[c for c, _ in pairs]]
-    )
-    for (c, _), ca, za in zip(pairs, again, z_again, strict=True):
-        if ca < cost[c]:
-            cost[c], zs[c] = ca, za
-    cost, zs = cost.reshape(2, 2), zs.reshape(2, 2, n)
-    return cost, zs, changes
+    pairs = np.array([(4 * j + c, 4 * j + o) for j in range(len(jobs)) for c in range(4)
+                      for o in range(4) if o != c])  # fmt: skip
+    c_rows, o_rows = pairs[:, 0], pairs[:, 1]
+    z_again = spline_steps(coef[c_rows], cc[c_rows], ww[c_rows],
+                           sides[c_rows] * np.abs(zs[o_rows]), ITER, hold[c_rows])  # fmt: skip
+    again = spline_cost(coef[c_rows], cc[c_rows], ww[c_rows], z_again)
+    for r, ca, za in zip(c_rows, again, z_again, strict=True):
+        if ca < cost[r]:
+            cost[r], zs[r] = ca, za
+    out = []
+    for j, (idx, *_) in enumerate(jobs):
+        sel = slice(4 * j, 4 * j + 4)
+        out.append((cost[sel].reshape(2, 2), zs[sel, : idx.size].reshape(2, 2, -1),
+                    changes_all[j]))  # fmt: skip
+    return out
