@@ -55,3 +55,25 @@ def test_the_warning_names_the_scale_rule_that_set_a_wrong_scale(repo):
     assert 'the scale of [scale] source = "segment_in_plane"' in warning
     ok = solve(tracks, load_config(repo / "configs" / "tour_jump.toml"))
     assert not any("do not fit" in w for w in ok.warnings)
+
+
+def test_a_pinned_root_depth_the_subject_walks_away_from_is_warned_about():
+    # The root walks from 3.0 to 4.0 m from the camera; [camera] root_depth pins 4.0 m in
+    # every frame, so where the subject is nearer its markers lie beyond their reach from
+    # the root. The fit can only miss them there; this passed without a word (on the CMU
+    # walk seen at yaw 60 deg it was reported as detection errors, '[fit] loss = "huber"').
+    camera = Camera("pinhole", fx=1000.0, fy=1000.0, cx=640.0, cy=360.0)
+    tracks, config, xyz, extra = scene(ARM, F=150, camera=camera, noise=0.3, depth_motion=1.0)
+    assert extra["root"][:, 2].min() < 3.05 and extra["root"][:, 2].max() > 3.95
+    config = hinted(config, xyz)
+    pinned = dataclasses.replace(config, camera=dataclasses.replace(camera, root_depth=4.0))
+    warnings = solve(tracks, pinned).warnings
+    [reach] = [w for w in warnings if "beyond their reach" in w]
+    assert "[camera] root_depth = 4 m" in reach and "leave [camera] root_depth out" in reach
+    assert not any("detection errors" in w for w in warnings), warnings
+    # the same subject at a constant 3 m with the right depth: no word
+    tracks, config, xyz, _ = scene(ARM, F=150, camera=camera, noise=0.3)
+    right = dataclasses.replace(
+        hinted(config, xyz), camera=dataclasses.replace(camera, root_depth=3.0)
+    )
+    assert not any("beyond their reach" in w for w in solve(tracks, right).warnings)

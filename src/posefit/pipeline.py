@@ -177,6 +177,10 @@ def consistency_warnings(prepared: Tracks, config: Config, result: Result) -> li
             "the line of sight in every frame. Right for a pendulum seen from above; "
             "otherwise check that value"
         )
+    reach = None if misfit else _reach_warning(prepared, config, result)
+    if reach is not None:
+        out.append(reach)
+        misfit = True  # the far observations are explained: not detection errors
     loss = result.info.get("options", {}).get("loss")
     # only where the fit is good elsewhere: a misfit everywhere is the lengths' or scale's
     if (
@@ -219,6 +223,78 @@ OUTLIER_NOISES = 20.0  # a residual this many noise estimates ...
 OUTLIER_MIN_PX = 20.0  # ... and pixels away is a detection error, not noise
 STEEP_SHARE = 0.1  # image length / true length below which no segment is ever "in view"
 _STATED = ("given", "reference_distance")  # rules that do not look at the segments
+
+
+REACH_SLACK = 0.03  # relative excess over a marker's reach from the root that is tolerated
+REACH_FRAMES = 0.05  # share of the frames (at least MIN_REACH_FRAMES) that must exceed it
+MIN_REACH_FRAMES = 5
+
+
+def _reach_warning(prepared: Tracks, config: Config, result: Result) -> str | None:
+    """A warning where a stated scale or root depth leaves markers beyond their reach.
+
+    A marker can be no farther from the root than the sum of the segment lengths between
+    them (its reach, metres). With the scale (orthographic) or root depth (pinhole) pinned by
+    ``[camera]`` or a reference distance, the image says how far each marker is at least:
+    under orthography its image distance from the root over the scale, through a pinhole
+    the distance from the root's 3D position to the marker's pixel ray. Where that exceeds
+    the reach in a stretch of frames, the subject is nearer the camera there than the pinned
+    value says (a walk toward the camera seen through one ``root_depth``: the CMU walk at
+    yaw 60 deg spans 3.5-5.7 m, pinned at 5.4 m the fit was 113 mm off, 67 mm with the
+    depth left free), and the fit can only miss those markers, which used to be reported
+    as detection errors. None if no stretch of frames is out of reach."""
+    if config.scale.source not in _STATED or result.method != "optimize":
+        return None
+    sk = config.skeleton
+    reach = np.zeros(sk.n_markers)
+    for k, (parent, seg) in enumerate(zip(sk.parents, sk.segments, strict=True)):
+        reach[k + 1] = reach[parent] + seg.length  # a parent comes before its children
+    uv = prepared.uv  # (F, M, 2) px, undistorted
+    noise = float(result.info.get("noise_px_estimate") or 0.0)
+    cam = config.camera
+    if cam.model == "pinhole":
+        if result.root_depth is None:
+            return None
+        depth = np.asarray(result.root_depth, dtype=float)  # (F,)
+        rays = np.stack(
+            [(uv[..., 0] - cam.cx) / cam.fx, (uv[..., 1] - cam.cy) / cam.fy, np.ones(uv.shape[:2])],
+            axis=-1,
+        )
+        root = rays[:, 0] * depth[:, None]  # (F, 3) m
+        unit = rays[:, 1:] / np.linalg.norm(rays[:, 1:], axis=-1, keepdims=True)
+        along = np.einsum("fmi,fi->fm", unit, root)
+        dist = np.linalg.norm(root[:, None] - along[..., None] * unit, axis=-1)  # (F, M-1) m
+        metres_per_px = depth[:, None] / np.sqrt(cam.fx * cam.fy)
+        if config.scale.source == "reference_distance":
+            given = "the root depth of the [scale] reference distance"
+        else:
+            given = f"[camera] root_depth = {cam.root_depth:g} m"
+        advice = "leave [camera] root_depth out, and the fit follows the subject's apparent size"
+    else:
+        if not result.scale:
+            return None
+        dist = np.linalg.norm(uv[:, 1:] - uv[:, :1], axis=-1) / float(result.scale)
+        metres_per_px = np.full((uv.shape[0], 1), 1.0 / float(result.scale))
+        given = f"[camera] scale = {float(result.scale):g} px/m"
+        if config.scale.source == "reference_distance":
+            given = "the scale of the [scale] reference distance"
+        advice = 'a subject that moves in depth needs [camera] model = "pinhole"'
+    with np.errstate(invalid="ignore"):
+        ratio = dist / reach[None, 1:]
+        limit = 1.0 + REACH_SLACK + 4.0 * noise * metres_per_px / reach[None, 1:]
+        over = np.nan_to_num(ratio - limit, nan=-1.0) > 0  # (F, M-1)
+    frames = np.flatnonzero(over.any(axis=1))
+    if frames.size < max(MIN_REACH_FRAMES, REACH_FRAMES * prepared.n_frames):
+        return None
+    worst = float(np.nanmax(np.where(over, ratio, np.nan)))
+    first, last = int(prepared.frames[frames[0]]), int(prepared.frames[frames[-1]])
+    return (
+        f"with {given} the markers lie beyond their reach from the root {sk.root!r} (the "
+        f"sum of the segment lengths between them) in {frames.size} frame(s) between "
+        f"{first} and {last}, up to {worst:.2f} times it: the subject is nearer the camera "
+        f"there than that value allows (does it move in depth?), or the lengths are too "
+        f"short; {advice}"
+    )
 
 
 def _largest_image_share(prepared: Tracks, config: Config, result: Result) -> float | None:
