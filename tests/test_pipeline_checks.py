@@ -77,3 +77,21 @@ def test_a_pinned_root_depth_the_subject_walks_away_from_is_warned_about():
         hinted(config, xyz), camera=dataclasses.replace(camera, root_depth=3.0)
     )
     assert not any("beyond their reach" in w for w in solve(tracks, right).warnings)
+
+
+def test_a_pinhole_depth_estimated_too_far_for_the_markers_reach_is_warned_about():
+    # The arm's shoulder stays 3 m from the camera; without root_depth the depth follows the
+    # apparent size, which shrinks whenever the arm tilts out of the image plane: about
+    # 3.3 m, so in the frames where the arm lies flat its markers lie beyond their reach
+    # (186 mm MPJPE, with only the generic "bound-like estimate" warning).
+    from posefit.synthetic import arm_motion, camera_frame_view, observe
+
+    world, skeleton = arm_motion(n_frames=150, fps=30.0, depth=3.0)
+    view = camera_frame_view("pinhole", depth=3.0)
+    scene_ = observe(world, skeleton, view, fps=30.0, sigma=1.0, rng=np.random.default_rng(0))
+    result = solve(scene_.tracks, scene_.config(hints=scene_.tilted_hints()))
+    assert np.median(result.root_depth) > 3.15  # the scene does test the rule
+    [reach] = [w for w in result.warnings if "beyond their reach" in w]
+    assert "estimated from the apparent size" in reach and "give [camera] root_depth" in reach
+    given = solve(scene_.tracks, scene_.config(given=True, hints=scene_.tilted_hints()))
+    assert not any("beyond their reach" in w for w in given.warnings)

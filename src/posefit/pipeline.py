@@ -242,8 +242,11 @@ def _reach_warning(prepared: Tracks, config: Config, result: Result) -> str | No
     value says (a walk toward the camera seen through one ``root_depth``: the CMU walk at
     yaw 60 deg spans 3.5-5.7 m, pinned at 5.4 m the fit was 113 mm off, 67 mm with the
     depth left free), and the fit can only miss those markers, which used to be reported
-    as detection errors. None if no stretch of frames is out of reach."""
-    if config.scale.source not in _STATED or result.method != "optimize":
+    as detection errors. Through a pinhole the same test holds the depth that the fit
+    estimated from the apparent size (no ``root_depth``, or a rule that pins one frame)
+    to the markers' reach. None if no stretch of frames is out of reach."""
+    stated = config.scale.source in _STATED
+    if result.method != "optimize" or not (stated or config.camera.model == "pinhole"):
         return None
     sk = config.skeleton
     reach = np.zeros(sk.n_markers)
@@ -265,11 +268,22 @@ def _reach_warning(prepared: Tracks, config: Config, result: Result) -> str | No
         along = np.einsum("fmi,fi->fm", unit, root)
         dist = np.linalg.norm(root[:, None] - along[..., None] * unit, axis=-1)  # (F, M-1) m
         metres_per_px = depth[:, None] / np.sqrt(cam.fx * cam.fy)
+        cause = (
+            "the subject is nearer the camera there than that value allows (does it move in depth?)"
+        )
+        advice = "leave [camera] root_depth out, and the fit follows the subject's apparent size"
         if config.scale.source == "reference_distance":
             given = "the root depth of the [scale] reference distance"
-        else:
+        elif stated:
             given = f"[camera] root_depth = {cam.root_depth:g} m"
-        advice = "leave [camera] root_depth out, and the fit follows the subject's apparent size"
+        else:
+            # the depth curve of a pinhole without root_depth: a fixed root (an arm's
+            # shoulder 3 m away) came out 2.7-3.7 m as the arm tilted, 186 mm off, unsaid
+            given = (
+                f"the root depth estimated from the apparent size (median {np.median(depth):.2f} m)"
+            )
+            cause = "the estimate is too far there"
+            advice = "give [camera] root_depth (measured) or a [scale] rule"
     else:
         if not result.scale:
             return None
@@ -278,6 +292,9 @@ def _reach_warning(prepared: Tracks, config: Config, result: Result) -> str | No
         given = f"[camera] scale = {float(result.scale):g} px/m"
         if config.scale.source == "reference_distance":
             given = "the scale of the [scale] reference distance"
+        cause = (
+            "the subject is nearer the camera there than that value allows (does it move in depth?)"
+        )
         advice = 'a subject that moves in depth needs [camera] model = "pinhole"'
     with np.errstate(invalid="ignore"):
         ratio = dist / reach[None, 1:]
@@ -291,8 +308,7 @@ def _reach_warning(prepared: Tracks, config: Config, result: Result) -> str | No
     return (
         f"with {given} the markers lie beyond their reach from the root {sk.root!r} (the "
         f"sum of the segment lengths between them) in {frames.size} frame(s) between "
-        f"{first} and {last}, up to {worst:.2f} times it: the subject is nearer the camera "
-        f"there than that value allows (does it move in depth?), or the lengths are too "
+        f"{first} and {last}, up to {worst:.2f} times it: {cause}, or the lengths are too "
         f"short; {advice}"
     )
 
