@@ -70,7 +70,6 @@ def test_a_pinned_root_depth_the_subject_walks_away_from_is_warned_about():
     warnings = solve(tracks, pinned).warnings
     [reach] = [w for w in warnings if "beyond their reach" in w]
     assert "[camera] root_depth = 4 m" in reach and "leave [camera] root_depth out" in reach
-    assert not any("detection errors" in w for w in warnings), warnings
     # the same subject at a constant 3 m with the right depth: no word
     tracks, config, xyz, _ = scene(ARM, F=150, camera=camera, noise=0.3)
     right = dataclasses.replace(

@@ -180,7 +180,6 @@ def consistency_warnings(prepared: Tracks, config: Config, result: Result) -> li
     reach = None if misfit else _reach_warning(prepared, config, result)
     if reach is not None:
         out.append(reach)
-        misfit = True  # the far observations are explained: not detection errors
     loss = result.info.get("options", {}).get("loss")
     # only where the fit is good elsewhere: a misfit everywhere is the lengths' or scale's
     if (
@@ -241,8 +240,8 @@ def _reach_warning(prepared: Tracks, config: Config, result: Result) -> str | No
     the reach in a stretch of frames, the subject is nearer the camera there than the pinned
     value says (a walk toward the camera seen through one ``root_depth``: the CMU walk at
     yaw 60 deg spans 3.5-5.7 m, pinned at 5.4 m the fit was 113 mm off, 67 mm with the
-    depth left free), and the fit can only miss those markers, which used to be reported
-    as detection errors. Through a pinhole the same test holds the depth that the fit
+    depth left free), and the fit can only miss those markers, which was reported only as
+    detection errors. Through a pinhole the same test holds the depth that the fit
     estimated from the apparent size (no ``root_depth``, or a rule that pins one frame)
     to the markers' reach. None if no stretch of frames is out of reach."""
     stated = config.scale.source in _STATED
