@@ -55,3 +55,42 @@ def test_the_warning_names_the_scale_rule_that_set_a_wrong_scale(repo):
     assert 'the scale of [scale] source = "segment_in_plane"' in warning
     ok = solve(tracks, load_config(repo / "configs" / "tour_jump.toml"))
     assert not any("do not fit" in w for w in ok.warnings)
+
+
+def test_a_pinned_root_depth_the_subject_walks_away_from_is_warned_about():
+    # The root walks from 3.0 to 4.0 m from the camera; [camera] root_depth pins 4.0 m in
+    # every frame, so where the subject is nearer its markers lie beyond their reach from
+    # the root. The fit can only miss them there; this passed without a word (on the CMU
+    # walk seen at yaw 60 deg it was reported as detection errors, '[fit] loss = "huber"').
+    camera = Camera("pinhole", fx=1000.0, fy=1000.0, cx=640.0, cy=360.0)
+    tracks, config, xyz, extra = scene(ARM, F=150, camera=camera, noise=0.3, depth_motion=1.0)
+    assert extra["root"][:, 2].min() < 3.05 and extra["root"][:, 2].max() > 3.95
+    config = hinted(config, xyz)
+    pinned = dataclasses.replace(config, camera=dataclasses.replace(camera, root_depth=4.0))
+    warnings = solve(tracks, pinned).warnings
+    [reach] = [w for w in warnings if "beyond their reach" in w]
+    assert "[camera] root_depth = 4 m" in reach and "leave [camera] root_depth out" in reach
+    # the same subject at a constant 3 m with the right depth: no word
+    tracks, config, xyz, _ = scene(ARM, F=150, camera=camera, noise=0.3)
+    right = dataclasses.replace(
+        hinted(config, xyz), camera=dataclasses.replace(camera, root_depth=3.0)
+    )
+    assert not any("beyond their reach" in w for w in solve(tracks, right).warnings)
+
+
+def test_a_pinhole_depth_estimated_too_far_for_the_markers_reach_is_warned_about():
+    # The arm's shoulder stays 3 m from the camera; without root_depth the depth follows the
+    # apparent size, which shrinks whenever the arm tilts out of the image plane: about
+    # 3.3 m, so in the frames where the arm lies flat its markers lie beyond their reach
+    # (186 mm MPJPE, with only the generic "bound-like estimate" warning).
+    from posefit.synthetic import arm_motion, camera_frame_view, observe
+
+    world, skeleton = arm_motion(n_frames=150, fps=30.0, depth=3.0)
+    view = camera_frame_view("pinhole", depth=3.0)
+    scene_ = observe(world, skeleton, view, fps=30.0, sigma=1.0, rng=np.random.default_rng(0))
+    result = solve(scene_.tracks, scene_.config(hints=scene_.tilted_hints()))
+    assert np.median(result.root_depth) > 3.15  # the scene does test the rule
+    [reach] = [w for w in result.warnings if "beyond their reach" in w]
+    assert "estimated from the apparent size" in reach and "give [camera] root_depth" in reach
+    given = solve(scene_.tracks, scene_.config(given=True, hints=scene_.tilted_hints()))
+    assert not any("beyond their reach" in w for w in given.warnings)
