@@ -360,3 +360,23 @@ def test_every_hint_holds_at_its_frame_in_the_sign_stage(monkeypatch):
             solve_fit(tracks, dataclasses.replace(config, hints=tuple(hints)))
     assert sum(len(s) for s in seen) > 30
     assert all(all(s) for s in seen)
+
+
+@pytest.mark.parametrize("noise", [0.0, 1.0])
+def test_a_segment_spinning_through_the_line_of_sight_keeps_its_crossings(noise):
+    # one segment turning half a turn a second about the vertical, seen from the side at
+    # 30 fps: each half turn it points within 8 degrees of the line of sight for about 3
+    # frames (cosines below the splines' |z| clip), next to its clean plane crossings. Those
+    # frames could not be fitted at all, both hypotheses took the same huge cost, and every
+    # crossing was judged a touch: 196 mm noise-free, 198 mm at 1 px
+    F = 150
+    ang = np.pi * (np.arange(F) + 0.3) / 30
+    d = np.stack([np.cos(ang), np.zeros(F), np.sin(ang)], axis=-1)[:, None, :]
+    segs = [("a", "b", 0.38)]
+    tracks, config, xyz, _ = scene(segs, F=F, noise=noise, scale=466.7, d=d)
+    k = int(np.argmax(np.abs(d[:, 0, 2])))
+    config = dataclasses.replace(config, hints=first_frame_hints(xyz, config.skeleton, k))
+    result = solve_fit(tracks, config)
+    assert mpjpe(result.poses.xyz, xyz) < 0.005 + 0.005 * noise
+    clear = np.abs(d[:, 0, 2]) > 0.1
+    assert (result.signs[clear] == signs_of(xyz, config.skeleton)[clear]).all()

@@ -20,6 +20,12 @@ ITER = 10  # Gauss-Newton steps of an event's spline
 BUCKET = 16  # frames: events' splines are solved in groups padded to a multiple of this
 CHUNK = 48  # events per batched spline solve
 HINT_MARGIN = 0.03  # |z| at which a hinted frame's spline is held on the hint's side
+Z_MAX = 0.99  # |z| the splines stay within (sqrt(1 - z²)'s slope is infinite at 1)
+# ... so an observed cosine below that clip's counts as the clip's: a segment within 8 deg
+# of the line of sight could not be fitted at all, both hypotheses took the same huge cost,
+# and the misfit refit and flip_cost then decided every crossing next to it a touch (a
+# segment spinning half a turn a second, seen from the side at 30 fps: 196 mm noise-free)
+COS_FLOOR = float(np.sqrt(1 - Z_MAX**2))
 
 
 def event_costs(
@@ -82,7 +88,7 @@ def _event_splines(t, cos_obs, w, mag, windows, N: int, acc_var: np.ndarray, ite
         n = n_free[e] = idx.size
         tt[e, :n] = t[idx]
         tt[e, n:] = t[idx[-1]] + np.arange(1, N - n + 1)  # padding: unobserved, free
-        cc[e, :n], ww[e, :n], mm[e, :n] = cos_obs[idx], w[idx], mag[idx]
+        cc[e, :n], ww[e, :n], mm[e, :n] = np.maximum(cos_obs[idx], COS_FLOOR), w[idx], mag[idx]
         mm[e, n:] = mag[idx[-1]]
         right[e, split:] = True
     coef = accel_coefficients(tt) / np.sqrt(acc_var)[:, None, None]
@@ -99,7 +105,7 @@ def _event_splines(t, cos_obs, w, mag, windows, N: int, acc_var: np.ndarray, ite
     coef = np.tile(coef, (2, 1, 1))
     cc, ww = np.tile(cc, (2, 1)), np.tile(ww, (2, 1))
     side = np.concatenate([np.ones((E, N)), np.where(right, -1.0, 1.0)])
-    z = side * np.tile(np.clip(mm, 0, 0.99), (2, 1))
+    z = side * np.tile(np.clip(mm, 0, Z_MAX), (2, 1))
     z = spline_steps(coef, cc, ww, z, iterations)
     cost = spline_cost(coef, cc, ww, z)
     return np.stack([cost[:E], cost[E:]], axis=1), np.stack([z[:E], z[E:]], axis=1)
@@ -161,7 +167,7 @@ def spline_steps(coef, cc, ww, z, iterations: int, hold=None) -> np.ndarray:
             g = g * free
         flat = ab.transpose(1, 0, 2).reshape(5, B * N)
         step = sla.solve_banded((2, 2), flat, g.ravel(), check_finite=False).reshape(B, N)
-        z = np.clip(z + np.clip(step, -0.2, 0.2), -0.99, 0.99)
+        z = np.clip(z + np.clip(step, -0.2, 0.2), -Z_MAX, Z_MAX)
         if held is not None:
             z = np.where(held, hold * np.maximum(hold * z, HINT_MARGIN), z)
     return z
@@ -201,7 +207,7 @@ def hinted_splines(
         pos = np.array([p for p, _ in cons])
         tt = np.concatenate([t[idx], t[idx[-1]] + np.arange(1, N - n + 1)])  # padding: free
         pad = np.zeros(N - n)
-        mm = np.concatenate([np.clip(mag[idx], 0.0, 0.99), pad])
+        mm = np.concatenate([np.clip(mag[idx], 0.0, Z_MAX), pad])
         changes = np.zeros((2, 2), dtype=int)
         for state, hyp in combos:
             req = np.array([sign * (1 - 2 * state) for _, sign in cons], dtype=float)
@@ -214,7 +220,8 @@ def hinted_splines(
             hold = np.zeros(N)
             hold[pos] = req
             changes[state, hyp] = int(np.count_nonzero(np.diff(side[:n])))
-            for k, v in (("tt", tt), ("cc", np.concatenate([cos_obs[idx], pad])),
+            cc = np.concatenate([np.maximum(cos_obs[idx], COS_FLOOR), pad])
+            for k, v in (("tt", tt), ("cc", cc),
                          ("ww", np.concatenate([w[idx], pad])), ("mm", mm), ("sides", side),
                          ("hold", hold), ("n", n), ("acc", acc_var)):  # fmt: skip
                 rows[k].append(v)
