@@ -54,10 +54,31 @@ def test_default_smoothness_is_within_a_millimetre_on_noise_free_data():
 def test_rules_on_a_segment_in_the_image_plane_are_exact(spec):
     tracks, config, xyz, _ = in_plane_scene(scale=250.0, spec=spec)
     config = dataclasses.replace(config, camera=Camera())
-    result = solve_fit(tracks, with_hints(config, xyz, frame=8), **TINY)
+    # read raw (the seed's rule), the rule is exact noise-free
+    result = solve_fit(tracks, with_hints(config, xyz, frame=8), scale_smoothing=0, **TINY)
     assert result.scale == pytest.approx(250.0, rel=1e-9)
     assert result.scale_source == spec.source
     assert mpjpe(result.poses.xyz, xyz) < EXACT
+    # read on the smoothed length (the default), the widest frame's peak is lowered by what
+    # noise would add to a max (noise-free, the smoothing's residual: 5e-5 here); within
+    # the "exact", 1 mm
+    result = solve_fit(tracks, with_hints(config, xyz, frame=8), **TINY)
+    assert result.scale == pytest.approx(250.0, rel=1e-4)
+    assert mpjpe(result.poses.xyz, xyz) < 1e-3
+
+
+def test_the_widest_segment_rule_is_read_on_its_smoothed_length():
+    # at 1 px the widest frame's raw length is a max over noisy frames, biased up (+3 to
+    # +7 % on these draws), and a scale even 0.5 % too large hides plane passings from the
+    # sign stage
+    spec = ScaleSpec("widest_segment", segment=("elbow", "wrist"))
+    for seed in range(4):
+        tracks, config, _, _ = in_plane_scene(scale=250.0, noise=1.0, seed=seed)
+        config = dataclasses.replace(config, camera=Camera(), scale=spec)
+        raw = solve_fit(tracks, config, scale_smoothing=0, refine=False).scale
+        smoothed = solve_fit(tracks, config, refine=False).scale
+        assert raw / 250.0 - 1 > 0.03
+        assert abs(smoothed / 250.0 - 1) < 0.015
 
 
 def test_reference_distance_is_exact():

@@ -155,10 +155,13 @@ def test_scale_setting_segment_is_not_a_failure(jump):
 
 def test_bundled_hints_state_the_papers_signs(jump):
     """configs/tour_jump.toml's hints say what the naive sign rule does (formulas 1.5, 1.6),
-    so the fit reconstructs the same branch as the seed."""
+    so the fit reconstructs the same branch as the seed, at the seed's scale (the raw widest
+    frame: ``scale_smoothing = 0``). At the fit's own reading of the rule (the smoothed,
+    noise-lowered peak, 2.4 % smaller here) the right forearm reads near the image plane in
+    frames 11-18 and the fit may judge a crossing there, which the seed's rule never does."""
     tracks, config = jump
     hinted = posefit.solve(tracks, config, method="naive")
     rule = posefit.solve(tracks, dataclasses.replace(config, hints=()), method="naive")
     np.testing.assert_array_equal(hinted.signs, rule.signs)
-    fit = posefit.solve(tracks, config)
+    fit = posefit.solve(tracks, config, scale_smoothing=0)
     np.testing.assert_array_equal(fit.signs, rule.signs)

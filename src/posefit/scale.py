@@ -43,7 +43,8 @@ def focal_px(camera: Camera) -> float:
     return float(np.sqrt(camera.fx * camera.fy))
 
 
-def _segment_index(skeleton: Skeleton, pair: tuple[str, str]) -> int:
+def segment_index(skeleton: Skeleton, pair: tuple[str, str]) -> int:
+    """Index of the segment joining the two markers ``pair`` (either order)."""
     a, b = pair
     for k, s in enumerate(skeleton.segments):
         if {s.parent, s.child} == {a, b}:
@@ -84,7 +85,7 @@ def closed_form_scale(
             s, spec.source, f"{px:.2f} px between reference points {spec.distance:g} m apart"
         )
     if spec.source in ("segment_in_plane", "widest_segment"):
-        k = _segment_index(skeleton, spec.segment)
+        k = segment_index(skeleton, spec.segment)
         name = f"{skeleton.segments[k].parent}-{skeleton.segments[k].child}"
         seen = np.isfinite(lp[:, k])
         if spec.source == "segment_in_plane":

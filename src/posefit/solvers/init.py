@@ -10,7 +10,7 @@ import numpy as np
 
 from ..camera import backproject_pinhole
 from ..model import Camera, Config, Tracks
-from ..scale import ScaleEstimate, closed_form_scale, projected_lengths
+from ..scale import ScaleEstimate, closed_form_scale, projected_lengths, segment_index
 from ..skeleton import segment_vectors
 from .scale_estimate import (
     length_spikes,
@@ -101,33 +101,15 @@ def estimate_scale(
     est = closed_form_scale(tracks, skeleton, spec, config.camera, source=config.source)
     warnings: list[str] = []
     facts: dict = {"rule": spec.source, "closed_form": est.scale, "detail": est.detail}
+    smooth = half > 0 and tracks.n_frames >= 5
+    if spec.source in ("widest_segment", "segment_in_plane") and smooth:
+        est = _smoothed_rule(tracks, config, half, est, facts)
     if spec.source == "min_feasible":
         plain = est.scale
-        if half > 0 and tracks.n_frames >= 5:
-            parents = skeleton.parents
-            sm = smoothed_segment_vectors(tracks, parents, half)
-            # noise of one smoothed segment vector component (px), from the residuals
-            raw = tracks.uv[:, 1:, :] - tracks.uv[:, parents, :]
-            resid = (raw - sm)[np.isfinite(raw - sm).all(axis=-1)]
-            sigma = 0.0
-            if resid.size >= 8:
-                n = 2 * half + 1  # centre weight of a quadratic Savitzky-Golay filter
-                hat = 3 * (3 * n**2 - 7) / (4 * n * (n**2 - 4))
-                sigma = 1.4826 * float(np.median(np.abs(resid))) * np.sqrt(hat / (1 - hat))
-            # the old rule: each segment's ratio less NOISE_MARGIN of its own noise, max over
-            # everything; still 6 % too large at 1 px on body17 (the noisiest peak wins)
-            lowered = (np.linalg.norm(sm, axis=-1) - NOISE_MARGIN * sigma) / skeleton.lengths
-            facts["noise_px_per_component"] = sigma
+        if smooth:
+            sm_len, sigma, lowered = _smoothed_lengths(tracks, config, half, facts)
             if np.isfinite(lowered).any():
                 facts["lowered_max"] = float(np.nanmax(lowered))
-            raw_len = np.linalg.norm(raw, axis=-1)
-            spikes = length_spikes(raw_len)
-            raw_len[spikes] = np.nan
-            if spikes.any():
-                facts["length_spikes_dropped"] = int(spikes.sum())
-            # a smoothed peak above every raw length is the smoothing's, not the segment's
-            top = np.max(np.where(np.isfinite(raw_len), raw_len, -np.inf), axis=0)
-            sm_len = np.fmin(smoothed_lengths(raw_len, tracks.frames, half), top)
             r, e, at = peak_ratios(sm_len, skeleton.lengths, sigma, half)
             if np.isfinite(r).any():
                 s_ml, k = mixture_scale(r, e)
@@ -159,6 +141,71 @@ def estimate_scale(
             )
     facts["scale"] = est.scale
     return est, warnings, facts
+
+
+def _smoothed_lengths(
+    tracks: Tracks, config: Config, half: int, facts: dict
+) -> tuple[np.ndarray, float, np.ndarray]:
+    """(F, K) px every segment's image length smoothed in time (spikes dropped, never above
+    its longest raw length), the pixel noise of one smoothed vector component (from the
+    residuals of :func:`smoothed_segment_vectors`) and (F, K) the former rule's ratios
+    (smoothed length less ``NOISE_MARGIN`` noise, over the length); the noise and the spikes
+    dropped go to ``facts``."""
+    skeleton = config.skeleton
+    parents = skeleton.parents
+    sm = smoothed_segment_vectors(tracks, parents, half)
+    raw = tracks.uv[:, 1:, :] - tracks.uv[:, parents, :]
+    resid = (raw - sm)[np.isfinite(raw - sm).all(axis=-1)]
+    sigma = 0.0
+    if resid.size >= 8:
+        n = 2 * half + 1  # centre weight of a quadratic Savitzky-Golay filter
+        hat = 3 * (3 * n**2 - 7) / (4 * n * (n**2 - 4))
+        sigma = 1.4826 * float(np.median(np.abs(resid))) * np.sqrt(hat / (1 - hat))
+    # the old rule: each segment's ratio less NOISE_MARGIN of its own noise, max over
+    # everything; still 6 % too large at 1 px on body17 (the noisiest peak wins)
+    lowered = (np.linalg.norm(sm, axis=-1) - NOISE_MARGIN * sigma) / skeleton.lengths
+    facts["noise_px_per_component"] = sigma
+    raw_len = np.linalg.norm(raw, axis=-1)
+    spikes = length_spikes(raw_len)
+    raw_len[spikes] = np.nan
+    if spikes.any():
+        facts["length_spikes_dropped"] = int(spikes.sum())
+    # a smoothed peak above every raw length is the smoothing's, not the segment's
+    top = np.max(np.where(np.isfinite(raw_len), raw_len, -np.inf), axis=0)
+    return np.fmin(smoothed_lengths(raw_len, tracks.frames, half), top), sigma, lowered
+
+
+def _smoothed_rule(
+    tracks: Tracks, config: Config, half: int, est: ScaleEstimate, facts: dict
+) -> ScaleEstimate:
+    """``widest_segment`` and ``segment_in_plane`` read on the smoothed length: the seed's
+    rule takes one frame's length as exact, and ``widest_segment`` the noisiest maximum of
+    all (a pendulum seen from the side: its scale 0.6 % too large at 1 px, 172 mm against
+    7.6 with the true scale, since a scale even 0.5 % too large hides plane passings). The
+    widest frame's smoothed peak is lowered by the expected excess of a max over its
+    near-peak frames and, like ``min_feasible``, by ``SCALE_SAFETY`` of its standard error;
+    the reference frame's is its smoothed length there."""
+    skeleton = config.skeleton
+    k = segment_index(skeleton, config.scale.segment)
+    sm_len, sigma, _ = _smoothed_lengths(tracks, config, half, facts)
+    L = skeleton.lengths[k]
+    if config.scale.source == "widest_segment":
+        r, e, at = peak_ratios(sm_len[:, [k]], skeleton.lengths[[k]], sigma, half)
+        if not np.isfinite(r[0]):
+            return est
+        scale, i = float(r[0] - SCALE_SAFETY * e[0]), int(at[0])
+        how = "its smoothed peak, less the noise's excess"
+    else:
+        i = int(np.flatnonzero(tracks.frames == est.frame)[0])
+        if not np.isfinite(sm_len[i, k]):
+            return est
+        scale = float(sm_len[i, k] / L)
+        how = "its smoothed length"
+    if not scale > 0:
+        return est
+    facts["smoothed_rule"] = scale
+    detail = f"{est.detail}; {how} (±{half} frames), {est.scale:.6g} read raw"
+    return ScaleEstimate(scale, est.source, detail, int(tracks.frames[i]))
 
 
 def segment_vectors_of(points: np.ndarray, parents: np.ndarray) -> np.ndarray:
