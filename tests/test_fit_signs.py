@@ -380,3 +380,34 @@ def test_a_segment_spinning_through_the_line_of_sight_keeps_its_crossings(noise)
     assert mpjpe(result.poses.xyz, xyz) < 0.005 + 0.005 * noise
     clear = np.abs(d[:, 0, 2]) > 0.1
     assert (result.signs[clear] == signs_of(xyz, config.skeleton)[clear]).all()
+
+
+def test_the_tabled_global_flips_pick_what_trying_every_flip_picks(mocap_dir, monkeypatch):
+    # a walk without hints, all of body17's limits: each limit's cost is tabled over the
+    # flips of its own segments; the pick must be the one that evaluating every limit on
+    # every frame for each of the 2^n flips gives
+    import posefit.solvers.branches as branches
+    from posefit.mocap import load_clip
+    from posefit.synthetic import mocap_scene
+
+    calls = []
+    tabled = branches._all_global_flips
+
+    def both(g, free, runs, limits, skeleton, D):
+        out = tabled(g, free, runs, limits, skeleton, D)
+
+        def total(gs):
+            s = np.stack([runs[k].frame_signs(gs[k]) for k in range(len(gs))], axis=1)
+            d = np.where((s > 0)[..., None], D[:, :, 0], D[:, :, 1])
+            return sum(float(branches.limit_cost(h, skeleton, d).sum()) for h in limits)
+
+        ref = branches._global_flips(g, free, total)
+        calls.append(len(free))
+        assert all(np.array_equal(a, b) for a, b in zip(out, ref, strict=True))
+        return out
+
+    monkeypatch.setattr(branches, "_all_global_flips", both)
+    clip = load_clip(mocap_dir / "scaled_131_02.bvh", "body17")
+    sc = mocap_scene(clip, "side_ortho", sigma=1.0, start=160, seed=0)
+    sc_result = solve_fit(sc.tracks, sc.config(given=True))
+    assert calls and max(calls) >= 8 and sc_result.poses.xyz.shape[0] == 150

@@ -443,7 +443,10 @@ def choose_branches(
     if limits:
         touched = sorted({k for h in limits for k in involved_segments(h, skeleton)})
         free = [k for k in touched if not hinted[k]]
-        g = _global_flips(g, free, lambda gs: limits_cost(signs_of(gs)))
+        if len(free) <= EXHAUSTIVE_MAX:
+            g = _all_global_flips(g, free, runs, limits, skeleton, D)
+        else:
+            g = _global_flips(g, free, lambda gs: limits_cost(signs_of(gs)))
         g = _sweeps(g, runs, base_unary, touched, signs_of, limits_cost)
         base = limits_cost(signs_of(g))
         hinge_base = limits_cost(signs_of(g), kind=Hinge)
@@ -476,6 +479,50 @@ def choose_branches(
             items.append((int(a), int(b), int(signs[a, k]), by, margin))
         out_runs.append(items)
     return Branches(signs, decided, out_runs, cost)
+
+
+def _all_global_flips(
+    g: list[np.ndarray],
+    free: list[int],
+    runs: list[Runs],
+    limits: list[Limit],
+    skeleton: Skeleton,
+    D: np.ndarray,
+) -> list[np.ndarray]:
+    """The best of all global flips of the ``free`` segments' run signs ``g`` for the limits'
+    cost, as :func:`_global_flips` finds it (the first of the cheapest in the order of
+    ``itertools.product``, the unflipped kept unless beaten by more than 1e-12).
+
+    Each limit's cost depends on the flips of its own few segments only, so it is computed
+    once for each combination of those (at most 2^4 per limit) and the 2^n totals are sums
+    of table entries: body17 without hints went from 4,096 evaluations of every limit on
+    every frame per sign pass (11 s for 150 frames) to a few dozen."""
+    if not free:
+        return g
+    K = D.shape[1]
+    n = len(free)
+    base = np.stack([runs[k].frame_signs(g[k]) for k in range(K)], axis=1)  # (F, K)
+    flipped = {k: runs[k].frame_signs(-g[k]) for k in free}
+    codes = np.arange(2**n)
+    bits = (codes[:, None] >> (n - 1 - np.arange(n))[None, :]) & 1  # (2^n, n), product order
+    totals = np.zeros(2**n)
+    for limit in limits:
+        mine = [j for j, k in enumerate(free) if k in involved_segments(limit, skeleton)]
+        table = np.zeros(2 ** len(mine))
+        for c in range(table.size):
+            signs = base.copy()
+            for i, j in enumerate(mine):
+                if (c >> (len(mine) - 1 - i)) & 1:
+                    signs[:, free[j]] = flipped[free[j]]
+            d = np.where((signs > 0)[..., None], D[:, :, 0], D[:, :, 1])
+            table[c] = float(limit_cost(limit, skeleton, d).sum())
+        index = (bits[:, mine] << (len(mine) - 1 - np.arange(len(mine)))[None, :]).sum(axis=1)
+        totals += table[index]
+    best = 0
+    for c in range(1, 2**n):
+        if totals[c] < totals[best] - 1e-12:
+            best = c
+    return [-g[k] if k in free and bits[best, free.index(k)] else g[k] for k in range(K)]
 
 
 def _global_flips(g: list[np.ndarray], free: list[int], total) -> list[np.ndarray]:
