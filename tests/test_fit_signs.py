@@ -411,3 +411,28 @@ def test_the_tabled_global_flips_pick_what_trying_every_flip_picks(mocap_dir, mo
     sc = mocap_scene(clip, "side_ortho", sigma=1.0, start=160, seed=0)
     sc_result = solve_fit(sc.tracks, sc.config(given=True))
     assert calls and max(calls) >= 8 and sc_result.poses.xyz.shape[0] == 150
+
+
+def test_a_forearm_that_skims_the_plane_and_goes_back_is_not_mirrored():
+    # posefit.synthetic.arm_motion seen from the side at 30 fps, 1 px: the forearm passes
+    # the image plane, stays within a few degrees of it on the far side and comes back
+    # (two crossings in one near-plane stretch, the sign kept). Judged as one crossing
+    # or none, the frames before were mirrored (seeds 0 and 5: 67 and 63 mm); the third
+    # hypothesis, a visit to the far side, explains it
+    from posefit.model import Camera, Config, ScaleSpec, Tracks
+    from posefit.synthetic import arm_motion
+
+    world, sk = arm_motion((0.30, 0.25), n_frames=150, fps=30.0, depth=3.0)
+    rel = world - world[:, :1]
+    dz = rel[:, 1:, 2] - rel[:, sk.parents, 2]
+    hints = []
+    for k, seg in enumerate(sk.segments):
+        f = int(np.argmax(np.abs(dz[:, k])))
+        hints.append(Hint(f, seg.child, "toward" if dz[f, k] < 0 else "away"))
+    config = Config(sk, Camera(scale=466.6667), ScaleSpec("given"), tuple(hints))
+    for seed in (0, 5):
+        uv = np.array([960.0, 540.0]) + 466.6667 * world[..., :2]
+        uv = uv + np.random.default_rng(seed).normal(0, 1.0, uv.shape)
+        tracks = Tracks(sk.markers, np.arange(150), uv, np.ones((150, 3)))
+        result = solve_fit(tracks, config)
+        assert mpjpe(result.poses.xyz, rel) < 0.015, seed

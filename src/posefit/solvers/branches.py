@@ -43,6 +43,11 @@ EXHAUSTIVE_MAX = 12  # free limited segments up to which all global flips are tr
 # an event whose better hypothesis costs more than this per frame is solved again with its
 # acceleration prior widened by that misfit (see all_runs)
 REFIT_MISFIT = 2.0
+# a near-plane stretch may hold a brief visit to the plane's far side (two crossings, the
+# sign kept): a third hypothesis where a second dip of |z| at most EXCURSION_DEPTH of the
+# band stands apart from the deepest by a hump of at least EXCURSION_HUMP
+EXCURSION_DEPTH = 0.5
+EXCURSION_HUMP = 0.02
 
 
 @dataclass
@@ -56,6 +61,9 @@ class Runs:
     side: np.ndarray  # (F, 2) sign of a near-plane frame relative to the run before it
     in_band: np.ndarray  # (F,) event index of a near-plane frame, -1 in a run
     windows: list = field(default_factory=list)  # per event (frame indices, split)
+    # per event, (first, end) indices into its frames of a visit to the far side that its
+    # "keep" cost stands for (two crossings), or None
+    excursions: list = field(default_factory=list)
     acc_var: np.ndarray = field(default_factory=lambda: np.zeros(0))  # per event, its prior
     norm: np.ndarray = field(default_factory=lambda: np.ones(0))  # per event, cost divisor
     raw: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))  # (E, 2) costs as solved
@@ -141,9 +149,10 @@ def all_runs(
     ]
     # each segment's windows index its own column: shift them into one flat frame axis
     flat = [(idx + F * k, split) for k, plan in enumerate(plans) for idx, split in plan["windows"]]
+    away = [x for plan in plans for x in plan["excursions"]]
     acc_var = np.array([plan["acc_var"] for plan in plans for _ in plan["windows"]])
     data = (np.tile(t, mag.shape[1]), cos_obs.T.ravel(), w.T.ravel(), mag.T.ravel())
-    events, zs = event_costs(*data, flat, acc_var)
+    events, zs = event_costs(*data, flat, acc_var, excursions=away)
     # The prior comes from the segment's median acceleration, too stiff for a passing faster
     # than the segment moves elsewhere (a shank's swing): neither spline can follow the turn,
     # and the straighter "touch" won. Where the better one misfits, both are solved again with
@@ -158,7 +167,8 @@ def all_runs(
         again = np.flatnonzero(misfit > REFIT_MISFIT)
         if again.size:
             acc_var[again] *= misfit[again]
-            ev2, zs2 = event_costs(*data, [flat[e] for e in again], acc_var[again])
+            ev2, zs2 = event_costs(*data, [flat[e] for e in again], acc_var[again],
+                                   excursions=[away[e] for e in again])  # fmt: skip
             events[again] = ev2
             zs[again, :, : zs2.shape[2]] = zs2
             zs[again, :, zs2.shape[2] :] = 0.0
@@ -188,7 +198,7 @@ def _plan_runs(mag: np.ndarray, t: np.ndarray, tau: float, n_context: int, seen)
             far[a:b] = False
     idx = np.flatnonzero(far)
     if idx.size == 0:
-        return {"windows": [], "acc_var": 0.0, "empty": True}
+        return {"windows": [], "excursions": [], "acc_var": 0.0, "empty": True}
     breaks = np.flatnonzero(np.diff(idx) > 1)
     starts = np.concatenate([[idx[0]], idx[breaks + 1]])
     ends = np.concatenate([idx[breaks], [idx[-1]]])
@@ -206,7 +216,7 @@ def _plan_runs(mag: np.ndarray, t: np.ndarray, tau: float, n_context: int, seen)
         owner[starts[r] : ends[r] + 1] = r
     owner[: starts[0]] = 0
     owner[ends[-1] + 1 :] = R - 1
-    windows = []
+    windows, excursions = [], []
     for r in range(R - 1):
         i0, i1 = ends[r] + 1, starts[r + 1] - 1  # the near-plane stretch
         split = i0 + int(np.argmin(mag[i0 : i1 + 1])) if i1 >= i0 else ends[r]
@@ -216,8 +226,11 @@ def _plan_runs(mag: np.ndarray, t: np.ndarray, tau: float, n_context: int, seen)
         a = max(starts[r], ends[r] - n_context + 1)
         b = min(ends[r + 1], starts[r + 1] + n_context - 1)
         windows.append((np.arange(a, b + 1), split + 1 - a))
+        visit = _excursion(mag, i0, i1, split, tau) if i1 >= i0 else None
+        excursions.append(None if visit is None else (visit[0] - a, visit[1] - a))
     return {
         "windows": windows,
+        "excursions": excursions,
         "acc_var": _acc_scale(mag, t, far) ** 2,
         "empty": False,
         "owner": owner,
@@ -225,6 +238,27 @@ def _plan_runs(mag: np.ndarray, t: np.ndarray, tau: float, n_context: int, seen)
         "starts": starts,
         "ends": ends,
     }
+
+
+def _excursion(mag: np.ndarray, i0: int, i1: int, split: int, tau: float):
+    """Frames [first, end) of a brief visit to the plane's far side inside the near-plane
+    stretch ``i0..i1`` whose deepest dip of ``mag`` is ``split``: from just after that dip to
+    the other dip (at most ``EXCURSION_DEPTH`` of the band ``tau``, 2 frames or more away)
+    with the highest hump between them, if that hump stands ``EXCURSION_HUMP`` above both
+    dips; else None. A segment that skims the plane and goes back crosses it twice there,
+    which neither one crossing nor none explains (an arm swinging side-on at 30 fps: its
+    forearm mirrored for 70 frames, 130 mm off at the wrist)."""
+    seg = mag[i0 : i1 + 1]
+    d1 = split - i0
+    best, at = EXCURSION_HUMP, None
+    for j in range(seg.size):
+        if abs(j - d1) < 2 or seg[j] > EXCURSION_DEPTH * tau:
+            continue
+        lo, hi = min(d1, j), max(d1, j)
+        hump = float(seg[lo : hi + 1].max() - max(seg[d1], seg[j]))
+        if hump > best:
+            best, at = hump, (i0 + lo + 1, i0 + hi + 1)
+    return at
 
 
 def _finish_runs(plan: dict, events: np.ndarray, zs: np.ndarray, F: int, flip_cost: float):
@@ -237,7 +271,8 @@ def _finish_runs(plan: dict, events: np.ndarray, zs: np.ndarray, F: int, flip_co
             np.full(F, -1),
         )
     windows, starts, ends = plan["windows"], plan["starts"], plan["ends"]
-    norm, raw = np.ones(len(windows)), events
+    norm, raw = np.ones(len(windows)), events[:, :2]
+    visit = np.zeros(len(windows), dtype=bool)
     if events.size:
         # the costs are χ²-like only if the noise and acceleration scales are right; where the
         # better hypothesis itself misfits (cost per frame > 1: a smooth real motion seen
@@ -246,27 +281,40 @@ def _finish_runs(plan: dict, events: np.ndarray, zs: np.ndarray, F: int, flip_co
         norm = np.maximum(1.0, events.min(axis=1) / n)
         events = events / norm[:, None]
         # a crossing must be shown, not just allowed: on the CMU walks (side views, arms
-        # swinging near the plane) this took the median MPJPE with hints from 101 to 40 mm
-        events = events + np.array([0.0, flip_cost])
+        # swinging near the plane) this took the median MPJPE with hints from 101 to 40 mm;
+        # a visit to the far side is two
+        events = events + np.array([0.0, flip_cost, 2 * flip_cost])
+        visit = events[:, 2] < events[:, 0]
+        # "keep" is the better of no crossing and the visit; its raw cost is what the
+        # hinted events' extra costs are measured from
+        raw = raw.copy()
+        raw[visit, 0] = events[visit, 2] * norm[visit]
+        events = np.stack([np.minimum(events[:, 0], events[:, 2]), events[:, 1]], axis=1)
     # inside a near-plane stretch, which side each frame is on, per hypothesis, relative to
     # the run before: from the event's spline (the split rule where it says exactly 0)
     side = np.ones((F, 2))
+    excursions = [x if visit[r] else None for r, x in enumerate(plan["excursions"])]
     for r, (idx, split) in enumerate(windows):
         i0, i1 = ends[r] + 1, starts[r + 1] - 1
         band = (idx >= i0) & (idx <= i1)
         for col in (0, 1):
-            side[idx[band], col] = _spline_sides(zs[r, col, : idx.size], split, col)[band]
+            z = zs[r, 2 if col == 0 and visit[r] else col, : idx.size]
+            side[idx[band], col] = _spline_sides(z, split, col, excursions[r])[band]
     in_band = np.zeros(F, dtype=int) - 1  # event index of a near-plane frame, else -1
     for r in range(starts.size - 1):
         in_band[ends[r] + 1 : starts[r + 1]] = r
-    return Runs(plan["owner"], events, plan["spans"], side, in_band, windows, norm=norm, raw=raw)
+    return Runs(plan["owner"], events, plan["spans"], side, in_band, windows, excursions,
+                norm=norm, raw=raw)  # fmt: skip
 
 
-def _spline_sides(z: np.ndarray, split: int, hyp: int) -> np.ndarray:
+def _spline_sides(z: np.ndarray, split: int, hyp: int, away=None) -> np.ndarray:
     """Which side of the plane each frame of an event's spline ``z`` (n,) is on, relative to
     the run before it; where the spline says exactly 0, the hypothesis ``hyp`` (0 keep,
-    1 flip) decides, the sign changing at ``split``."""
+    1 flip) decides, the sign changing at ``split`` (or, for a keep with a visit to the far
+    side ``away`` = (first, end), there)."""
     rule = np.where((np.arange(z.size) < split) | (hyp == 0), 1.0, -1.0)
+    if away is not None:
+        rule[away[0] : away[1]] = -1.0
     return np.where(np.abs(z) > 1e-9, np.sign(z), rule)
 
 

@@ -36,8 +36,11 @@ def event_costs(
     windows: list[tuple[np.ndarray, int]],
     acc_var: float | np.ndarray,
     iterations: int = ITER,
+    excursions: list | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """(E, 2) cost of (keep, flip) for each event, batched.
+    """(E, 2) cost of (keep, flip) for each event, batched; with ``excursions`` (per event
+    (first, end) indices into its frames, or None) (E, 3): also of a keep with a visit to
+    the far side over those frames (two crossings; inf where None).
 
     For each event, ``windows[e] = (idx, split)``: the frames it spans and the index (into
     ``idx``) of its first frame after the sign would change. Each hypothesis is the smoothest
@@ -48,33 +51,35 @@ def event_costs(
     is a smooth line through zero, a false one a V; a genuine touch a parabola, a false
     crossing a fold. ``t`` frame numbers, ``cos_obs``, ``w`` (1 / noise variance of the
     cosine, 0 where unobserved) and ``mag`` (the smoothed ``|z|`` the splines start from) are
-    indexed by ``idx``. Also returns the solutions (E, 2, N) (relative to the left side's
-    sign +1), whose signs tell on which side of the plane the frames of the near-plane
-    stretch are.
+    indexed by ``idx``. Also returns the solutions (E, 2 or 3, N) (relative to the left
+    side's sign +1), whose signs tell on which side of the plane the frames of the
+    near-plane stretch are.
     """
     E = len(windows)
+    H = 2 if excursions is None else 3
     if E == 0:
-        return np.zeros((0, 2)), np.zeros((0, 2, 0))
+        return np.zeros((0, H)), np.zeros((0, H, 0))
     sizes = np.array([idx.size for idx, _ in windows])
     # events are solved in groups padded to a common length (a multiple of BUCKET frames):
     # one long near-plane stretch must not make every event's arrays as large as its own
     groups = np.maximum(3, -(-sizes // BUCKET) * BUCKET)
-    out = np.zeros((E, 2))
-    zs = np.zeros((E, 2, int(groups.max())))
+    out = np.zeros((E, H))
+    zs = np.zeros((E, H, int(groups.max())))
     acc = np.broadcast_to(np.asarray(acc_var, dtype=float), (E,))
     for size in np.unique(groups):
         same = np.flatnonzero(groups == size)
         # in chunks: all at once, 1,000 body17 frames' arrays outgrew the caches; one segment
         # at a time, 100 frames paid numpy's per-call overhead
         for sel in np.array_split(same, -(-same.size // CHUNK)):
+            away = None if excursions is None else [excursions[e] for e in sel]
             o, z = _event_splines(t, cos_obs, w, mag, [windows[e] for e in sel], int(size),
-                                  acc[sel], iterations)  # fmt: skip
+                                  acc[sel], iterations, away)  # fmt: skip
             out[sel] = o
             zs[sel, :, :size] = z
     return out, zs
 
 
-def _event_splines(t, cos_obs, w, mag, windows, N: int, acc_var: np.ndarray, iterations: int):
+def _event_splines(t, cos_obs, w, mag, windows, N, acc_var, iterations, excursions=None):
     """:func:`event_costs` for events of at most ``N`` frames, padded to ``N``; ``acc_var``
     (E,) per event."""
     E = len(windows)
@@ -101,14 +106,25 @@ def _event_splines(t, cos_obs, w, mag, windows, N: int, acc_var: np.ndarray, ite
     # the sequence's start: freeing those made the CMU arm worse (131_01 side, 1 px, scale
     # estimated: 105 -> 169 mm), probably via the frame-0 hints
     coef = coef * (np.arange(N - 2)[None, :] + 2 < n_free[:, None])[..., None]
-    # both hypotheses in one batch: rows 0..E-1 keep the sign, E..2E-1 flip it at the split
-    coef = np.tile(coef, (2, 1, 1))
-    cc, ww = np.tile(cc, (2, 1)), np.tile(ww, (2, 1))
-    side = np.concatenate([np.ones((E, N)), np.where(right, -1.0, 1.0)])
-    z = side * np.tile(np.clip(mm, 0, Z_MAX), (2, 1))
+    # the hypotheses in one batch: rows 0..E-1 keep the sign, E..2E-1 flip it at the split,
+    # then (with excursions) keep it with a visit to the far side
+    sides = [np.ones((E, N)), np.where(right, -1.0, 1.0)]
+    has = np.zeros(E, dtype=bool)
+    if excursions is not None:
+        away = np.ones((E, N))
+        for e, x in enumerate(excursions):
+            if x is not None:
+                away[e, x[0] : x[1]], has[e] = -1.0, True
+        sides.append(away)
+    H = len(sides)
+    coef = np.tile(coef, (H, 1, 1))
+    cc, ww = np.tile(cc, (H, 1)), np.tile(ww, (H, 1))
+    z = np.concatenate(sides) * np.tile(np.clip(mm, 0, Z_MAX), (H, 1))
     z = spline_steps(coef, cc, ww, z, iterations)
-    cost = spline_cost(coef, cc, ww, z)
-    return np.stack([cost[:E], cost[E:]], axis=1), np.stack([z[:E], z[E:]], axis=1)
+    cost = spline_cost(coef, cc, ww, z).reshape(H, E).T
+    if H == 3:
+        cost[~has, 2] = np.inf
+    return cost, z.reshape(H, E, N).transpose(1, 0, 2)
 
 
 def second_differences(coef: np.ndarray, z: np.ndarray) -> np.ndarray:
