@@ -32,7 +32,7 @@ from pathlib import Path
 import numpy as np
 
 import posefit
-from posefit.hint_requests import hint_requests
+from posefit.hint_requests import result_hint_requests
 from posefit.metrics import mpjpe_mm, wrong_sign_fraction
 from posefit.mocap import load_clip
 from posefit.model import Hint
@@ -45,7 +45,9 @@ CLEAR = 0.2  # |ΔZ| / L from which a user answering a hint request can tell the
 LIMITS = {"all": "knees, elbows, distances", "hinges": "knees, elbows", "none": "none"}
 
 
-def _solve(args: tuple) -> tuple[float, float]:
+def _solve(args: tuple) -> tuple[float, float, int, int]:
+    """MPJPE mm, wrong signs %, and the hint requests made and answered (0, 0 unless
+    asked)."""
     folder, clip_name, start, view, sigma, seed, hints, limits = args
     logging.getLogger("posefit").setLevel(logging.ERROR)
     if clip_name not in _CLIPS:
@@ -63,13 +65,16 @@ def _solve(args: tuple) -> tuple[float, float]:
     given = {"frame 0": sc.truth_hints(0), "most tilted": sc.tilted_hints(), "none": ()}
     config = sc.config(given=True, hints=given[first])
     result = posefit.solve(sc.tracks, config, method="optimize")
+    made = answered = 0
     if asked:
-        answers = answer_requests(sc, hint_requests(result.poses, sc.skeleton, config.hints))
+        requests = result_hint_requests(result, config)
+        answers = answer_requests(sc, requests)
+        made, answered = len(requests), len(answers)
         config = sc.config(given=True, hints=config.hints + answers)
         result = posefit.solve(sc.tracks, config, method="optimize")
     est = result.poses.xyz
     wrong = wrong_sign_fraction(sc.truth.xyz, est, sc.skeleton.parents).fraction
-    return mpjpe_mm(sc.truth.xyz, est), 100.0 * wrong
+    return mpjpe_mm(sc.truth.xyz, est), 100.0 * wrong, made, answered
 
 
 def answer_requests(scene, requests, clear: float = CLEAR) -> tuple:
@@ -135,14 +140,23 @@ def main(argv: list[str] | None = None) -> int:
         f"\nbody17, σ {args.sigma:g} px, scale/root depth given; {len(jobs) // len(rows)} "
         f"windows x draws per row ({time.perf_counter() - t0:.0f} s)\n"
     )
-    print("| view | hints | limits | MPJPE median mm | MPJPE mean mm | wrong signs % | ≤ 50 mm |")
-    print("|---|---|---|---:|---:|---:|---:|")
+    print(
+        "| view | hints | limits | MPJPE median mm | MPJPE mean mm | wrong signs % | ≤ 50 mm "
+        "| requests per window, median (range), answered |"
+    )
+    print("|---|---|---|---:|---:|---:|---:|---|")
     for row in rows:
         r = np.array([res for (rw, _), res in zip(jobs, results, strict=True) if rw == row])
         print(
             f"| {row[0]} | {row[1]} | "
             f"{LIMITS[row[2]]} | {np.median(r[:, 0]):.1f} | "
-            f"{r[:, 0].mean():.1f} | {r[:, 1].mean():.1f} | {100 * (r[:, 0] <= 50).mean():.0f} % |"
+            f"{r[:, 0].mean():.1f} | {r[:, 1].mean():.1f} | {100 * (r[:, 0] <= 50).mean():.0f} % | "
+            + (
+                f"{np.median(r[:, 2]):.0f} ({r[:, 2].min():.0f}-{r[:, 2].max():.0f}), "
+                f"{np.median(r[:, 3]):.0f} |"
+                if " + " in row[1]
+                else "— |"
+            )
         )
     return 0
 

@@ -10,11 +10,12 @@ import pytest
 from posefit.cli import main
 from posefit.config import add_hints_file, load_config
 from posefit.errors import ConfigError
-from posefit.hint_requests import hint_requests
-from posefit.io import read_poses, write_poses, write_tracks
+from posefit.hint_requests import hint_requests, result_hint_requests
+from posefit.io import read_poses, read_tracks, write_poses, write_tracks
 from posefit.io.hints import hint_requests_toml
-from posefit.model import Config, Hint, Poses
+from posefit.model import Config, Hint, Poses, Segment
 from posefit.pipeline import solve
+from posefit.skeleton import make_skeleton
 from scenes import ARM, mpjpe, scene, signs_of
 
 
@@ -205,6 +206,13 @@ def test_cli_suggest_hints_with_nothing_to_ask_says_so(tmp_path, capsys):
     requests = hint_requests(Poses(sk.markers, np.arange(len(xyz)), xyz), sk)
     hinted = tmp_path / "hinted.toml"
     hinted.write_text(ARM_TOML + hint_requests_toml(requests))
+    # answering the fit's own requests (the weak runs' too) until it has none left
+    for _ in range(3):
+        config = load_config(hinted)
+        more = result_hint_requests(solve(read_tracks(t), config), config)
+        if not more:
+            break
+        hinted.write_text(hinted.read_text() + hint_requests_toml(more))
     ask = tmp_path / "ask.toml"
     assert main(["solve", str(t), "-c", str(hinted), "-o", str(tmp_path / "o.csv"),
                  "--suggest-hints", str(ask)]) == 0  # fmt: skip
@@ -220,3 +228,32 @@ def test_the_fit_s_own_readings_given_back_change_nothing():
     again = solve(tracks, Config(config.skeleton, config.camera, config.scale, echoed))
     assert np.array_equal(again.signs, first.signs)
     assert again.poses.xyz == pytest.approx(first.poses.xyz, abs=1e-9)
+
+
+def test_a_run_carried_across_a_weakly_judged_passing_is_asked_about():
+    # one segment tilted in two runs; the fit's report says the second run's sign was
+    # carried across a plane passing judged on 0.5 (weak) or 10 (clear): only the weak one
+    # gets a request of its own (the per-150-frame one is the first run's most tilted frame)
+    sk = make_skeleton(
+        "shoulder", [Segment("shoulder", "elbow", 0.30), Segment("elbow", "wrist", 0.25)]
+    )
+    F = 150
+    t = np.arange(F)
+    z = 0.8 * np.sin(2 * np.pi * t / 100)  # out of the plane, crossing it at frame 50
+    xyz = np.zeros((F, 3, 3))
+    xyz[:, 1] = np.stack([np.sqrt(1 - z**2), 0 * t, z], 1) * 0.30
+    xyz[:, 2] = xyz[:, 1] + [0.25, 0.0, 0.0]
+    poses = Poses(sk.markers, t, xyz)
+    for evidence, asked in ((0.5, True), (10.0, False)):
+        report = {
+            "shoulder-elbow": {"runs": [
+                {"first": 0, "last": 49, "by": "hint", "evidence": 0.0},
+                {"first": 50, "last": 99, "by": "continuity", "evidence": evidence},
+                {"first": 100, "last": 149, "by": "continuity", "evidence": 20.0},
+            ]}
+        }  # fmt: skip
+        out = hint_requests(poses, sk, (Hint(25, "elbow", "away"),), runs=report)
+        weak = [r for r in out if r.weak]
+        assert [r.frame for r in weak] == ([75] if asked else [])
+        assert all(r.depth == "toward" for r in weak)  # z < 0 there: nearer the camera
+        assert ("weak evidence" in hint_requests_toml(out)) == asked

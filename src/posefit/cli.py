@@ -15,7 +15,7 @@ from pathlib import Path
 from . import __version__
 from .config import add_hints_file, load_config
 from .errors import InputError, OutputError, PosefitError
-from .hint_requests import hint_requests
+from .hint_requests import result_hint_requests
 from .io import read_tracks, write_poses
 from .io.atomic import atomic_text, check_output
 from .io.hints import write_hint_requests
@@ -77,7 +77,7 @@ def run_solve(args: argparse.Namespace) -> int:
         options = {}
     prepared = prepare_tracks(tracks, config)
     result = solve_prepared(prepared, config, method=args.method, **options)
-    requests = hint_requests(result.poses, config.skeleton, config.hints)
+    requests = result_hint_requests(result, config)
     report = build_report(prepared, config, result, requests)
     for w in result.warnings:
         log.warning("%s", w)

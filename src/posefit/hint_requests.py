@@ -5,9 +5,11 @@ carries it through time from hints, joint limits and its plane-passing decisions
 thing a user can tell at a glance is which way a segment points where it is clearly out of
 the image plane. So posefit names, for every segment and every ``every`` frames, the frame
 where the fit has that segment most tilted (|ΔZ| / L, which the image gives without the
-sign), together with the fit's reading there. A user checks those frames, corrects the
-wrong readings and gives them back as ``[[hints]]``; a hint where the segment is clearly
-tilted pins its sign for the whole stretch around it.
+sign), together with the fit's reading there; and, from the fit's sign report, for every
+run of frames whose sign was carried across a plane passing judged on weak evidence, the
+frame where it is most tilted in that run. A user checks those frames, corrects the wrong
+readings and gives them back as ``[[hints]]``; a hint where the segment is clearly tilted
+pins its sign for the whole stretch around it.
 
 Measured on ``bench/windows.py``'s CMU windows (side orthographic, σ 1 px, the truth
 answering, a request skipped where the true segment is within 0.2 L of the plane): see
@@ -21,11 +23,15 @@ from typing import Literal
 
 import numpy as np
 
-from .model import Hint, Poses, Skeleton
-from .skeleton import segment_vectors
+from .model import Config, Hint, Poses, Result, Skeleton
+from .skeleton import segment_name, segment_vectors
 
 EVERY = 150  # frames: one request per segment per this many frames (5 s at 30 fps)
 MIN_TILT = 0.25  # |ΔZ| / L below which a user cannot tell the way a segment points (~15°)
+# a run whose sign rests on a plane passing decided by less than this (the events' chi²
+# units, the default flip_cost: the prior alone) is asked about too; shorter runs are not
+WEAK_EVIDENCE = 3.0
+MIN_WEAK_RUN = 5  # frames
 
 
 @dataclass(frozen=True)
@@ -38,6 +44,7 @@ class HintRequest:
     child: str
     depth: Literal["toward", "away"]
     tilt: float
+    weak: bool = False  # asked for a run whose sign rests on a weakly judged plane passing
 
     def hint(self) -> Hint:
         return Hint(self.frame, self.child, self.depth)
@@ -50,12 +57,17 @@ def hint_requests(
     *,
     every: int = EVERY,
     min_tilt: float = MIN_TILT,
+    runs: dict | None = None,
 ) -> list[HintRequest]:
     """Frames to check, per segment and per ``every`` consecutive result frames: the frame
     where the segment is most tilted out of the image plane in ``poses`` (the fit's result,
     (F, M, 3) m, camera axes), if that tilt is at least ``min_tilt``. A stretch already
     holding a hint for the segment at a frame where it is tilted at least half as much is
-    skipped: that hint already pins it. Sorted by frame, then by skeleton order."""
+    skipped: that hint already pins it. With ``runs`` (the fit's sign report,
+    ``Result.info["signs"]``), also the most tilted frame of every run of ``MIN_WEAK_RUN``
+    frames or more that holds no hint and starts at a plane passing judged on less than
+    ``WEAK_EVIDENCE`` (``weak``), unless a hint or request already stands in it at a frame
+    tilted half as much. Sorted by frame, then by skeleton order."""
     if every < 1:
         raise ValueError("every must be >= 1 frame")
     v = segment_vectors(skeleton, poses.xyz)  # (F, K, 3)
@@ -78,4 +90,30 @@ def hint_requests(
             out.append(
                 HintRequest(int(poses.frames[i]), seg.parent, seg.child, depth, float(tilt[i, k]))
             )
+        for run in (runs or {}).get(segment_name(seg), {}).get("runs", []):
+            if run["by"] == "hint" or run["evidence"] >= WEAK_EVIDENCE:
+                continue
+            if run["first"] not in row or run["last"] not in row:
+                continue
+            a, b = row[run["first"]], row[run["last"]] + 1
+            if b - a < MIN_WEAK_RUN:
+                continue
+            i = a + int(np.argmax(tilt[a:b, k]))
+            if tilt[i, k] < min_tilt:
+                continue
+            asked = mine + [row[r.frame] for r in out if r.child == seg.child]
+            if any(a <= j < b and tilt[j, k] >= 0.5 * tilt[i, k] for j in asked):
+                continue
+            depth = "toward" if v[i, k, 2] < 0 else "away"
+            out.append(
+                HintRequest(
+                    int(poses.frames[i]), seg.parent, seg.child, depth, float(tilt[i, k]), True
+                )
+            )
     return sorted(out, key=lambda r: (r.frame, skeleton.markers.index(r.child)))
+
+
+def result_hint_requests(result: Result, config: Config) -> list[HintRequest]:
+    """:func:`hint_requests` of a solve's ``result`` under ``config`` (its hints, and the
+    fit's sign report where there is one)."""
+    return hint_requests(result.poses, config.skeleton, config.hints, runs=result.info.get("signs"))

@@ -6,7 +6,7 @@ from typing import Any
 
 import numpy as np
 
-from .hint_requests import HintRequest, hint_requests
+from .hint_requests import HintRequest, result_hint_requests
 from .model import Config, Result, Tracks
 from .pipeline import reprojection_errors
 from .skeleton import segment_name, segment_vectors
@@ -91,9 +91,7 @@ def build_report(
             "fit_reads": r.depth,
             "tilt": r.tilt,
         }
-        for r in (
-            hint_requests(result.poses, skeleton, config.hints) if requests is None else requests
-        )
+        for r in (result_hint_requests(result, config) if requests is None else requests)
     ]
     if result.signs is not None:
         report["signs_per_frame"] = {n: result.signs[:, k] for k, n in enumerate(names)}

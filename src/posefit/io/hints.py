@@ -30,13 +30,14 @@ def hint_requests_toml(requests: Sequence[HintRequest], name: str = "THIS_FILE")
             "plane already has a hint, or no segment ever is)"
         )
     for r in requests:
+        why = ", its sign carried across a plane passing judged on weak evidence" if r.weak else ""
         lines += [
             "",
             "[[hints]]",
             f"frame = {r.frame}",
             f"child = {json.dumps(r.child, ensure_ascii=False)}",
             f'depth = "{r.depth}"'
-            f"    # {r.parent} -> {r.child}: {r.tilt:.2f} of its length out of the plane",
+            f"    # {r.parent} -> {r.child}: {r.tilt:.2f} of its length out of the plane{why}",
         ]
     return "\n".join(lines) + "\n"
 

@@ -47,7 +47,7 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from ..camera import backproject_pinhole
-from ..hint_requests import hint_requests
+from ..hint_requests import result_hint_requests
 from ..io.atomic import atomic_path
 from ..model import Config, Result, Tracks
 from .series import (
@@ -140,7 +140,7 @@ class _Writer:
         """The frames the fit asks a user to check (:mod:`posefit.hint_requests`), as text
         at those frames: a click in the viewer's list jumps there."""
         m = "optimize" if "optimize" in results else methods[0]
-        requests = hint_requests(results[m].poses, self.skeleton, self.config.hints)
+        requests = result_hint_requests(results[m], self.config)
         if not requests:
             return
         rows = np.searchsorted(self.tracks.frames, [r.frame for r in requests])
