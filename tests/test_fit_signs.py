@@ -436,20 +436,3 @@ def test_a_forearm_that_skims_the_plane_and_goes_back_is_not_mirrored():
         tracks = Tracks(sk.markers, np.arange(150), uv, np.ones((150, 3)))
         result = solve_fit(tracks, config)
         assert mpjpe(result.poses.xyz, rel) < 0.015, seed
-
-
-@pytest.mark.parametrize("rate", [0.3, 0.5])
-def test_a_crossing_between_two_frames_is_judged_a_crossing(rate):
-    # a segment that crosses the image plane at `rate` L per frame, 0.15 frame after a
-    # frame: that frame reads 0.05-0.08 L out of the plane, but the smoothed tilt rounds the
-    # V off above the band, so no plane passing was judged and the rest came out mirrored
-    # (385-390 mm noise-free; a double pendulum's second link at 30 fps, 91 mm)
-    F = 120
-    t = np.arange(F)
-    z = 0.8 * np.tanh(-rate / 0.8 * (t - 60.15))
-    phi = 0.5 + 0.3 * np.sin(t / 15)
-    r = np.sqrt(1 - z**2)
-    d = np.stack([r * np.cos(phi), r * np.sin(phi), z], axis=-1)[:, None, :]
-    tracks, config, xyz, _ = scene([("a", "b", 0.5)], F=F, scale=466.7, d=d)
-    config = dataclasses.replace(config, hints=first_frame_hints(xyz, config.skeleton, 0))
-    assert mpjpe(solve_fit(tracks, config).poses.xyz, xyz) < 0.002

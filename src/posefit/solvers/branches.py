@@ -43,7 +43,6 @@ EXHAUSTIVE_MAX = 12  # free limited segments up to which all global flips are tr
 # an event whose better hypothesis costs more than this per frame is solved again with its
 # acceleration prior widened by that misfit (see all_runs)
 REFIT_MISFIT = 2.0
-RAW_DIP = 0.5  # a frame whose raw |z| reads below this share of the band is near the plane
 # a near-plane stretch may hold a brief visit to the plane's far side (two crossings, the
 # sign kept): a third hypothesis where a second dip of |z| at most EXCURSION_DEPTH of the
 # band stands apart from the deepest by a hump of at least EXCURSION_HUMP
@@ -146,8 +145,7 @@ def all_runs(
     segment cost more in numpy's per-call overhead than in arithmetic on 100 frames)."""
     F = mag.shape[0]
     plans = [
-        _plan_runs(mag[:, k], t, float(tau[k]), n_context, w[:, k] > 0, cos_obs[:, k])
-        for k in range(mag.shape[1])
+        _plan_runs(mag[:, k], t, float(tau[k]), n_context, w[:, k] > 0) for k in range(mag.shape[1])
     ]
     # each segment's windows index its own column: shift them into one flat frame axis
     flat = [(idx + F * k, split) for k, plan in enumerate(plans) for idx, split in plan["windows"]]
@@ -184,22 +182,15 @@ def all_runs(
     return out
 
 
-def _plan_runs(mag, t, tau: float, n_context: int, seen, cos_obs=None) -> dict:
+def _plan_runs(mag: np.ndarray, t: np.ndarray, tau: float, n_context: int, seen) -> dict:
     """One segment's runs, and the windows of its events (before their costs); ``seen`` (F,)
-    bool: the segment's two markers observed; ``cos_obs`` (F,) its observed cosines."""
+    bool: the segment's two markers observed."""
     F = mag.size
     # an unobserved frame is no evidence of being off the plane: its |z| comes from filled-in
     # positions (a chord across a gap is shorter than the arc, so a crossing inside a gap
     # looked like a segment far out of the plane and was never judged: the arm's upper arm
     # mirrored for the rest of the sequence). Such frames join the near-plane stretches.
     far = (mag >= tau) & seen
-    if cos_obs is not None and RAW_DIP:
-        # a crossing between two frames: the smoothed |z| rounds its V off above the band
-        # (a double pendulum's second link at 30 fps: 0.25, 0.07, -0.14 L read 0.21 at the
-        # middle frame, so no plane passing was judged and 80 frames came out mirrored)
-        with np.errstate(invalid="ignore"):
-            raw = np.sqrt(np.clip(1.0 - np.minimum(cos_obs, 1.0) ** 2, 0.0, None))
-        far &= ~(raw < RAW_DIP * tau)
     # a stretch out of the band shorter than MIN_RUN frames is noise, not a run
     edges = np.flatnonzero(np.diff(np.concatenate([[0], far.astype(int), [0]])))
     for a, b in zip(edges[::2], edges[1::2], strict=True):
