@@ -61,9 +61,6 @@ class Runs:
     side: np.ndarray  # (F, 2) sign of a near-plane frame relative to the run before it
     in_band: np.ndarray  # (F,) event index of a near-plane frame, -1 in a run
     windows: list = field(default_factory=list)  # per event (frame indices, split)
-    # per event, (first, end) indices into its frames of a visit to the far side that its
-    # "keep" cost stands for (two crossings), or None
-    excursions: list = field(default_factory=list)
     acc_var: np.ndarray = field(default_factory=lambda: np.zeros(0))  # per event, its prior
     norm: np.ndarray = field(default_factory=lambda: np.ones(0))  # per event, cost divisor
     raw: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))  # (E, 2) costs as solved
@@ -293,18 +290,17 @@ def _finish_runs(plan: dict, events: np.ndarray, zs: np.ndarray, F: int, flip_co
     # inside a near-plane stretch, which side each frame is on, per hypothesis, relative to
     # the run before: from the event's spline (the split rule where it says exactly 0)
     side = np.ones((F, 2))
-    excursions = [x if visit[r] else None for r, x in enumerate(plan["excursions"])]
     for r, (idx, split) in enumerate(windows):
         i0, i1 = ends[r] + 1, starts[r + 1] - 1
         band = (idx >= i0) & (idx <= i1)
+        away = plan["excursions"][r] if visit[r] else None
         for col in (0, 1):
             z = zs[r, 2 if col == 0 and visit[r] else col, : idx.size]
-            side[idx[band], col] = _spline_sides(z, split, col, excursions[r])[band]
+            side[idx[band], col] = _spline_sides(z, split, col, away)[band]
     in_band = np.zeros(F, dtype=int) - 1  # event index of a near-plane frame, else -1
     for r in range(starts.size - 1):
         in_band[ends[r] + 1 : starts[r + 1]] = r
-    return Runs(plan["owner"], events, plan["spans"], side, in_band, windows, excursions,
-                norm=norm, raw=raw)  # fmt: skip
+    return Runs(plan["owner"], events, plan["spans"], side, in_band, windows, norm=norm, raw=raw)
 
 
 def _spline_sides(z: np.ndarray, split: int, hyp: int, away=None) -> np.ndarray:

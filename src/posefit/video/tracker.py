@@ -94,21 +94,20 @@ class Tracker:
         self.placed_at = np.full(M, -NEVER)  # pass index where a user last placed a marker
         for i, f in enumerate(frames):
             self._i = i
-            self._fixed = np.zeros(M, bool)
-            if placed and f in placed:
-                self._place(st, placed[f])
+            placing = placed is not None and f in placed
+            self._fixed = self._place(st, placed[f]) if placing else np.zeros(M, bool)
             pred, cost_fn, matched = self._assign(st, f, self._fixed)
             matched = self._resolve(st, frames, i, pred, cost_fn, matched)
             matched = self._separate(st, frames, i, pred, matched, uv, weight)
             self._update(st, f, matched, pred, uv, weight)
 
-    def _place(self, st: State, xy: np.ndarray) -> None:
-        """Markers a user placed at this frame start afresh there: their velocity, gate, usual
-        blob size and distances to their skeleton neighbours were learnt on what may have
-        been another marker's path (or on two markers run together), and a pair they shared
-        a blob with is settled by the placing."""
+    def _place(self, st: State, xy: np.ndarray) -> np.ndarray:
+        """Markers a user placed at this frame (``xy`` (M, 2) px, NaN for the others) start
+        afresh there: their velocity, gate, usual blob size and distances to their skeleton
+        neighbours were learnt on what may have been another marker's path (or on two
+        markers run together), and a pair they shared a blob with is settled by the placing.
+        Returns (M,) bool, the placed markers."""
         fixed = np.isfinite(xy[:, 0])
-        self._fixed = fixed
         st.pos[fixed] = xy[fixed]
         st.vel[fixed] = 0.0
         st.missed[fixed] = 0
@@ -120,6 +119,7 @@ class Tracker:
         self.placed_at[fixed] = self._i
         self.settled[fixed, :] = self.shared[fixed, :]
         self.settled[:, fixed] = self.shared[:, fixed]
+        return fixed
 
     # -- one frame --------------------------------------------------------------------
 
