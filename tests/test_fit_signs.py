@@ -436,3 +436,22 @@ def test_a_forearm_that_skims_the_plane_and_goes_back_is_not_mirrored():
         tracks = Tracks(sk.markers, np.arange(150), uv, np.ones((150, 3)))
         result = solve_fit(tracks, config)
         assert mpjpe(result.poses.xyz, rel) < 0.015, seed
+
+
+def test_a_segment_that_never_leaves_the_band_floor_keeps_its_crossings():
+    # noise-free, a segment within 0.12 L of the image plane all along, crossing it twice
+    # (a shoulder line seen from above): under the band's floor (0.15 L) it had no run, so
+    # one sign for the whole sequence, half of it mirrored (31 mm); under a lower band its
+    # passings are judged like any other
+    F = 150
+    t = np.arange(F)
+    z = 0.12 * np.sin(2 * np.pi * t / 150 + 0.3)
+    phi = 0.4 + 0.5 * np.sin(t / 23)
+    r = np.sqrt(1 - z**2)
+    d = np.stack([r * np.cos(phi), r * np.sin(phi), z], axis=-1)[:, None, :]
+    tracks, config, xyz, _ = scene([("a", "b", 0.4)], F=F, scale=466.7, d=d)
+    k = int(np.argmax(np.abs(z)))
+    config = dataclasses.replace(config, hints=first_frame_hints(xyz, config.skeleton, k))
+    result = solve_fit(tracks, config)
+    assert mpjpe(result.poses.xyz, xyz) < 0.001
+    assert (result.signs == signs_of(xyz, config.skeleton)).all()

@@ -34,6 +34,7 @@ import numpy as np
 
 from ..model import Skeleton
 from .event_splines import event_costs, hinted_splines
+from .init import TAU_MIN
 from .limits import Hinge, Limit, involved_segments, limit_cost
 
 MIN_RUN = 3
@@ -43,6 +44,7 @@ EXHAUSTIVE_MAX = 12  # free limited segments up to which all global flips are tr
 # an event whose better hypothesis costs more than this per frame is solved again with its
 # acceleration prior widened by that misfit (see all_runs)
 REFIT_MISFIT = 2.0
+EMPTY_TAU = 0.05  # the band of a segment that never leaves the floor's
 # a near-plane stretch may hold a brief visit to the plane's far side (two crossings, the
 # sign kept): a third hypothesis where a second dip of |z| at most EXCURSION_DEPTH of the
 # band stands apart from the deepest by a hump of at least EXCURSION_HUMP
@@ -144,6 +146,12 @@ def all_runs(
     plans = [
         _plan_runs(mag[:, k], t, float(tau[k]), n_context, w[:, k] > 0) for k in range(mag.shape[1])
     ]
+    for k, plan in enumerate(plans):
+        # a segment that never leaves the band's floor (at little noise) has no run at all,
+        # so one sign for the whole sequence: given runs under a lower band, its passings
+        # are judged like any other
+        if plan["empty"] and tau[k] <= TAU_MIN + 1e-12 and EMPTY_TAU:
+            plans[k] = _plan_runs(mag[:, k], t, EMPTY_TAU, n_context, w[:, k] > 0)
     # each segment's windows index its own column: shift them into one flat frame axis
     flat = [(idx + F * k, split) for k, plan in enumerate(plans) for idx, split in plan["windows"]]
     away = [x for plan in plans for x in plan["excursions"]]
