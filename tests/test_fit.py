@@ -311,3 +311,20 @@ def test_a_pinhole_hint_both_readings_satisfy_is_not_used():
     assert solve_fit(tracks, dataclasses.replace(config, hints=kept)).poses.xyz == pytest.approx(
         result.poses.xyz, abs=1e-6
     )
+
+
+def test_the_segment_in_plane_rule_reads_its_frame_raw_even_at_a_sharp_peak():
+    # a fast segment crossing the image plane at the reference frame: its image length
+    # peaks sharply there, and a smoothed reading fell short (a double pendulum's second
+    # link: 1.8 %, 9.5 -> 196 mm); one frame's length has unbiased noise, so it is kept
+    F = 120
+    t = np.arange(F)
+    z = 0.9 * np.tanh(-0.5 * (t - 60))
+    r = np.sqrt(1 - z**2)
+    d = np.stack([r, 0 * t, z], axis=-1)[:, None, :]
+    spec = ScaleSpec("segment_in_plane", segment=("a", "b"), frame=60)
+    tracks, config, xyz, _ = scene([("a", "b", 0.5)], F=F, scale=300.0, d=d, spec=spec)
+    config = dataclasses.replace(config, camera=Camera())
+    assert solve_fit(tracks, with_hints(config, xyz), refine=False).scale == pytest.approx(
+        300.0, rel=1e-9
+    )

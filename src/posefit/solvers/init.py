@@ -102,8 +102,8 @@ def estimate_scale(
     warnings: list[str] = []
     facts: dict = {"rule": spec.source, "closed_form": est.scale, "detail": est.detail}
     smooth = half > 0 and tracks.n_frames >= 5
-    if spec.source in ("widest_segment", "segment_in_plane") and smooth:
-        est = _smoothed_rule(tracks, config, half, est, facts)
+    if spec.source == "widest_segment" and smooth:
+        est = _smoothed_widest(tracks, config, half, est, facts)
     if spec.source == "min_feasible":
         plain = est.scale
         if smooth:
@@ -175,37 +175,30 @@ def _smoothed_lengths(
     return np.fmin(smoothed_lengths(raw_len, tracks.frames, half), top), sigma, lowered
 
 
-def _smoothed_rule(
+def _smoothed_widest(
     tracks: Tracks, config: Config, half: int, est: ScaleEstimate, facts: dict
 ) -> ScaleEstimate:
-    """``widest_segment`` and ``segment_in_plane`` read on the smoothed length: the seed's
-    rule takes one frame's length as exact, and ``widest_segment`` the noisiest maximum of
-    all (a pendulum seen from the side: its scale 0.6 % too large at 1 px, 172 mm against
-    7.6 with the true scale, since a scale even 0.5 % too large hides plane passings). The
-    widest frame's smoothed peak is lowered by the expected excess of a max over its
-    near-peak frames and, like ``min_feasible``, by ``SCALE_SAFETY`` of its standard error;
-    the reference frame's is its smoothed length there."""
+    """``widest_segment`` read on the segment's smoothed length: the seed's rule takes the
+    noisiest maximum of all (a pendulum seen from the side: its scale 0.6 % too large at
+    1 px, 172 mm against 7.6 with the true scale, since a scale even 0.5 % too large hides
+    plane passings). The smoothed peak is lowered by the expected excess of a max over its
+    near-peak frames and, like ``min_feasible``, by ``SCALE_SAFETY`` of its standard error.
+    (``segment_in_plane`` stays one frame's raw length: its noise is not biased, and the
+    smoothing flattened a fast segment's sharp in-plane peak, a double pendulum's second
+    link 1.8 % short: 9.5 -> 196 mm.)"""
     skeleton = config.skeleton
     k = segment_index(skeleton, config.scale.segment)
     sm_len, sigma, _ = _smoothed_lengths(tracks, config, half, facts)
-    L = skeleton.lengths[k]
-    if config.scale.source == "widest_segment":
-        r, e, at = peak_ratios(sm_len[:, [k]], skeleton.lengths[[k]], sigma, half)
-        if not np.isfinite(r[0]):
-            return est
-        scale, i = float(r[0] - SCALE_SAFETY * e[0]), int(at[0])
-        how = "its smoothed peak, less the noise's excess"
-    else:
-        i = int(np.flatnonzero(tracks.frames == est.frame)[0])
-        if not np.isfinite(sm_len[i, k]):
-            return est
-        scale = float(sm_len[i, k] / L)
-        how = "its smoothed length"
-    if not scale > 0:
+    r, e, at = peak_ratios(sm_len[:, [k]], skeleton.lengths[[k]], sigma, half)
+    scale = float(r[0] - SCALE_SAFETY * e[0])
+    if not np.isfinite(scale) or not scale > 0:
         return est
     facts["smoothed_rule"] = scale
-    detail = f"{est.detail}; {how} (±{half} frames), {est.scale:.6g} read raw"
-    return ScaleEstimate(scale, est.source, detail, int(tracks.frames[i]))
+    detail = (
+        f"{est.detail}; its smoothed peak, less the noise's excess (±{half} frames), "
+        f"{est.scale:.6g} read raw"
+    )
+    return ScaleEstimate(scale, est.source, detail, int(tracks.frames[int(at[0])]))
 
 
 def segment_vectors_of(points: np.ndarray, parents: np.ndarray) -> np.ndarray:
