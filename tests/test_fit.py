@@ -316,7 +316,7 @@ def test_a_pinhole_hint_both_readings_satisfy_is_not_used():
 def test_the_segment_in_plane_rule_reads_its_frame_raw_even_at_a_sharp_peak():
     # a fast segment crossing the image plane at the reference frame: its image length
     # peaks sharply there, and a smoothed reading fell short (a double pendulum's second
-    # link: 1.8 %, 9.5 -> 196 mm); one frame's length has unbiased noise, so it is kept
+    # link: 1.8 %, 196 mm against 67 read raw); one frame's length has unbiased noise, so it is kept
     F = 120
     t = np.arange(F)
     z = 0.9 * np.tanh(-0.5 * (t - 60))

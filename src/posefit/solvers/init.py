@@ -185,7 +185,7 @@ def _smoothed_widest(
     near-peak frames and, like ``min_feasible``, by ``SCALE_SAFETY`` of its standard error.
     (``segment_in_plane`` stays one frame's raw length: its noise is not biased, and the
     smoothing flattened a fast segment's sharp in-plane peak, a double pendulum's second
-    link 1.8 % short: 9.5 -> 196 mm.)"""
+    link 1.8 % short: 196 mm, against 67 read raw.)"""
     skeleton = config.skeleton
     k = segment_index(skeleton, config.scale.segment)
     sm_len, sigma, _ = _smoothed_lengths(tracks, config, half, facts)
