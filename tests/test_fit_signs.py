@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import json
 import re
 
@@ -401,7 +402,11 @@ def test_the_tabled_global_flips_pick_what_trying_every_flip_picks(mocap_dir, mo
             d = np.where((s > 0)[..., None], D[:, :, 0], D[:, :, 1])
             return sum(float(branches.limit_cost(h, skeleton, d).sum()) for h in limits)
 
-        ref = branches._global_flips(g, free, total)
+        ref, best = g, total(g)
+        for bits in itertools.product((False, True), repeat=len(free)):
+            trial = [-x if k in free and bits[free.index(k)] else x for k, x in enumerate(g)]
+            if any(bits) and total(trial) < best - 1e-12:
+                ref, best = trial, total(trial)
         calls.append(len(free))
         assert all(np.array_equal(a, b) for a, b in zip(out, ref, strict=True))
         return out

@@ -27,7 +27,6 @@ farther away).
 
 from __future__ import annotations
 
-import itertools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -498,7 +497,7 @@ def choose_branches(
         if len(free) <= EXHAUSTIVE_MAX:
             g = _all_global_flips(g, free, runs, limits, skeleton, D)
         else:
-            g = _global_flips(g, free, lambda gs: limits_cost(signs_of(gs)))
+            g = _greedy_flips(g, free, lambda gs: limits_cost(signs_of(gs)))
         g = _sweeps(g, runs, base_unary, touched, signs_of, limits_cost)
         base = limits_cost(signs_of(g))
         hinge_base = limits_cost(signs_of(g), kind=Hinge)
@@ -542,8 +541,8 @@ def _all_global_flips(
     D: np.ndarray,
 ) -> list[np.ndarray]:
     """The best of all global flips of the ``free`` segments' run signs ``g`` for the limits'
-    cost, as :func:`_global_flips` finds it (the first of the cheapest in the order of
-    ``itertools.product``, the unflipped kept unless beaten by more than 1e-12).
+    cost: the first of the cheapest in the order of ``itertools.product`` over the segments'
+    flipped-or-not, the unflipped kept unless beaten by more than 1e-12.
 
     Each limit's cost depends on the flips of its own few segments only, so it is computed
     once for each combination of those (at most 2^4 per limit) and the 2^n totals are sums
@@ -577,23 +576,13 @@ def _all_global_flips(
     return [-g[k] if k in free and bits[best, free.index(k)] else g[k] for k in range(K)]
 
 
-def _global_flips(g: list[np.ndarray], free: list[int], total) -> list[np.ndarray]:
-    """Flip whole sign sequences of ``free`` segments to minimise the limits' cost."""
+def _greedy_flips(g: list[np.ndarray], free: list[int], total) -> list[np.ndarray]:
+    """Flip whole sign sequences of ``free`` segments, one at a time while the limits' cost
+    ``total`` goes down: for more than ``EXHAUSTIVE_MAX`` of them, where trying all is too
+    many."""
     if not free:
         return g
     best, best_cost = g, total(g)
-    if len(free) <= EXHAUSTIVE_MAX:
-        for bits in itertools.product((False, True), repeat=len(free)):
-            if not any(bits):
-                continue
-            trial = list(g)
-            for k, b in zip(free, bits, strict=True):
-                if b:
-                    trial[k] = -trial[k]
-            c = total(trial)
-            if c < best_cost - 1e-12:
-                best, best_cost = trial, c
-        return best
     improved = True
     while improved:
         improved = False
