@@ -96,7 +96,6 @@ def _event_splines(t, cos_obs, w, mag, windows, N, acc_var, iterations, excursio
         cc[e, :n], ww[e, :n], mm[e, :n] = np.maximum(cos_obs[idx], COS_FLOOR), w[idx], mag[idx]
         mm[e, n:] = mag[idx[-1]]
         right[e, split:] = True
-    coef = accel_coefficients(tt) / np.sqrt(acc_var)[:, None, None]
     # padding frames are outside the event: its spline must not pay for them. (Paid for, a
     # straight continuation ran into the ±0.99 clip, so an event's cost depended on the
     # other events' lengths; real crossings a few frames before the sequence's end were
@@ -105,7 +104,7 @@ def _event_splines(t, cos_obs, w, mag, windows, N, acc_var, iterations, excursio
     # orthographic window with hints 51 -> 57 mm.) Not the frames before an event cut by
     # the sequence's start: freeing those made the CMU arm worse (131_01 side, 1 px, scale
     # estimated: 105 -> 169 mm), probably via the frame-0 hints
-    coef = coef * (np.arange(N - 2)[None, :] + 2 < n_free[:, None])[..., None]
+    coef = _event_prior(tt, n_free, acc_var)
     # the hypotheses in one batch: rows 0..E-1 keep the sign, E..2E-1 flip it at the split,
     # then (with excursions) keep it with a visit to the far side
     sides = [np.ones((E, N)), np.where(right, -1.0, 1.0)]
@@ -125,6 +124,14 @@ def _event_splines(t, cos_obs, w, mag, windows, N, acc_var, iterations, excursio
     if H == 3:
         cost[~has, 2] = np.inf
     return cost, z.reshape(H, E, N).transpose(1, 0, 2)
+
+
+def _event_prior(tt: np.ndarray, n_free: np.ndarray, acc_var: np.ndarray) -> np.ndarray:
+    """(B, N-2, 3) second-difference weights over 1 / sqrt(``acc_var``) (B,) for frame
+    numbers ``tt`` (B, N) padded beyond each row's first ``n_free`` (B,) frames; the rows
+    that reach into the padding weigh nothing."""
+    coef = accel_coefficients(tt) / np.sqrt(acc_var)[:, None, None]
+    return coef * (np.arange(tt.shape[1] - 2)[None, :] + 2 < n_free[:, None])[..., None]
 
 
 def second_differences(coef: np.ndarray, z: np.ndarray) -> np.ndarray:
@@ -224,6 +231,8 @@ def hinted_splines(
         tt = np.concatenate([t[idx], t[idx[-1]] + np.arange(1, N - n + 1)])  # padding: free
         pad = np.zeros(N - n)
         mm = np.concatenate([np.clip(mag[idx], 0.0, Z_MAX), pad])
+        cc = np.concatenate([np.maximum(cos_obs[idx], COS_FLOOR), pad])
+        ww = np.concatenate([w[idx], pad])
         changes = np.zeros((2, 2), dtype=int)
         for state, hyp in combos:
             req = np.array([sign * (1 - 2 * state) for _, sign in cons], dtype=float)
@@ -236,17 +245,13 @@ def hinted_splines(
             hold = np.zeros(N)
             hold[pos] = req
             changes[state, hyp] = int(np.count_nonzero(np.diff(side[:n])))
-            cc = np.concatenate([np.maximum(cos_obs[idx], COS_FLOOR), pad])
-            for k, v in (("tt", tt), ("cc", cc),
-                         ("ww", np.concatenate([w[idx], pad])), ("mm", mm), ("sides", side),
+            for k, v in (("tt", tt), ("cc", cc), ("ww", ww), ("mm", mm), ("sides", side),
                          ("hold", hold), ("n", n), ("acc", acc_var)):  # fmt: skip
                 rows[k].append(v)
         changes_all.append(changes)
     tt, cc, ww, mm, sides, hold = (np.array(rows[k]) for k in ("tt", "cc", "ww", "mm", "sides",
                                                              "hold"))  # fmt: skip
-    n_free, acc = np.array(rows["n"]), np.array(rows["acc"])
-    coef = accel_coefficients(tt) / np.sqrt(acc)[:, None, None]
-    coef = coef * (np.arange(N - 2)[None, :] + 2 < n_free[:, None])[..., None]
+    coef = _event_prior(tt, np.array(rows["n"]), np.array(rows["acc"]))
     z0 = sides * mm
     z0 = np.where(hold != 0, hold * np.maximum(mm, HINT_MARGIN), z0)
     zs = spline_steps(coef, cc, ww, z0, ITER, hold)
