@@ -8,7 +8,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from .camera import distort_points, undistort_points
+from .camera import backproject_pinhole, distort_points, undistort_points
 from .errors import InputError, SolveError
 from .model import Config, Result, Tracks
 
@@ -258,10 +258,7 @@ def _reach_warning(prepared: Tracks, config: Config, result: Result) -> str | No
         if result.root_depth is None:
             return None
         depth = np.asarray(result.root_depth, dtype=float)  # (F,)
-        rays = np.stack(
-            [(uv[..., 0] - cam.cx) / cam.fx, (uv[..., 1] - cam.cy) / cam.fy, np.ones(uv.shape[:2])],
-            axis=-1,
-        )
+        rays = backproject_pinhole(uv, 1.0, cam)  # (F, M, 3), at depth 1
         root = rays[:, 0] * depth[:, None]  # (F, 3) m
         unit = rays[:, 1:] / np.linalg.norm(rays[:, 1:], axis=-1, keepdims=True)
         along = np.einsum("fmi,fi->fm", unit, root)
