@@ -79,18 +79,21 @@ def test_a_pinned_root_depth_the_subject_walks_away_from_is_warned_about():
 
 
 def test_a_pinhole_depth_estimated_too_far_for_the_markers_reach_is_warned_about():
-    # The arm's shoulder stays 3 m from the camera; without root_depth the depth follows the
-    # apparent size, which shrinks whenever the arm tilts out of the image plane: about
-    # 3.3 m, so in the frames where the arm lies flat its markers lie beyond their reach
-    # (186 mm MPJPE, with only the generic "bound-like estimate" warning).
-    from posefit.synthetic import arm_motion, camera_frame_view, observe
+    # The arm's root wanders 0.1 m about 3 m from the camera, so its depth may change and
+    # follows the apparent size, which shrinks whenever the arm tilts out of the image plane:
+    # about 3.4 m, so in the frames where the arm lies flat its markers lie beyond their reach
+    # (with only the generic "bound-like estimate" warning, this passed without a word).
+    from posefit.model import ScaleSpec
+    from posefit.synthetic import tilted_hints
 
-    world, skeleton = arm_motion(n_frames=150, fps=30.0, depth=3.0)
-    view = camera_frame_view("pinhole", depth=3.0)
-    scene_ = observe(world, skeleton, view, fps=30.0, sigma=1.0, rng=np.random.default_rng(0))
-    result = solve(scene_.tracks, scene_.config(hints=scene_.tilted_hints()))
-    assert np.median(result.root_depth) > 3.15  # the scene does test the rule
+    camera = Camera("pinhole", fx=1000.0, fy=1000.0, cx=640.0, cy=360.0)
+    tracks, config, xyz, _ = scene(ARM, F=150, camera=camera, noise=1.0, spec=ScaleSpec())
+    config = dataclasses.replace(config, hints=tilted_hints(xyz, config.skeleton, tracks.frames))
+    result = solve(tracks, config)
+    assert "apparent-size curve" in result.info["scale"]["depth"]
+    assert np.median(result.root_depth) > 3.3  # the scene does test the rule
     [reach] = [w for w in result.warnings if "beyond their reach" in w]
     assert "estimated from the apparent size" in reach and "give [camera] root_depth" in reach
-    given = solve(scene_.tracks, scene_.config(given=True, hints=scene_.tilted_hints()))
-    assert not any("beyond their reach" in w for w in given.warnings)
+    given = dataclasses.replace(config, camera=dataclasses.replace(camera, root_depth=3.0))
+    given = dataclasses.replace(given, scale=ScaleSpec("given"))
+    assert not any("beyond their reach" in w for w in solve(tracks, given).warnings)

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .camera import backproject_pinhole
 from .errors import SolveError
 from .model import Camera, ScaleSpec, Skeleton, Tracks
 from .skeleton import segment_vectors
@@ -38,6 +39,30 @@ def projected_lengths(tracks: Tracks, skeleton: Skeleton) -> np.ndarray:
     return np.linalg.norm(segment_vectors(skeleton, tracks.uv), axis=-1)
 
 
+def bound_lengths(tracks: Tracks, skeleton: Skeleton, camera: Camera) -> np.ndarray:
+    """(F, M-1) px: the image length that bounds each segment's scale, ``l / L <= s``.
+
+    Orthographic, and a pinhole segment whose parent is not the root: its image length (for
+    the pinhole, read at the root's depth: its parent's own depth is not known yet). A pinhole
+    segment from the root: ``f g``, where ``g`` is the root's distance from the child's pixel
+    ray per metre of the root's depth. The child lies on that ray, L from the root at depth
+    Z, so ``Z g <= L``, with equality where the segment is perpendicular to the line of sight
+    to its child, not where it lies in the image plane: there, off the optical axis, a
+    segment tilted toward the camera looks longer than one in the plane (a pendulum 1 m long
+    3 m away looked 2 % longer; read so, its widest frame put the pivot 2 % too near).
+    """
+    lp = projected_lengths(tracks, skeleton)
+    if camera.model != "pinhole":
+        return lp
+    first = skeleton.parents == 0
+    root = backproject_pinhole(tracks.uv[:, :1], 1.0, camera)  # (F, 1, 3) m per m of depth
+    ray = backproject_pinhole(tracks.uv[:, 1:][:, first], 1.0, camera)
+    ray /= np.linalg.norm(ray, axis=-1, keepdims=True)
+    off = root - np.sum(root * ray, axis=-1, keepdims=True) * ray
+    lp[:, first] = focal_px(camera) * np.linalg.norm(off, axis=-1)
+    return lp
+
+
 def focal_px(camera: Camera) -> float:
     """The focal length (px) that turns a pinhole root depth into a scale: sqrt(fx fy)."""
     return float(np.sqrt(camera.fx * camera.fy))
@@ -59,14 +84,19 @@ def closed_form_scale(
     camera: Camera,
     *,
     source: str | None = None,
+    bounds: np.ndarray | None = None,
 ) -> ScaleEstimate:
     """The scale that ``spec`` states, from the tracks where it needs them.
 
     ``min_feasible`` here is the plain max of l'/L over all segment-frames (noise biases it
-    up; the fit refines it). Raises :class:`SolveError` when the rule's data are missing,
-    naming the config file ``source`` where the rule is at fault.
+    up; the fit refines it). ``bounds`` (F, M-1) px: the lengths that ``widest_segment`` and
+    ``min_feasible`` read instead of the image lengths (the fit's :func:`bound_lengths`;
+    ``--method naive`` reads the image lengths, as the seed). Raises :class:`SolveError` when
+    the rule's data are missing, naming the config file ``source`` where the rule is at fault.
     """
     lp = projected_lengths(tracks, skeleton)
+    if bounds is not None and spec.source in ("widest_segment", "min_feasible"):
+        lp = bounds
     lengths = skeleton.lengths
     if spec.source == "given":
         if camera.model == "pinhole":

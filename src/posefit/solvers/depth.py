@@ -36,6 +36,34 @@ from .init import NOISE_MARGIN, smoothed_segment_vectors
 from .scale_estimate import length_spikes
 
 ENVELOPE_P = 0.4  # weight of a frame above the envelope is 1 - this: a soft upper quantile
+# A root that stays within this share of its longest segment's image length (or within 3 of
+# its own pixel noise) is taken to stay at one depth: a pendulum's pivot, a shoulder.
+STATIC_SHARE = 0.05
+
+
+def root_stays_put(uv: np.ndarray, parents: np.ndarray) -> bool:
+    """Whether the root of ``uv`` (F, M, 2) px, NaN where unseen, keeps its place in the
+    image: 95 % of its sightings within ``STATIC_SHARE`` of the median image length of its
+    longest segment from its median position, or within 3 sigma of its own noise (from its
+    second differences). Such a root (the seed's precondition 3, a point that does not move
+    along the optical axis) is held at one depth: the apparent-size curve, made for a
+    subject who walks toward the camera, would follow the segments' tilts instead (a
+    pendulum's pivot moved 10 % with its swing)."""
+    root = uv[:, 0]
+    ok = np.isfinite(root).all(axis=1)
+    if ok.sum() < 5:
+        return False
+    pts = root[ok]
+    spread = float(np.percentile(np.linalg.norm(pts - np.median(pts, axis=0), axis=1), 95))
+    first = parents == 0
+    seg = np.linalg.norm(uv[:, 1:][:, first] - root[:, None], axis=-1)  # (F, K0) px
+    longest = np.max(np.where(np.isfinite(seg), seg, 0.0), axis=1)[ok]
+    if not (longest > 0).any():
+        return False
+    size = float(np.median(longest[longest > 0]))
+    d2 = np.diff(pts, n=2, axis=0)
+    sigma = 1.4826 * float(np.median(np.abs(d2))) / np.sqrt(6.0) if len(d2) else 0.0
+    return spread <= max(STATIC_SHARE * size, 3.0 * sigma)
 
 
 def per_frame_scale(

@@ -38,7 +38,7 @@ from ..model import Config, Poses, Result, Tracks
 from ..scale import focal_px
 from ..skeleton import forward_kinematics, segment_name
 from .branches import choose_branches
-from .depth import depth_curve
+from .depth import depth_curve, root_stays_put
 from .hints import (
     hint_indices,
     uninformative_hints,
@@ -202,32 +202,35 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
         None if tracks.time is None else tracks.time[alive],
         tracks.source,
     )
-    est, warnings, scale_info = estimate_scale(sub, config, opts.scale_smoothing)
+    pinhole = camera.model == "pinhole"
+    pinned = config.scale.source in ("given", "reference_distance")
+    # a root that keeps its place in the image keeps its depth: the rule's depth in every frame
+    steady = pinhole and not pinned and root_stays_put(sub.uv, skeleton.parents)
+    est, warnings, scale_info = estimate_scale(sub, config, opts.scale_smoothing, steady)
     if not (np.isfinite(est.scale) and est.scale > 0):
         raise SolveError(f"the scale rule gave {est.scale!r} px/m: {est.detail}")
     n = sub.n_frames
     parents = skeleton.parents
     lengths = skeleton.lengths
-    pinhole = camera.model == "pinhole"
     uv_f = fill_tracks(sub, parents)
     seen = sub.observed
     hints, hint_warn = hint_indices(config, sub.frames, skeleton)
     warnings += hint_warn
     K = len(parents)
     zp = wp = None
-    free_depth = pinhole and config.scale.source == "min_feasible"
+    free_depth = pinhole and config.scale.source == "min_feasible" and not steady
     # a rule that sets the depth at one frame: elsewhere the curve's shape, anchored there
     anchor = None
-    if pinhole and config.scale.source in ("segment_in_plane", "widest_segment"):
+    if pinhole and not steady and config.scale.source in ("segment_in_plane", "widest_segment"):
         anchor = sub.frames == est.frame
     if pinhole:
         z0 = np.full(n, focal_px(camera) / est.scale)
         wp = np.full(n, opts.depth_prior)
-        if config.scale.source in ("given", "reference_distance"):
+        if pinned or steady:
             wp[:] = PIN
         elif anchor is not None:
             wp[anchor] = PIN
-        if free_depth:
+        if free_depth or (steady and config.scale.source == "min_feasible"):
             warnings.append(
                 "root depth estimated from the apparent size (a bound-like estimate: the "
                 "farthest the segment lengths allow); give [camera] root_depth or a [scale] "
@@ -414,7 +417,11 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
     }
     if pinhole:
         info["scale"]["initial_root_depth_m"] = float(zp[0])
-        if (wp >= PIN).all():
+        if steady:
+            info["scale"]["depth"] = (
+                "one depth in every frame (the root keeps its place in the image)"
+            )
+        elif (wp >= PIN).all():
             info["scale"]["depth"] = "pinned"
         elif anchor is not None and anchor.any() and opts.depth_prior > 0:
             info["scale"]["depth"] = (

@@ -10,7 +10,13 @@ import numpy as np
 
 from ..camera import backproject_pinhole
 from ..model import Camera, Config, Tracks
-from ..scale import ScaleEstimate, closed_form_scale, projected_lengths, segment_index
+from ..scale import (
+    ScaleEstimate,
+    bound_lengths,
+    closed_form_scale,
+    projected_lengths,
+    segment_index,
+)
 from ..skeleton import segment_vectors
 from .scale_estimate import (
     length_spikes,
@@ -80,7 +86,7 @@ def smoothed_segment_vectors(
 
 
 def estimate_scale(
-    tracks: Tracks, config: Config, half: int
+    tracks: Tracks, config: Config, half: int, steady: bool = False
 ) -> tuple[ScaleEstimate, list[str], dict]:
     """The orthographic scale (px/m), or for a pinhole camera the weak-perspective f / Z_root
     that sets the initial root depth, as ``config.scale`` states.
@@ -92,22 +98,33 @@ def estimate_scale(
     of a max over its near-peak frames, and the segments' peaks are combined by likelihood
     (:mod:`posefit.solvers.scale_estimate`), so one overshooting segment no longer sets the
     scale. The pixel noise comes from the residuals of :func:`smoothed_segment_vectors`.
+    The lengths read are :func:`~posefit.scale.bound_lengths` (for a pinhole camera, a
+    segment from the root read on its child's ray). ``steady``: a pinhole root that keeps
+    one depth (:func:`~posefit.solvers.depth.root_stays_put`); ``min_feasible`` then reads
+    the segments from the root alone, since a segment farther out, read at the root's depth,
+    bounds nothing: a forearm 0.3 m nearer the camera than a shoulder 3 m away looks 10 %
+    longer (an arm's shoulder put 8 % too near).
     Reported: ``plain_max``, ``lowered_max`` (the former rule: smoothed, 2 sigma off, max),
     ``segment_peaks`` (px/m per segment) and the noise. Returns the estimate, warnings and
     report facts.
     """
     skeleton = config.skeleton
     spec = config.scale
-    est = closed_form_scale(tracks, skeleton, spec, config.camera, source=config.source)
+    bounds = bound_lengths(tracks, skeleton, config.camera)
+    if steady and spec.source == "min_feasible" and config.camera.model == "pinhole":
+        bounds[:, skeleton.parents != 0] = np.nan
+    est = closed_form_scale(
+        tracks, skeleton, spec, config.camera, source=config.source, bounds=bounds
+    )
     warnings: list[str] = []
     facts: dict = {"rule": spec.source, "closed_form": est.scale, "detail": est.detail}
     smooth = half > 0 and tracks.n_frames >= 5
     if spec.source == "widest_segment" and smooth:
-        est = _smoothed_widest(tracks, config, half, est, facts)
+        est = _smoothed_widest(tracks, config, half, est, facts, bounds)
     if spec.source == "min_feasible":
         plain = est.scale
         if smooth:
-            sm_len, sigma, lowered = _smoothed_lengths(tracks, config, half, facts)
+            sm_len, sigma, lowered = _smoothed_lengths(tracks, config, half, facts, bounds)
             if np.isfinite(lowered).any():
                 facts["lowered_max"] = float(np.nanmax(lowered))
             r, e, at = peak_ratios(sm_len, skeleton.lengths, sigma, half)
@@ -144,10 +161,11 @@ def estimate_scale(
 
 
 def _smoothed_lengths(
-    tracks: Tracks, config: Config, half: int, facts: dict
+    tracks: Tracks, config: Config, half: int, facts: dict, bounds: np.ndarray
 ) -> tuple[np.ndarray, float, np.ndarray]:
-    """(F, K) px every segment's image length smoothed in time (spikes dropped, never above
-    its longest raw length), the pixel noise of one smoothed vector component (from the
+    """(F, K) px every segment's length ``bounds`` (F, K) px (its image length, or the
+    pinhole's :func:`~posefit.scale.bound_lengths`) smoothed in time (spikes dropped, never
+    above its longest raw length), the pixel noise of one smoothed vector component (from the
     residuals of :func:`smoothed_segment_vectors`) and (F, K) the former rule's ratios
     (smoothed length less ``NOISE_MARGIN`` noise, over the length); the noise and the spikes
     dropped go to ``facts``."""
@@ -165,7 +183,7 @@ def _smoothed_lengths(
     # everything; still 6 % too large at 1 px on body17 (the noisiest peak wins)
     lowered = (np.linalg.norm(sm, axis=-1) - NOISE_MARGIN * sigma) / skeleton.lengths
     facts["noise_px_per_component"] = sigma
-    raw_len = np.linalg.norm(raw, axis=-1)
+    raw_len = bounds.copy()
     spikes = length_spikes(raw_len)
     raw_len[spikes] = np.nan
     if spikes.any():
@@ -176,7 +194,12 @@ def _smoothed_lengths(
 
 
 def _smoothed_widest(
-    tracks: Tracks, config: Config, half: int, est: ScaleEstimate, facts: dict
+    tracks: Tracks,
+    config: Config,
+    half: int,
+    est: ScaleEstimate,
+    facts: dict,
+    bounds: np.ndarray,
 ) -> ScaleEstimate:
     """``widest_segment`` read on the segment's smoothed length: the seed's rule takes the
     noisiest maximum of all (a pendulum seen from the side: its scale 0.6 % too large at
@@ -188,7 +211,7 @@ def _smoothed_widest(
     link 1.8 % short: 196 mm, against 67 read raw.)"""
     skeleton = config.skeleton
     k = segment_index(skeleton, config.scale.segment)
-    sm_len, sigma, _ = _smoothed_lengths(tracks, config, half, facts)
+    sm_len, sigma, _ = _smoothed_lengths(tracks, config, half, facts, bounds)
     r, e, at = peak_ratios(sm_len[:, [k]], skeleton.lengths[[k]], sigma, half)
     scale = float(r[0] - SCALE_SAFETY * e[0])
     if not np.isfinite(scale) or not scale > 0:
