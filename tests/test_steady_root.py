@@ -111,3 +111,31 @@ def test_an_arms_smallest_feasible_depth_reads_the_segment_from_the_shoulder():
     assert np.median(result.root_depth) == pytest.approx(3.0, rel=0.01)
     error = np.nanmean(np.linalg.norm(result.poses.xyz - scene.truth.xyz, axis=-1))
     assert error < 0.010
+
+
+def test_root_motion_overrides_the_guess(tmp_path):
+    # "moving": the pendulum's pivot follows the apparent-size curve again, as before;
+    # "fixed" holds it even where the guess says it moves; both said in the summary
+    from posefit.config import parse_config
+    from posefit.errors import ConfigError
+    from posefit.report import build_report, format_summary
+
+    scene = _pendulum_from_the_side(0)
+    spec = ScaleSpec("widest_segment", ("anchor", "bob"), root_motion="moving")
+    result = solve(scene.tracks, scene.config(scale=spec, hints=scene.tilted_hints()))
+    assert "apparent-size curve" in result.info["scale"]["depth"]
+    assert np.ptp(result.root_depth) > 0.01
+    spec = ScaleSpec("widest_segment", ("anchor", "bob"), root_motion="fixed")
+    result = solve(scene.tracks, scene.config(scale=spec, hints=scene.tilted_hints()))
+    assert result.info["scale"]["depth"] == "one depth in every frame ([scale] root_motion)"
+    config = scene.config(scale=spec)
+    summary = format_summary(build_report(scene.tracks, config, result))
+    assert "[one depth in every frame ([scale] root_motion)]" in summary
+    base = {"root": "a", "segments": [{"parent": "a", "child": "b", "length": 1.0}]}
+    with pytest.raises(ConfigError, match=r"scale\.root_motion.*one number for the sequence"):
+        parse_config({**base, "scale": {"root_motion": "moving"}})
+    pin = {"model": "pinhole", "fx": 1.0, "fy": 1.0, "cx": 0.0, "cy": 0.0, "root_depth": 3.0}
+    with pytest.raises(ConfigError, match='"moving" contradicts source "given"'):
+        parse_config({**base, "camera": pin, "scale": {"root_motion": "moving"}})
+    with pytest.raises(ConfigError, match="unknown value 'still'"):
+        parse_config({**base, "scale": {"root_motion": "still"}})

@@ -20,7 +20,8 @@ log = logging.getLogger("posefit")
 OPTION_TABLES = ("naive", "fit", "limits", "track")
 _TOP_KEYS = {"root", "segments", "camera", "scale", "hints", *OPTION_TABLES}
 _CAMERA_KEYS = {"model", "scale", "fx", "fy", "cx", "cy", "root_depth", "distortion"}
-_SCALE_KEYS = {"source", "segment", "frame", "points", "distance"}
+_SCALE_KEYS = {"source", "segment", "frame", "points", "distance", "root_motion"}
+_ROOT_MOTIONS = ("auto", "fixed", "moving")
 _SCALE_SOURCES = (
     "min_feasible",
     "given",
@@ -260,7 +261,24 @@ def _scale(table: Any, camera: Camera, skeleton: Skeleton, fail) -> ScaleSpec:
             raise fail("scale.points", "the two points coincide")
         points = ((p[0][0], p[0][1]), (p[1][0], p[1][1]))
         distance = _number(table.get("distance"), "scale.distance", fail)
-    return ScaleSpec(source, segment, frame, points, distance)
+    motion = table.get("root_motion", "auto")
+    if motion not in _ROOT_MOTIONS:
+        raise fail(
+            "scale.root_motion",
+            f"unknown value {motion!r}; expected one of {', '.join(_ROOT_MOTIONS)}",
+        )
+    if motion != "auto" and camera.model != "pinhole":
+        raise fail(
+            "scale.root_motion",
+            "applies to a pinhole camera: the orthographic scale is one number for the "
+            "sequence (use the pinhole model for a subject that moves in depth)",
+        )
+    if motion == "moving" and source in ("given", "reference_distance"):
+        raise fail(
+            "scale.root_motion",
+            f'"moving" contradicts source "{source}", which gives one depth for every frame',
+        )
+    return ScaleSpec(source, segment, frame, points, distance, motion)
 
 
 def _hints(items: Any, markers: tuple[str, ...], root: str, fail) -> tuple[Hint, ...]:

@@ -93,6 +93,7 @@ class Camera:
         return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
 
 
+RootMotion = Literal["auto", "fixed", "moving"]
 ScaleSource = Literal[
     "min_feasible", "given", "segment_in_plane", "widest_segment", "reference_distance"
 ]
@@ -110,6 +111,11 @@ class ScaleSpec:
     - ``widest_segment``: ``segment`` is in the image plane where it looks longest (formula 1.4);
     - ``reference_distance``: the image points ``points`` (2, 2) px are ``distance`` metres
       apart at the root's depth (a calibration stick).
+
+    ``root_motion`` (pinhole): ``fixed``, the root keeps one depth, the rule's, in every
+    frame; ``moving``, its depth may change, following the apparent size; ``auto``, fixed
+    when the root keeps its place in the image (a pendulum's pivot, a shoulder). Given
+    depths (``given``, ``reference_distance``) hold in every frame.
     """
 
     source: ScaleSource = "min_feasible"
@@ -117,6 +123,7 @@ class ScaleSpec:
     frame: int | None = None
     points: tuple[tuple[float, float], tuple[float, float]] | None = None
     distance: float | None = None
+    root_motion: RootMotion = "auto"
 
 
 @dataclass(frozen=True)

@@ -113,7 +113,9 @@ def format_summary(report: dict[str, Any]) -> str:
         ("scale (px/m)", f"{fmt(report['scale_px_per_m'], '.2f')}  [{report['scale_source']}]"),
     ]
     if report.get("root_depth_m_median") is not None:
-        rows.append(("root depth (m, median)", fmt(report["root_depth_m_median"], ".3f")))
+        depth = fmt(report["root_depth_m_median"], ".3f")
+        mode = (report.get("info") or {}).get("scale", {}).get("depth")
+        rows.append(("root depth (m, median)", f"{depth}  [{mode}]" if mode else depth))
     rows += [
         ("reprojection RMS (px)", fmt(report["reprojection_rms_px"], ".3f")),
         ("max length error (m)", fmt(report["segment_length_error_max_m"], ".2e")),

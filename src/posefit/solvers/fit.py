@@ -206,7 +206,12 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
     pinhole = camera.model == "pinhole"
     pinned = config.scale.source in ("given", "reference_distance")
     # a root that keeps its place in the image keeps its depth: the rule's depth in every frame
-    steady = pinhole and not pinned and root_stays_put(sub.uv, skeleton.parents)
+    motion = config.scale.root_motion
+    steady = (
+        pinhole
+        and not pinned
+        and (motion == "fixed" or (motion == "auto" and root_stays_put(sub.uv, skeleton.parents)))
+    )
     est, warnings, scale_info = estimate_scale(sub, config, opts.scale_smoothing, steady)
     if not (np.isfinite(est.scale) and est.scale > 0):
         raise SolveError(f"the scale rule gave {est.scale!r} px/m: {est.detail}")
@@ -421,9 +426,8 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
     if pinhole:
         info["scale"]["initial_root_depth_m"] = float(zp[0])
         if steady:
-            info["scale"]["depth"] = (
-                "one depth in every frame (the root keeps its place in the image)"
-            )
+            why = "[scale] root_motion" if motion == "fixed" else "the root keeps its place"
+            info["scale"]["depth"] = f"one depth in every frame ({why})"
         elif (wp >= PIN).all():
             info["scale"]["depth"] = "pinned"
         elif anchor is not None and anchor.any() and opts.depth_prior > 0:
