@@ -212,16 +212,28 @@ def _video_arm_error() -> float:
     return mpjpe(result.poses.xyz, pts - pts[:, :1])
 
 
-def test_segments_long_against_their_depth_are_read_exactly(monkeypatch):
+def test_segments_long_against_their_depth_are_read_exactly():
     # at 1.5 m weak perspective at the parent's depth misreads a tilted forearm's tilt (its
-    # wrist is 10 % nearer or farther than its elbow); read on the child's pixel ray, every
-    # seed within 5 mm
+    # wrist is 10 % nearer or farther than its elbow, 106 mm so); read on the child's pixel
+    # ray, every seed within 5 mm
     assert max(_close_arm_errors()) < 0.005
     assert _video_arm_error() < 0.005
-    import posefit.solvers.fit as fit_module
 
-    monkeypatch.setattr(fit_module, "EXACT_RANGE", np.inf)  # weak perspective everywhere
-    assert _video_arm_error() > 0.05  # 106 mm
+
+def test_segments_off_the_optical_axis_are_read_exactly():
+    # an arm hanging below the optical axis at 3 m, noise-free: read by weak perspective at
+    # the elbow's depth, the forearm's depth component shifts the wrist's pixel along the arm
+    # and a 0.25 L tilt read as cos > 1 (in the plane); two crossings became none, 63.5 mm
+    from posefit.camera import project_pinhole
+    from posefit.model import Config
+    from posefit.synthetic import arm_motion
+
+    pts, sk = arm_motion((0.30, 0.25), n_frames=150, depth=3.0)
+    cam = Camera("pinhole", fx=1400.0, fy=1400.0, cx=960.0, cy=540.0, root_depth=3.0)
+    tracks = Tracks(sk.markers, np.arange(150), project_pinhole(pts, cam), np.ones((150, 3)))
+    rel = pts - pts[:, :1]
+    config = Config(sk, cam, ScaleSpec("given"), tilted_hints(rel, sk, tracks.frames), {})
+    assert mpjpe(solve_fit(tracks, config).poses.xyz, rel) < 1e-3
 
 
 def _pinhole_scene(segments, seed: int, noise: float):

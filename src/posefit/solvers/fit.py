@@ -67,7 +67,6 @@ MAX_PASSES = 6
 # (body17 at 3 m, 6 seeds, sigma 0: 92.2 -> 56.7 mm, the arm 43.5 -> 0.0; unchanged at 1 px;
 # bench/windows.py's pinhole rows at 5 m within 0.5 mm of their means).
 MODEL_C = 0.1
-EXACT_RANGE = 0.12  # segment length over its parent's depth beyond which it is read exactly
 PIN = 1e2  # depth-prior weight where a rule fixes the pinhole root depth (px² per px²)
 
 
@@ -318,19 +317,17 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
                 root0 = backproject_pinhole(uv_f[:, 0], z0, camera)
             if settled or pass_no + 1 == passes:
                 break  # what follows only feeds the next pass
-            z_parent = np.clip(z0[:, None] + rel[:, parents], 1e-3, None)
-            # Weak perspective at the parent's depth misreads a segment long against its
-            # depth: at 1.6 m a tilted forearm's wrist is 10 % nearer or farther than its
-            # elbow, and its tilt of 0.37 read as 0 (docs/video.md's arm, 106 mm MPJPE).
-            # Such segments are read exactly instead: the child lies on its pixel's ray, L
-            # from the parent, so the in-plane length is the parent's distance from that ray.
-            # Not everywhere: at 5 m (L / Z < 0.1) the exact reading, which leans on the
-            # first pass's parent positions, moved bench/windows.py's pinhole mean with
-            # hints 69.0 -> 72.8 mm.
-            exact = lengths / np.median(z_parent, axis=0) > EXACT_RANGE
-            if exact.any():
-                at_root = pts - pts[:, :1] + root0[:, None, :]  # root0 may have moved
-                z_parent[:, exact] = _ray_depth(uv_f, at_root, parents, camera)[:, exact]
+            # Weak perspective at the parent's depth misreads a tilted segment off the optical
+            # axis: its depth component shifts its child's pixel by about (X / Z) z of its
+            # length, and near the image plane that is enough to read cos > 1 (an arm at 3 m,
+            # noise-free: a 0.25 L tilt read as 0, 63.5 mm MPJPE). From the second pass on
+            # every segment is read exactly instead: the child lies on its pixel's ray, L from
+            # the parent, so the in-plane length is the parent's distance from that ray. (The
+            # arm 63.5 -> 0.1 mm, two arms side-on at 1 px 63.4 -> 19.9; bench/windows.py's
+            # pinhole rows at 5 m 66.4 -> 68.1 mm with frame-0 hints, 48.3 -> 46.2 asked.)
+            exact[:] = True
+            at_root = pts - pts[:, :1] + root0[:, None, :]  # root0 may have moved
+            z_parent = _ray_depth(uv_f, at_root, parents, camera)
 
     warnings += weak_hint_warnings(hints, mag, tau, sub.frames, skeleton)
     windows_info: list[dict] = []
