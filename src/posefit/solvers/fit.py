@@ -323,8 +323,10 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
             # noise-free: a 0.25 L tilt read as 0, 63.5 mm MPJPE). From the second pass on
             # every segment is read exactly instead: the child lies on its pixel's ray, L from
             # the parent, so the in-plane length is the parent's distance from that ray. (The
-            # arm 63.5 -> 0.1 mm, two arms side-on at 1 px 63.4 -> 19.9; bench/windows.py's
-            # pinhole rows at 5 m 66.4 -> 68.1 mm with frame-0 hints, 48.3 -> 46.2 asked.)
+            # arm 63.5 -> 0.1 mm, two arms side-on at 1 px 63.4 -> 19.9 but from above 19.5
+            # -> 39.6. At 5 m, bench/windows.py's windows seen through the pinhole, frame-0
+            # hints: the CMU right arm at 1 px 62.8 -> 51.7 mm, noise-free 54.8 -> 44.5;
+            # body17 noise-free 57.0 -> 54.1, at 1 px 66.4 -> 68.1, 48.3 -> 46.2 asked.)
             exact[:] = True
             at_root = pts - pts[:, :1] + root0[:, None, :]  # root0 may have moved
             z_parent = _ray_depth(uv_f, at_root, parents, camera)
