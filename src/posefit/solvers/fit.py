@@ -253,7 +253,7 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
         root0 = uv_f[:, 0].copy()
         passes = 1
     previous = None
-    exact = np.zeros(K, dtype=bool)  # segments read on their child's ray (pinhole)
+    on_rays = False  # segments read on their children's rays (pinhole, after the first pass)
     for pass_no in range(passes):
         if pinhole:
             sx, sy = camera.fx / z_parent, camera.fy / z_parent
@@ -266,7 +266,7 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
             # Read on its child's ray, a segment has no weak-perspective error. (A floor there
             # too, for its parent's placement, took body17 at 3 m and 1 px 44.5 -> 37.3 mm but
             # bench/tracking.py's arm at 1.6 m and 0.005 px 0.2 -> 40 mm.)
-            model = np.where(exact, 0.0, MODEL_C * lengths / np.median(z_parent, axis=0))
+            model = 0.0 if on_rays else MODEL_C * lengths / np.median(z_parent, axis=0)
         mag, tau, cos_obs, cos_w, sigma_px = depth_evidence(
             sub,
             uv_f,
@@ -327,7 +327,7 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
             # -> 39.6. At 5 m, bench/windows.py's windows seen through the pinhole, frame-0
             # hints: the CMU right arm at 1 px 62.8 -> 51.7 mm, noise-free 54.8 -> 44.5;
             # body17 noise-free 57.0 -> 54.1, at 1 px 66.4 -> 68.1, 48.3 -> 46.2 asked.)
-            exact[:] = True
+            on_rays = True
             at_root = pts - pts[:, :1] + root0[:, None, :]  # root0 may have moved
             z_parent = _ray_depth(uv_f, at_root, parents, camera)
 
