@@ -295,3 +295,34 @@ def test_an_undecodable_video_is_one_line_on_the_real_stderr(tmp_path):
     assert proc.stderr.strip().splitlines() == [
         f"posefit: error: {bad}: cannot decode as a video (unknown format or corrupt)"
     ]
+
+
+def test_a_filmed_pendulum_without_its_pivot_depth_gets_it_from_the_scale_rule(tmp_path, capsys):
+    # A user with a calibrated camera who does not know how far the pivot is: the pendulum's
+    # widest frame fixes the depth, and the pivot, which keeps its place in the image, keeps
+    # it. With the session-8 code the depth followed the swing: 52.9 mm from this video,
+    # 1.5 now.
+    from posefit.cli import main as posefit_main
+
+    video = tmp_path / "pend.avi"
+    assert main(["synth", "pendulum", "-o", str(video), "--frames", "60", "--size", "640x480",
+                 "--focal", "600", "--noise", "2"]) == 0  # fmt: skip
+    tracks = tmp_path / "pend.tracks.csv"
+    assert main(["track", str(video), "-c", str(tmp_path / "pend.toml"), "-o", str(tracks),
+                 "--quiet"]) == 0  # fmt: skip
+    text = (tmp_path / "pend.toml").read_text()
+    true_depth = float(text.split("root_depth = ")[1].split()[0])
+    config = tmp_path / "widest.toml"
+    config.write_text(
+        text.replace(f"root_depth = {text.split('root_depth = ')[1].split()[0]}\n", "")
+        + '\n[scale]\nsource = "widest_segment"\nsegment = ["pivot", "bob"]\n'
+    )
+    out = tmp_path / "pend.posefit.csv"
+    capsys.readouterr()
+    assert posefit_main(["solve", str(tracks), "-c", str(config), "-o", str(out)]) == 0
+    summary = capsys.readouterr().out
+    assert "[one depth in every frame (the root keeps its place)]" in summary
+    depth = float(summary.split("root depth (m, median)")[1].split()[0])
+    assert depth == pytest.approx(true_depth, rel=0.01)
+    truth = read_poses(tmp_path / "pend.truth.csv").xyz
+    assert mpjpe_mm(truth, read_poses(out).xyz) < 5.0
