@@ -45,7 +45,8 @@ class Detections:
     ``area``: (N,) px²; ``roundness``: (N,) minor/major axis ratio in 0..1; ``contrast``: (N,)
     grey levels; ``quality``: (N,) 0..1, roundness times how clearly the blob stands out;
     ``spread``: (N, 3) px², the blob's second central moments (xx, xy, yy) per pixel, or
-    None (they let the tracker split two markers' blobs run together)."""
+    None (they let the tracker split two markers' blobs run together); ``color``: (N, 3)
+    the mean BGR of the blob's pixels in a colour frame, or None (a grey frame)."""
 
     xy: np.ndarray
     area: np.ndarray
@@ -53,6 +54,7 @@ class Detections:
     contrast: np.ndarray
     quality: np.ndarray
     spread: np.ndarray | None = None
+    color: np.ndarray | None = None
 
     def __len__(self) -> int:
         return int(self.xy.shape[0])
@@ -70,9 +72,13 @@ def background_level(gray: np.ndarray) -> float:
 
 
 def detect_markers(
-    gray: np.ndarray, options: DetectorOptions | None = None, background: float | None = None
+    gray: np.ndarray,
+    options: DetectorOptions | None = None,
+    background: float | None = None,
+    color: np.ndarray | None = None,
 ) -> Detections:
-    """Find markers in ``gray`` (H, W) uint8. ``background``: its grey level, else estimated."""
+    """Find markers in ``gray`` (H, W) uint8. ``background``: its grey level, else estimated;
+    ``color``: the same frame in colour (H, W, 3) BGR, whose blobs' mean colours are kept."""
     opts = options or DetectorOptions()
     bg = background_level(gray) if background is None else background
     polarity = opts.polarity
@@ -80,21 +86,27 @@ def detect_markers(
         polarity = "dark" if bg >= 128 else "light"
     parts = []
     if polarity in ("dark", "both"):
-        parts.append(_detect_one(gray, bg, opts, dark=True))
+        parts.append(_detect_one(gray, bg, opts, dark=True, color=color))
     if polarity in ("light", "both"):
-        parts.append(_detect_one(gray, bg, opts, dark=False))
+        parts.append(_detect_one(gray, bg, opts, dark=False, color=color))
     if len(parts) == 1:
         return parts[0]
-    return Detections(*(np.concatenate([getattr(p, f) for p in parts]) for f in _FIELDS))
+    fields = _FIELDS + (("color",) if color is not None else ())
+    return Detections(**{f: np.concatenate([getattr(p, f) for p in parts]) for f in fields})
 
 
 _FIELDS = ("xy", "area", "roundness", "contrast", "quality", "spread")
 
 
-def _detect_one(gray: np.ndarray, bg: float, opts: DetectorOptions, dark: bool) -> Detections:
+def _detect_one(
+    gray: np.ndarray, bg: float, opts: DetectorOptions, dark: bool, color: np.ndarray | None
+) -> Detections:
+    empty = Detections.empty()
+    if color is not None:
+        empty = Detections(*(getattr(empty, f) for f in _FIELDS), color=np.zeros((0, 3)))
     level = bg - opts.threshold if dark else bg + opts.threshold
     if not 0 <= level <= 255:
-        return Detections.empty()
+        return empty
     kind = cv2.THRESH_BINARY_INV if dark else cv2.THRESH_BINARY
     _, mask = cv2.threshold(gray, level, 1, kind)
     # Outer contours are some 20 times faster than labelling every pixel of a 1280x720 frame
@@ -103,6 +115,7 @@ def _detect_one(gray: np.ndarray, bg: float, opts: DetectorOptions, dark: bool) 
     h, w = gray.shape
     g = opts.grow
     out: list[tuple[float, ...]] = []
+    colors: list[np.ndarray] = []
     for contour in contours:
         x0, y0, bw, bh = cv2.boundingRect(contour)
         if bw * bh < opts.min_area:
@@ -140,10 +153,22 @@ def _detect_one(gray: np.ndarray, bg: float, opts: DetectorOptions, dark: bool) 
             continue
         clarity = min(1.0, peak / (2.0 * opts.threshold))
         out.append((cx, cy, float(area), roundness, peak, roundness * clarity, *spread))
+        if color is not None:
+            # the blob's most contrasting half: its rim is partly background
+            core = (raw > 0) & (contrast >= np.median(contrast[raw > 0]))
+            colors.append(color[ya:yb, xa:xb][core].mean(axis=0))
     if not out:
-        return Detections.empty()
+        return empty
     a = np.array(out)
-    return Detections(a[:, :2].copy(), a[:, 2], a[:, 3], a[:, 4], a[:, 5], a[:, 6:9].copy())
+    return Detections(
+        a[:, :2].copy(),
+        a[:, 2],
+        a[:, 3],
+        a[:, 4],
+        a[:, 5],
+        a[:, 6:9].copy(),
+        np.array(colors, float) if color is not None else None,
+    )
 
 
 def _holes_weight(blob: np.ndarray, weight: np.ndarray, peak: float) -> np.ndarray:

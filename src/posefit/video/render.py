@@ -122,12 +122,15 @@ def render_markers(
     hidden: np.ndarray | None = None,
     occluders: Sequence[Occluder] = (),
     seed: int = 0,
+    colors: np.ndarray | None = None,
 ) -> Iterator[np.ndarray]:
     """Yield F frames (H, W) uint8: discs of grey level ``ink`` on ``background``.
 
     ``points``: (F, M, 3) m in camera coordinates; ``radius``: m; ``blur``: Gaussian sigma, px
     (defocus); ``noise``: Gaussian sigma, grey levels, per pixel and frame; ``hidden``: (F, M)
-    bool, markers left out (dropouts); ``occluders`` are painted over the markers.
+    bool, markers left out (dropouts); ``occluders`` are painted over the markers;
+    ``colors``: (M, 3) BGR 0..255 per marker (rows of -1: ``ink``), then the frames are
+    (H, W, 3) BGR on a grey ``background``.
     """
     if camera.model != "pinhole":
         raise InputError("rendering needs a pinhole camera (fx, fy, cx, cy)")
@@ -135,14 +138,17 @@ def render_markers(
     uv = project(points, camera)
     r = _radius_px(points, camera, radius)
     rng = np.random.default_rng(seed)
+    paint = None
+    if colors is not None:
+        paint = np.where(np.asarray(colors)[:, :1] >= 0, colors, ink).astype(np.float32)
     for f in range(points.shape[0]):
-        img = np.full((H, W), background, np.float32)
+        img = np.full((H, W) if paint is None else (H, W, 3), background, np.float32)
         for m in np.argsort(-points[f, :, 2]):  # far first: nearer markers paint over
             if hidden is not None and hidden[f, m]:
                 continue
             if not np.isfinite(uv[f, m]).all() or not r[f, m] > 0:
                 continue
-            _disc(img, uv[f, m], r[f, m], ink)
+            _disc(img, uv[f, m], r[f, m], ink if paint is None else paint[m])
         for occ in occluders:
             if occ.start <= f < occ.stop:
                 xa, ya = max(int(np.floor(occ.x0)), 0), max(int(np.floor(occ.y0)), 0)
@@ -154,10 +160,11 @@ def render_markers(
         yield np.clip(img + 0.5, 0, 255).astype(np.uint8)
 
 
-def _disc(img: np.ndarray, centre: np.ndarray, r: float, value: float) -> None:
-    """Blend a disc into ``img``: coverage ramps linearly over the one pixel across the rim,
-    a radially symmetric profile, so the blob's weighted centroid is the centre."""
-    H, W = img.shape
+def _disc(img: np.ndarray, centre: np.ndarray, r: float, value: float | np.ndarray) -> None:
+    """Blend a disc into ``img`` (H, W) or (H, W, 3), of grey ``value`` or colour (3,):
+    coverage ramps linearly over the one pixel across the rim, a radially symmetric
+    profile, so the blob's weighted centroid is the centre."""
+    H, W = img.shape[:2]
     x, y = float(centre[0]), float(centre[1])
     x0, x1 = max(int(x - r - 2), 0), min(int(x + r + 3), W)
     y0, y1 = max(int(y - r - 2), 0), min(int(y + r + 3), H)
@@ -167,7 +174,7 @@ def _disc(img: np.ndarray, centre: np.ndarray, r: float, value: float) -> None:
     d = np.hypot(xs - x, ys - y)
     a = np.clip(r - d + 0.5, 0.0, 1.0).astype(np.float32)
     roi = img[y0:y1, x0:x1]
-    roi += a * (value - roi)
+    roi += (a if img.ndim == 2 else a[..., None]) * (value - roi)
 
 
 def write_video(path: str | Path, frames: Iterable[np.ndarray], fps: float) -> int:

@@ -33,12 +33,18 @@ MEETING_FRAMES = 5  # a meeting this long is one the summary names (long_meeting
 
 
 def repair_identities(
-    uv: np.ndarray, skeleton: Skeleton, meet: float = MEET_PX, pinned: np.ndarray | None = None
+    uv: np.ndarray,
+    skeleton: Skeleton,
+    meet: float = MEET_PX,
+    pinned: np.ndarray | None = None,
+    classes: np.ndarray | None = None,
 ) -> tuple[np.ndarray, list[tuple[int, int, int, int]]]:
     """Swap back the stretches where two markers' names break the segment lengths.
 
     ``uv``: (F, M, 2) px tracks in skeleton order (NaN where missing); ``pinned``: (F, M)
-    bool, the cells a user labelled, whose names are kept (a stretch is cut there). Returns
+    bool, the cells a user labelled, whose names are kept (a stretch is cut there);
+    ``classes``: (M,) colour classes (-1: none), two markers of different colours are
+    never exchanged (:mod:`posefit.video.colors`). Returns
     the repaired copy and the swaps made: (marker a, marker b, first frame, last frame)
     indices. The stretch whose exchange helps most is taken first, then the others are
     judged again.
@@ -49,6 +55,8 @@ def repair_identities(
     if M < 3 or F < 3:
         return out, swaps
     parents = np.concatenate([[-1], skeleton.parents]).astype(int)
+    cls = np.full(M, -1) if classes is None else np.asarray(classes)
+    distinct = (cls[:, None] >= 0) & (cls[None, :] >= 0) & (cls[:, None] != cls[None, :])
     at = [_segments_at(parents, (m,)) for m in range(M)]
     for _ in range(4 * M):  # each round lowers the total excess; this only bounds the loop
         ratios = _ratios(out, skeleton)
@@ -59,6 +67,8 @@ def repair_identities(
         found = []
         for a in range(1, M):
             for b in range(a + 1, M):
+                if distinct[a, b]:
+                    continue
                 stretches = _stretches(out[:, a], out[:, b], meet)
                 if pinned is not None:
                     stretches = _cut(stretches, np.flatnonzero(pinned[:, a] | pinned[:, b]))

@@ -19,15 +19,17 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, fields, replace
 from itertools import pairwise, permutations
 
+import cv2
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
 from ..config import parse_options
 from ..errors import ConfigError, InputError
 from ..model import Config, Skeleton, Tracks
+from .colors import TOLERANCE, blob_classes, marker_classes, parse_colors
 from .detect import Detections, DetectorOptions, background_level, detect_markers
 from .reader import open_video
 from .repair import MEETING_FRAMES, long_meetings, repair_identities
@@ -60,7 +62,11 @@ class TrackOptions(DetectorOptions):
       see :mod:`posefit.video.separation`);
     - ``repair``: after tracking, exchange two markers' names between their meetings where
       the other way round their segments would be too long for the image
-      (:mod:`posefit.video.repair`).
+      (:mod:`posefit.video.repair`);
+    - ``colors``: per marker (skeleton order) its colour, BGR 0..255, or (-1, -1, -1) for
+      none, from the ``[track.colors]`` table (marker = "red", "#rrggbb", ...); empty: the
+      video is read in grey and any marker may take any blob (:mod:`posefit.video.colors`);
+    - ``color_tolerance``: ΔE (8-bit Lab) beyond which a blob's mean colour is none of them.
     """
 
     gate: float = 30.0
@@ -73,6 +79,8 @@ class TrackOptions(DetectorOptions):
     lookahead: int = 4
     window: int = 10
     repair: bool = True
+    colors: tuple[tuple[int, int, int], ...] = ()
+    color_tolerance: float = TOLERANCE
 
     def check(self, source: str | None = None) -> None:
         """Raise :class:`ConfigError` naming ``track.KEY`` for a value out of its range."""
@@ -100,6 +108,8 @@ class TrackOptions(DetectorOptions):
         for key in ("grow", "max_coast", "lookahead", "window", "length_weight", "ambiguity"):
             if not getattr(self, key) >= 0:
                 raise fail(key, "must be >= 0")
+        if not self.color_tolerance > 0:
+            raise fail("color_tolerance", "must be > 0 (Lab units)")
 
     def detector(self) -> DetectorOptions:
         return DetectorOptions(**{f.name: getattr(self, f.name) for f in fields(DetectorOptions)})
@@ -107,9 +117,14 @@ class TrackOptions(DetectorOptions):
 
 def track_options(config: Config) -> TrackOptions:
     """The config's ``[track]`` table, checked (errors name ``track.KEY`` and the file)."""
-    options = parse_options(
-        TrackOptions, config.options.get("track"), name="track", source=config.source
-    )
+    table = config.options.get("track")
+    colors = None
+    if isinstance(table, dict) and "colors" in table:
+        table = dict(table)
+        colors = parse_colors(table.pop("colors"), config.skeleton.markers, config.source)
+    options = parse_options(TrackOptions, table, name="track", source=config.source)
+    if colors is not None and (colors[:, 0] >= 0).any():
+        options = replace(options, colors=tuple(tuple(int(v) for v in c) for c in colors))
     options.check(config.source)
     return options
 
@@ -164,18 +179,20 @@ class TrackSummary:
 
 
 def detect_video(
-    path: str, options: DetectorOptions, progress: Progress | None = None
+    path: str, options: DetectorOptions, progress: Progress | None = None, color: bool = False
 ) -> tuple[list[Detections], float, tuple[int, int]]:
-    """Detections in every frame of the video at ``path``; also its fps and (width, height)."""
+    """Detections in every frame of the video at ``path``; also its fps and (width, height).
+    ``color``: read the frames in colour and keep each blob's mean colour."""
     reader = open_video(path)
     total = reader.info.n_frames
     out: list[Detections] = []
     bg = None
-    for i, gray in enumerate(reader.frames()):
+    for i, frame in enumerate(reader.frames(color=color)):
+        gray = cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY) if frame.ndim == 3 else frame
         # The background level is re-estimated now and then: lighting drifts slowly.
         if i % 10 == 0:
             bg = background_level(gray)
-        out.append(detect_markers(gray, options, bg))
+        out.append(detect_markers(gray, options, bg, frame if frame.ndim == 3 else None))
         if progress is not None:
             progress(i + 1, max(total, i + 1))
     return out, reader.info.fps, (reader.info.width, reader.info.height)
@@ -194,7 +211,7 @@ def track_video(
     the video's frame rate and ``weight`` the detection quality, with a summary.
     """
     opts = options or TrackOptions()
-    dets, fps, _ = detect_video(path, opts.detector(), progress)
+    dets, fps, _ = detect_video(path, opts.detector(), progress, color=bool(opts.colors))
     if not any(len(d) for d in dets):
         raise InputError(
             "no markers found in any frame: check [track] polarity (dark/light) and threshold "
@@ -226,7 +243,10 @@ def associate(
         anchors = [(f0, start)]
     uv = np.full((F, M, 2), np.nan)
     weight = np.zeros((F, M))
-    tracker = Tracker(dets, np.concatenate([[-1], skeleton.parents]).astype(int), opts)
+    marker_cls, blob_cls = _color_classes(dets, opts, M)
+    tracker = Tracker(
+        dets, np.concatenate([[-1], skeleton.parents]).astype(int), opts, marker_cls, blob_cls
+    )
     # A labelled frame that places every marker starts the identities afresh up to the next
     # such frame; one that places some markers puts those on their spots and lets the others
     # carry on. So a user mends a swap (markers alike, crossing side-on) by labelling the two
@@ -244,7 +264,7 @@ def associate(
         pinned = np.zeros((F, M), bool)
         for f, start in anchors if labels is not None else []:
             pinned[f] = np.isfinite(start[:, 0])
-        uv, repaired = repair_identities(uv, skeleton, pinned=pinned)
+        uv, repaired = repair_identities(uv, skeleton, pinned=pinned, classes=marker_cls)
         for a, b, lo, hi in repaired:
             weight[lo : hi + 1, [a, b]] = weight[lo : hi + 1, [b, a]]
     summary = _summarise(markers, uv, dets)
@@ -252,6 +272,23 @@ def associate(
     summary.repaired = [(markers[a], markers[b], lo, hi) for a, b, lo, hi in repaired]
     summary.meetings = [(markers[a], markers[b], lo, hi) for a, b, lo, hi in long_meetings(uv)]
     return Tracks(markers, np.arange(F), uv, weight), summary
+
+
+def _color_classes(
+    dets: Sequence[Detections], opts: TrackOptions, M: int
+) -> tuple[np.ndarray, list[np.ndarray]]:
+    """Each marker's colour class (M,) and each frame's blobs' classes (-1: none); all -1
+    without ``colors``, or for frames detected in grey."""
+    if not opts.colors:
+        return np.full(M, -1), [np.full(len(d), -1) for d in dets]
+    marker_cls, palette = marker_classes(np.array(opts.colors, int))
+    blob_cls = [
+        np.full(len(d), -1)
+        if d.color is None
+        else blob_classes(d.color, palette, opts.color_tolerance)
+        for d in dets
+    ]
+    return marker_cls, blob_cls
 
 
 def _init_from_labels(

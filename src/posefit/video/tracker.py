@@ -20,6 +20,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
+from .colors import compatible
 from .detect import Detections
 from .separation import smoothest
 
@@ -60,10 +61,26 @@ class State:
 
 class Tracker:
     """Runs passes over the detections ``dets`` for a skeleton with ``parent`` (M,) (each
-    marker's parent index, -1 for the root) under ``opts`` (a ``TrackOptions``)."""
+    marker's parent index, -1 for the root) under ``opts`` (a ``TrackOptions``).
+    ``marker_cls`` (M,) and ``blob_cls`` (one (N,) array per frame): colour classes
+    (:mod:`posefit.video.colors`; -1: none), by which a marker with a colour takes only
+    blobs of it and two markers of different colours never change places."""
 
-    def __init__(self, dets: Sequence[Detections], parent: np.ndarray, opts) -> None:
+    def __init__(
+        self,
+        dets: Sequence[Detections],
+        parent: np.ndarray,
+        opts,
+        marker_cls: np.ndarray | None = None,
+        blob_cls: Sequence[np.ndarray] | None = None,
+    ) -> None:
         self.dets, self.parent, self.opts = dets, parent, opts
+        M = len(parent)
+        self.marker_cls = np.full(M, -1) if marker_cls is None else np.asarray(marker_cls)
+        self.blob_cls = [np.full(len(d), -1) for d in dets] if blob_cls is None else list(blob_cls)
+        cls = self.marker_cls
+        # pairs of markers whose colours tell them apart
+        self.distinct = (cls[:, None] >= 0) & (cls[None, :] >= 0) & (cls[:, None] != cls[None, :])
         # Each marker's skeleton neighbours, parent and children, as lists of indices.
         self.nbrs = [
             [int(q) for q in np.flatnonzero((parent == m) | (np.arange(len(parent)) == parent[m]))]
@@ -143,11 +160,14 @@ class Tracker:
         # a shoulder's blob.
         stretch = np.where(st.missed > 0, opts.gate + np.nan_to_num(st.seg, nan=np.inf), np.inf)
 
+        blob_cls = self.blob_cls[f]
+
         def cost_fn(ms: np.ndarray, ks: np.ndarray) -> np.ndarray:
             dist = np.linalg.norm(pred[ms, None, :] - d.xy[None, ks, :], axis=-1)
             change = self._length_change(st, ms, d.xy[ks], pred)
             cost = dist + opts.length_weight * change
             ok = (dist <= gates[ms, None]) & (change <= stretch[ms, None])
+            ok &= compatible(self.marker_cls[ms], blob_cls[ks])
             return np.where(ok, cost, BIG)
 
         matched = np.full(M, -1)
@@ -237,7 +257,7 @@ class Tracker:
         merged = self._merged(st, d, matched, pred)
         own = (matched >= 0) & ~merged[np.maximum(matched, 0)] & ~self._fixed
         for m, n in zip(*np.nonzero(np.triu(recent, 1)), strict=True):
-            if not (own[m] and own[n]):
+            if not (own[m] and own[n]) or self.distinct[m, n]:
                 continue
             self.settled[m, n] = self.settled[n, m] = self.shared[m, n]
             swapped = matched.copy()

@@ -1,0 +1,164 @@
+"""Markers told apart by colour ([track.colors], posefit.video.colors)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from posefit.config import parse_config
+from posefit.errors import ConfigError
+from posefit.model import Camera, Segment, Tracks
+from posefit.skeleton import make_skeleton
+from posefit.video.colors import blob_classes, marker_classes, parse_colors
+from posefit.video.detect import Detections, detect_markers
+from posefit.video.render import render_markers
+from posefit.video.repair import repair_identities
+from posefit.video.track import TrackOptions, associate, track_options
+
+RED, BLUE, BLACK = (40, 40, 220), (220, 60, 30), (30, 30, 30)  # BGR
+SKELETON = make_skeleton("a", [Segment("a", "b", 0.3), Segment("a", "c", 0.3)])
+
+
+def _config(track: dict) -> dict:
+    segments = [{"parent": "a", "child": "b", "length": 0.3}]
+    return {"root": "a", "segments": segments, "track": track}
+
+
+def test_colours_are_read_by_name_or_hex_and_bad_ones_named():
+    config = parse_config(_config({"colors": {"a": "black", "b": "#dc1e1e"}, "gate": 20.0}))
+    opts = track_options(config)
+    assert opts.colors == ((0, 0, 0), (30, 30, 220)) and opts.gate == 20.0
+    assert track_options(parse_config(_config({}))).colors == ()
+    for table, where in (
+        ({"colors": {"z": "red"}}, "track.colors.z"),
+        ({"colors": {"b": "redish"}}, "track.colors.b"),
+        ({"colors": {"b": "#12345"}}, "track.colors.b"),
+        ({"colors": "red"}, "track.colors"),
+        ({"color_tolerance": 0.0}, "track.color_tolerance"),
+    ):
+        with pytest.raises(ConfigError, match=where.replace(".", r"\.")):
+            track_options(parse_config(_config(table)))
+    assert (parse_colors(None, ("a", "b")) == -1).all()
+
+
+def test_a_blob_is_of_the_nearest_colour_or_of_none():
+    cls, palette = marker_classes(np.array([BLACK, RED, BLUE, RED, (-1, -1, -1)]))
+    assert cls[1] == cls[3] and len({cls[0], cls[1], cls[2]}) == 3 and cls[4] == -1
+    seen = np.array([(50, 60, 200), (200, 80, 50), (190, 190, 190)], float)
+    got = blob_classes(seen, palette, 60.0)
+    assert got[0] == cls[1] and got[1] == cls[2]
+    assert got[2] == -1  # grey: far from every colour
+    # red and orange: a blob between them is of neither (ΔE 29.4 and 29.7)
+    cls, palette = marker_classes(np.array([(30, 30, 220), (20, 130, 240)]))
+    assert blob_classes(np.array([(25.0, 90.0, 230.0)]), palette, 60.0)[0] == -1
+    assert blob_classes(np.array([(25.0, 60.0, 228.0)]), palette, 60.0)[0] == cls[0]
+
+
+def _two_markers_jump(colors: tuple) -> np.ndarray:
+    """b (red) and c (blue) 20 px apart; in frame 1 each blob lands nearer the other's
+    spot. Returns b's tracked x in frame 1."""
+    xy0 = [(300.0, 100.0), (290.0, 200.0), (310.0, 200.0)]
+    xy1 = [(300.0, 100.0), (306.0, 200.0), (294.0, 200.0)]  # red at 306, blue at 294
+    cols = np.array([BLACK, RED, BLUE], float)
+    dets = [
+        Detections(
+            np.array(xy),
+            np.full(3, 30.0),
+            np.ones(3),
+            np.full(3, 100.0),
+            np.ones(3),
+            np.tile([2.4, 0.0, 2.4], (3, 1)),
+            cols,
+        )
+        for xy in (xy0, xy1)
+    ]
+    labels = Tracks(SKELETON.markers, np.array([0]), np.array([xy0]), np.ones((1, 3)))
+    opts = TrackOptions(colors=colors, lookahead=0, window=0, repair=False)
+    tracks, _ = associate(dets, SKELETON, opts, labels)
+    return tracks.uv[1, SKELETON.markers.index("b"), 0]
+
+
+def test_a_marker_takes_only_blobs_of_its_colour():
+    assert _two_markers_jump(()) == pytest.approx(294.0)  # alike: the nearer blob, blue
+    assert _two_markers_jump((BLACK, RED, BLUE)) == pytest.approx(306.0)
+
+
+def test_the_repair_never_exchanges_markers_of_different_colours():
+    # b and c meet at frame 10 and are named the wrong way after it: b's segment is then
+    # twice too long. Alike, the repair exchanges them back; told apart by colour (here:
+    # their names are right by construction of the blobs), it leaves them.
+    sk = make_skeleton(
+        "p", [Segment("p", "q", 0.5), Segment("q", "b", 0.3), Segment("q", "c", 0.6)]
+    )
+    F, s = 40, 300.0
+    uv = np.zeros((F, 4, 2))
+    uv[:, 0] = (400.0, 100.0)
+    uv[:, 1] = (400.0, 100.0 + 0.5 * s)
+    t = np.abs(np.arange(F) - 10.0)
+    uv[:, 2] = uv[:, 1] + np.stack([0.3 * s * np.minimum(t / 10, 1), 0 * t], 1)
+    uv[:, 3] = uv[:, 1] + np.stack([-0.6 * s * np.minimum(t / 10, 1), 0 * t], 1)
+    wrong = uv.copy()
+    wrong[11:, [2, 3]] = wrong[11:, [3, 2]]
+    fixed, swaps = repair_identities(wrong, sk)
+    assert swaps and np.allclose(fixed, uv)
+    kept, none = repair_identities(wrong, sk, classes=np.array([-1, -1, 0, 1]))
+    assert not none and np.array_equal(kept, wrong, equal_nan=True)
+
+
+def test_coloured_discs_are_rendered_and_their_colours_kept_by_the_detector():
+    cam = Camera("pinhole", fx=500.0, fy=500.0, cx=160.0, cy=120.0)
+    pts = np.array([[[-0.1, 0.0, 2.0], [0.1, 0.0, 2.0]]])
+    [frame] = render_markers(pts, cam, (320, 240), 0.02, colors=np.array([RED, BLUE]))
+    assert frame.shape == (240, 320, 3)
+    gray = frame.mean(axis=2).astype(np.uint8)
+    d = detect_markers(gray, None, None, frame)
+    assert len(d) == 2 and d.color is not None
+    order = np.argsort(d.xy[:, 0])
+    assert np.allclose(d.color[order], [RED, BLUE], atol=12)
+    assert detect_markers(gray).color is None
+
+
+def test_posefit_track_reads_a_colour_video_with_the_configs_colours(tmp_path, capsys):
+    # The jump of _two_markers_jump rendered and tracked by the command: with [track.colors]
+    # the red marker follows the red disc, without them the nearer (blue) one.
+    from posefit.video.commands import main
+    from posefit.video.render import write_video
+
+    cam = Camera("pinhole", fx=500.0, fy=500.0, cx=320.0, cy=240.0)
+    z = 2.0
+    spots = [
+        [(300.0, 100.0), (290.0, 200.0), (310.0, 200.0)],
+        [(300.0, 100.0), (306.0, 200.0), (294.0, 200.0)],
+        [(300.0, 100.0), (306.0, 200.0), (294.0, 200.0)],
+    ]
+    uv = np.array(spots)
+    pts = np.concatenate([(uv - [cam.cx, cam.cy]) * z / cam.fx, np.full((3, 3, 1), z)], axis=-1)
+    video = tmp_path / "jump.avi"
+    colors = np.array([BLACK, RED, BLUE])
+    write_video(video, render_markers(pts, cam, (640, 480), 0.012, colors=colors), 30.0)
+    labels = tmp_path / "labels.csv"
+    labels.write_text("frame,marker,x,y\n" + "".join(
+        f"0,{m},{x},{y}\n" for m, (x, y) in zip("abc", spots[0], strict=True)
+    ))  # fmt: skip
+    base = (
+        'root = "a"\n[[segments]]\nparent = "a"\nchild = "b"\nlength = 0.3\n'
+        '[[segments]]\nparent = "a"\nchild = "c"\nlength = 0.3\n'
+        "[track]\nlookahead = 0\nwindow = 0\nrepair = false\n"
+    )
+    got = {}
+    for name, extra in (
+        ("grey", ""),
+        ("colours", '[track.colors]\na = "black"\nb = "red"\nc = "blue"\n'),
+    ):
+        cfg = tmp_path / f"{name}.toml"
+        cfg.write_text(base + extra)
+        out = tmp_path / f"{name}.csv"
+        assert main(["track", str(video), "-c", str(cfg), "-o", str(out), "--labels",
+                     str(labels), "--quiet"]) == 0  # fmt: skip
+        from posefit.io import read_tracks
+
+        tracks = read_tracks(out)
+        got[name] = tracks.uv[1, list(tracks.markers).index("b"), 0]
+    capsys.readouterr()
+    assert got["grey"] == pytest.approx(294.0, abs=0.5)
+    assert got["colours"] == pytest.approx(306.0, abs=0.5)
