@@ -233,6 +233,120 @@ def on_other(uv_tr: np.ndarray, uv_true: np.ndarray, tol: float = 3.0) -> np.nda
     return out
 
 
+# A marker scheme a gait lab would stick on: the left side red, the right side blue, and
+# along the midline neighbours alternating black and green (BGR).
+SIDE_COLORS = {"left": (40, 40, 220), "right": (220, 60, 30)}
+MIDLINE = {"spine": (50, 160, 30), "neck": (50, 160, 30)}
+INK = (30, 30, 30)
+
+
+def marker_colors(markers: tuple[str, ...]) -> np.ndarray:
+    """(M, 3) BGR of :data:`SIDE_COLORS` / :data:`MIDLINE` per marker name."""
+    return np.array([SIDE_COLORS.get(m.split("_")[0], MIDLINE.get(m, INK)) for m in markers])
+
+
+def bench_colors(tmp: Path, quick: bool, options: TrackOptions) -> None:
+    """The walk with the markers told apart by colour (``[track.colors]``) against the same
+    discs all one grey: swaps, tracked marker-frames, detection speed on decoded frames;
+    then the coloured discs written to a video file and tracked end to end, with and
+    without the colours."""
+    import cv2
+
+    rows = []
+    for yaw, noise, blur in ((0, 2.0, 0.0), (30, 2.0, 0.0), (45, 2.0, 0.0), (45, 5.0, 1.0)):
+        skeleton, pts, _fps = walk_scene(yaw_deg=yaw)
+        if quick:
+            pts = pts[:80]
+        F, M = pts.shape[:2]
+        uv, vis = marker_truth(pts, CAMERA, SIZE, RADIUS)
+        labels = Tracks(skeleton.markers, np.array([0]), uv[:1], np.ones((1, M)))
+        colors = marker_colors(skeleton.markers)
+        row = [yaw, noise, blur]
+        for use in (False, True):
+            frames = list(
+                render_markers(
+                    pts,
+                    CAMERA,
+                    SIZE,
+                    RADIUS,
+                    noise=noise,
+                    blur=blur,
+                    seed=1,
+                    colors=colors if use else None,
+                )
+            )
+            t0 = time.perf_counter()
+            if use:
+                dets = [
+                    detect_markers(cv2.cvtColor(f, cv2.COLOR_BGR2GRAY), None, None, f)
+                    for f in frames
+                ]
+            else:
+                dets = [detect_markers(f) for f in frames]
+            speed = F / (time.perf_counter() - t0)
+            opts = replace(options, colors=tuple(map(tuple, colors)) if use else ())
+            tracks, _ = associate(dets, skeleton, opts, labels)
+            swaps, episodes = count_swaps(tracks.uv, uv, vis)
+            ok = np.isfinite(tracks.uv[..., 0])
+            row += [f"{swaps} ({episodes})", int((ok & vis).sum()), f"{speed:.0f}"]
+        rows.append(row)
+    table(
+        "Colour-coded markers on the walk (left red, right blue, spine and neck green, the "
+        "rest black), labels at frame 0: swapped marker-frames (episodes), tracked visible "
+        "marker-frames, detection frames/s on decoded 1280x720 frames",
+        [
+            "yaw",
+            "noise",
+            "blur",
+            "grey swaps",
+            "grey tracked",
+            "grey det/s",
+            "colour swaps",
+            "colour tracked",
+            "colour det/s",
+        ],
+        rows,
+    )
+    rows = []
+    for yaw in (0, 45):
+        skeleton, pts, fps = walk_scene(yaw_deg=yaw)
+        if quick:
+            pts = pts[:80]
+        F, M = pts.shape[:2]
+        uv, vis = marker_truth(pts, CAMERA, SIZE, RADIUS)
+        labels = Tracks(skeleton.markers, np.array([0]), uv[:1], np.ones((1, M)))
+        colors = marker_colors(skeleton.markers)
+        for ext in (".mp4", ".avi"):
+            video = tmp / f"walk_colors_{yaw}{ext}"
+            frames = render_markers(pts, CAMERA, SIZE, RADIUS, noise=2.0, seed=1, colors=colors)
+            write_video(video, frames, fps)
+            row = [yaw, ext]
+            for use in (False, True):
+                opts = replace(options, colors=tuple(map(tuple, colors)) if use else ())
+                t0 = time.perf_counter()
+                tracks, _ = track_video(str(video), skeleton, opts, labels)
+                speed = F / (time.perf_counter() - t0)
+                swaps, episodes = count_swaps(tracks.uv, uv, vis)
+                ok = np.isfinite(tracks.uv[..., 0])
+                row += [f"{swaps} ({episodes})", int((ok & vis).sum()), f"{speed:.0f}"]
+            rows.append(row)
+    table(
+        "The coloured walk from a video file (2 px noise), `posefit track` end to end: read "
+        "in grey or with [track.colors]; swapped marker-frames (episodes), tracked, frames/s",
+        [
+            "yaw",
+            "file",
+            "grey swaps",
+            "grey tracked",
+            "grey fps",
+            "colour swaps",
+            "colour tracked",
+            "colour fps",
+        ],
+        rows,
+    )
+
+
 def count_swaps(
     uv_tr: np.ndarray, uv_true: np.ndarray, vis: np.ndarray, tol: float = 3.0
 ) -> tuple[int, int]:
@@ -365,6 +479,7 @@ def main() -> int:
     with tempfile.TemporaryDirectory() as tmp:
         if MOCAP.exists():
             bench_speed_and_accuracy(Path(tmp), args.quick, options)
+            bench_colors(Path(tmp), args.quick, options)
         else:
             print(f"(CMU clip not found at {MOCAP}: walk benchmarks skipped)", file=sys.stderr)
         bench_calibration(args.quick)
