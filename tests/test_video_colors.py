@@ -154,11 +154,12 @@ def test_posefit_track_reads_a_colour_video_with_the_configs_colours(tmp_path, c
         cfg.write_text(base + extra)
         out = tmp_path / f"{name}.csv"
         assert main(["track", str(video), "-c", str(cfg), "-o", str(out), "--labels",
-                     str(labels), "--quiet"]) == 0  # fmt: skip
+                     str(labels)]) == 0  # fmt: skip
         from posefit.io import read_tracks
 
         tracks = read_tracks(out)
         got[name] = tracks.uv[1, list(tracks.markers).index("b"), 0]
-    capsys.readouterr()
+    summaries = capsys.readouterr().out
+    assert summaries.count("markers told apart by 3 colours; 0.0 % of the blobs of none") == 1
     assert got["grey"] == pytest.approx(294.0, abs=0.5)
     assert got["colours"] == pytest.approx(306.0, abs=0.5)

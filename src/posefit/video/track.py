@@ -145,9 +145,21 @@ class TrackSummary:
     init_how: str = ""
     repaired: list[tuple[str, str, int, int]] = field(default_factory=list)
     meetings: list[tuple[str, str, int, int]] = field(default_factory=list)
+    colors: int = 0  # distinct colours of [track.colors] (0: markers alike)
+    blobs_without_color: float = 0.0  # share of the blobs of none of them
 
     def lines(self) -> list[str]:
         out = [f"identities from {self.init_how} at frame {self.init_frame}"]
+        if self.colors:
+            out.append(
+                f"markers told apart by {self.colors} colours; "
+                f"{100 * self.blobs_without_color:.1f} % of the blobs of none of them"
+                + (
+                    " (check the colours' names, the lighting, or [track] color_tolerance)"
+                    if self.blobs_without_color > 0.2
+                    else ""
+                )
+            )
         for m, name in enumerate(self.markers):
             out.append(
                 f"{name}: seen in {self.seen[m]}/{self.n_frames} frames, lost {self.lost[m]} "
@@ -269,6 +281,10 @@ def associate(
             weight[lo : hi + 1, [a, b]] = weight[lo : hi + 1, [b, a]]
     summary = _summarise(markers, uv, dets)
     summary.init_frame, summary.init_how = f0, how
+    if opts.colors:
+        every = np.concatenate(blob_cls) if blob_cls else np.zeros(0)
+        summary.colors = int(marker_cls.max()) + 1
+        summary.blobs_without_color = float((every < 0).mean()) if every.size else 0.0
     summary.repaired = [(markers[a], markers[b], lo, hi) for a, b, lo, hi in repaired]
     summary.meetings = [(markers[a], markers[b], lo, hi) for a, b, lo, hi in long_meetings(uv)]
     return Tracks(markers, np.arange(F), uv, weight), summary
