@@ -153,8 +153,10 @@ def test_posefit_track_reads_a_colour_video_with_the_configs_colours(tmp_path, c
         cfg = tmp_path / f"{name}.toml"
         cfg.write_text(base + extra)
         out = tmp_path / f"{name}.csv"
+        rrd = tmp_path / f"{name}.rrd"
         assert main(["track", str(video), "-c", str(cfg), "-o", str(out), "--labels",
-                     str(labels)]) == 0  # fmt: skip
+                     str(labels), "--rrd", str(rrd)]) == 0  # fmt: skip
+        assert rrd.stat().st_size > 1000  # the frames in colour with colours set
         from posefit.io import read_tracks
 
         tracks = read_tracks(out)

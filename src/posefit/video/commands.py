@@ -137,7 +137,9 @@ def run_track(args: argparse.Namespace) -> int:
     if args.rrd:
         from .recording import record_tracking
 
-        record_tracking(args.rrd, args.video, tracks, options.detector())
+        record_tracking(
+            args.rrd, args.video, tracks, options.detector(), color=bool(options.colors)
+        )
         print(f"recording -> {args.rrd}")
     return 0
 

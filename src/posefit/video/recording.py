@@ -21,9 +21,11 @@ def record_tracking(
     options: DetectorOptions | None = None,
     max_frames: int = 300,
     max_width: int = 640,
+    color: bool = False,
 ) -> int:
     """Write ``path`` (.rrd): at most ``max_frames`` frames evenly spaced, scaled to at most
-    ``max_width`` px wide (positions scaled alike). Returns the number of frames logged."""
+    ``max_width`` px wide (positions scaled alike), in colour with ``color`` (markers told
+    apart by colour). Returns the number of frames logged."""
     import rerun as rr
 
     reader = open_video(video)
@@ -35,11 +37,14 @@ def record_tracking(
     with atomic_path(path) as tmp:
         rec = rr.RecordingStream("posefit_track")
         rec.save(tmp)
-        for f, gray in enumerate(reader.frames()):
+        for f, frame in enumerate(reader.frames(color=color)):
             if f % step:
                 continue
             rec.set_time("frame", sequence=f)
-            small = gray if scale == 1.0 else cv2.resize(gray, None, fx=scale, fy=scale)
+            small = frame if scale == 1.0 else cv2.resize(frame, None, fx=scale, fy=scale)
+            if small.ndim == 3:
+                small = cv2.cvtColor(small, cv2.COLOR_BGR2RGB)
+            gray = cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY) if frame.ndim == 3 else frame
             rec.log("video", rr.Image(small).compress(jpeg_quality=80))
             dets = detect_markers(gray, options)
             # Pixel centres: rerun puts pixel (i, j)'s centre at (i + 0.5, j + 0.5).
