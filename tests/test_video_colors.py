@@ -165,3 +165,22 @@ def test_posefit_track_reads_a_colour_video_with_the_configs_colours(tmp_path, c
     assert summaries.count("markers told apart by 3 colours; 0.0 % of the blobs of none") == 1
     assert got["grey"] == pytest.approx(294.0, abs=0.5)
     assert got["colours"] == pytest.approx(306.0, abs=0.5)
+
+
+def test_synth_paints_the_markers_and_writes_their_colours_to_the_config(tmp_path, capsys):
+    from posefit.config import load_config
+    from posefit.video.commands import main
+
+    video = tmp_path / "arm.avi"
+    args = ["synth", "arm", "-o", str(video), "--frames", "10", "--size", "320x240",
+            "--focal", "300"]  # fmt: skip
+    assert main([*args, "--colors", "black,red,blue"]) == 0
+    config = load_config(tmp_path / "arm.toml")
+    assert track_options(config).colors == ((0, 0, 0), (30, 30, 220), (220, 60, 30))
+    out = tmp_path / "arm.csv"
+    assert main(["track", str(video), "-c", str(tmp_path / "arm.toml"), "-o", str(out)]) == 0
+    assert "told apart by 3 colours; 0.0 %" in capsys.readouterr().out
+    for bad, message in (("black,red", "2 colour(s) for 3 markers"), ("a,b,c", "colour name")):
+        assert main([*args, "-o", str(tmp_path / "bad.avi"), "--colors", bad]) == 2
+        assert message in capsys.readouterr().err
+        assert not (tmp_path / "bad.avi").exists()

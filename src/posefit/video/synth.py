@@ -10,12 +10,13 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError
+from ..errors import ConfigError, InputError
 from ..io import write_poses, write_tracks
 from ..io.atomic import atomic_text, check_output
 from ..model import Camera, Poses, Skeleton, Tracks
 from .boards import Charuco
 from .calibrate import camera_toml
+from .colors import parse_colors
 from .render import (
     Occluder,
     board_poses,
@@ -64,6 +65,11 @@ def add_synth_arguments(p: argparse.ArgumentParser) -> None:
         "partly outside the image)",
     )
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument(
+        "--colors",
+        help='marker colours in skeleton order, e.g. "black,red,blue" (names as in '
+        "[track.colors]); also written to the config's [track.colors]",
+    )
     p.set_defaults(func=run_synth)
 
 
@@ -85,10 +91,12 @@ def synth_camera(size: tuple[int, int], focal: float, distortion: tuple[float, .
     )
 
 
-def config_toml(skeleton: Skeleton, camera: Camera, points: np.ndarray) -> str:
+def config_toml(
+    skeleton: Skeleton, camera: Camera, points: np.ndarray, colors: tuple[str, ...] = ()
+) -> str:
     """A config for the scene: its segments, the camera with the root's true (median) depth,
-    and a depth hint per segment at frame 0 taken from the truth (the "known kind of
-    motion")."""
+    a depth hint per segment at frame 0 taken from the truth (the "known kind of motion"),
+    and the markers' ``colors`` (names) as ``[track.colors]`` if any."""
     lines = [f'root = "{skeleton.root}"', ""]
     for s in skeleton.segments:
         lines += ["[[segments]]", f'parent = "{s.parent}"', f'child = "{s.child}"']
@@ -98,6 +106,9 @@ def config_toml(skeleton: Skeleton, camera: Camera, points: np.ndarray) -> str:
         toward = points[0, k + 1, 2] < points[0, parent, 2]
         lines += ["[[hints]]", "frame = 0", f'child = "{s.child}"']
         lines += [f'depth = "{"toward" if toward else "away"}"', ""]
+    if colors:
+        lines += ["[track.colors]"]
+        lines += [f'{m} = "{c}"' for m, c in zip(skeleton.markers, colors, strict=True)] + [""]
     depth = float(np.median(points[:, 0, 2]))
     return "\n".join(lines) + "\n" + camera_toml(dataclasses.replace(camera, root_depth=depth))
 
@@ -129,6 +140,19 @@ def run_synth(args: argparse.Namespace) -> int:
     # Board poses first: boards that do not fit in view must stop us before the video is written.
     board_views = _board_views(args, board, camera, size) if board is not None else None
     skeleton, points = SCENES[args.scene](args.frames, args.fps)
+    names: tuple[str, ...] = ()
+    paint = None
+    if args.colors:
+        names = tuple(c.strip() for c in args.colors.split(","))
+        if len(names) != skeleton.n_markers:
+            raise InputError(
+                f"--colors: {len(names)} colour(s) for {skeleton.n_markers} markers "
+                f"({', '.join(skeleton.markers)})"
+            )
+        try:
+            paint = parse_colors(dict(zip(skeleton.markers, names, strict=True)), skeleton.markers)
+        except ConfigError as exc:
+            raise InputError(f"--colors: {exc}") from None
     out = Path(args.output)
     stem = out.with_suffix("")
     occluders = []
@@ -148,6 +172,7 @@ def run_synth(args: argparse.Namespace) -> int:
         noise=args.noise,
         occluders=occluders,
         seed=args.seed,
+        colors=paint,
     )
     n = write_video(out, frames, args.fps)
     rel = points - points[:, :1]
@@ -159,7 +184,7 @@ def run_synth(args: argparse.Namespace) -> int:
         Tracks(skeleton.markers, idx, true_uv, visible.astype(float), idx / args.fps),
     )
     with atomic_text(f"{stem}.toml") as fh:
-        fh.write(config_toml(skeleton, camera, points))
+        fh.write(config_toml(skeleton, camera, points, names))
     print(f"{args.scene}: {n} frames {size[0]}x{size[1]} -> {out}")
     print(f"  truth {stem}.truth.csv, true 2D tracks {stem}.true_tracks.csv, config {stem}.toml")
     if board_views is not None:
