@@ -184,3 +184,33 @@ def test_synth_paints_the_markers_and_writes_their_colours_to_the_config(tmp_pat
         assert main([*args, "-o", str(tmp_path / "bad.avi"), "--colors", bad]) == 2
         assert message in capsys.readouterr().err
         assert not (tmp_path / "bad.avi").exists()
+
+
+def test_markers_each_of_its_own_colour_need_no_labels(tmp_path, capsys):
+    # A branching skeleton cannot be named from the blobs' layout; one colour per marker
+    # names them in the first frame showing one blob of each.
+    from posefit.io import read_tracks
+    from posefit.video.commands import main
+    from posefit.video.render import write_video
+
+    cam = Camera("pinhole", fx=500.0, fy=500.0, cx=320.0, cy=240.0)
+    uv = np.array([[(300.0, 100.0), (250.0, 200.0), (350.0, 200.0)]] * 3)
+    uv[1:, 1:, 1] += 10.0
+    pts = np.concatenate([(uv - [cam.cx, cam.cy]) * 2.0 / cam.fx, np.full((3, 3, 1), 2.0)], -1)
+    video = tmp_path / "tree.avi"
+    write_video(video, render_markers(pts, cam, (640, 480), 0.012,
+                                      colors=np.array([BLACK, RED, BLUE])), 30.0)  # fmt: skip
+    base = (
+        'root = "a"\n[[segments]]\nparent = "a"\nchild = "b"\nlength = 0.3\n'
+        '[[segments]]\nparent = "a"\nchild = "c"\nlength = 0.3\n'
+    )
+    cfg, out = tmp_path / "tree.toml", tmp_path / "tree.csv"
+    cfg.write_text(base)
+    assert main(["track", str(video), "-c", str(cfg), "-o", str(out)]) == 2
+    assert "branching skeleton" in capsys.readouterr().err
+    cfg.write_text(base + '[track.colors]\na = "black"\nb = "blue"\nc = "red"\n')
+    assert main(["track", str(video), "-c", str(cfg), "-o", str(out)]) == 0
+    assert "identities from their colours at frame 0" in capsys.readouterr().out
+    tracks = read_tracks(out)
+    b = list(tracks.markers).index("b")
+    assert tracks.uv[2, b] == pytest.approx((350.0, 210.0), abs=0.3)  # b is the blue one

@@ -248,14 +248,14 @@ def associate(
     opts = options or TrackOptions()
     markers = skeleton.markers
     M, F = len(markers), len(dets)
+    marker_cls, blob_cls = _color_classes(dets, opts, M)
     if labels is not None:
         anchors, how = _init_from_labels(dets, markers, labels, opts)
     else:
-        f0, start, how = _init_auto(dets, skeleton)
+        f0, start, how = _init_auto(dets, skeleton, marker_cls, blob_cls)
         anchors = [(f0, start)]
     uv = np.full((F, M, 2), np.nan)
     weight = np.zeros((F, M))
-    marker_cls, blob_cls = _color_classes(dets, opts, M)
     tracker = Tracker(
         dets, np.concatenate([[-1], skeleton.parents]).astype(int), opts, marker_cls, blob_cls
     )
@@ -355,8 +355,15 @@ def _init_from_labels(
     return anchors, how
 
 
-def _init_auto(dets: Sequence[Detections], skeleton: Skeleton) -> tuple[int, np.ndarray, str]:
-    """Identities without labels, where the skeleton makes them unambiguous:
+def _init_auto(
+    dets: Sequence[Detections],
+    skeleton: Skeleton,
+    marker_cls: np.ndarray | None = None,
+    blob_cls: Sequence[np.ndarray] | None = None,
+) -> tuple[int, np.ndarray, str]:
+    """Identities without labels, where the skeleton (or the colours) make them unambiguous:
+    - every marker a colour of its own (``marker_cls`` (M,), ``blob_cls`` per frame): the
+      first frame with exactly one blob of each colour, any skeleton;
     - one marker: the largest blob of the first frame that has any;
     - a chain (no marker with two children) of up to 8 markers: the first frame with exactly
       M blobs; the blobs are ordered along the shortest path through all of them, and the end
@@ -364,6 +371,21 @@ def _init_auto(dets: Sequence[Detections], skeleton: Skeleton) -> tuple[int, np.
       (if the lengths cannot tell, the upper end: smaller y).
     """
     M = skeleton.n_markers
+    if (
+        marker_cls is not None
+        and blob_cls is not None
+        and M > 1
+        and (marker_cls >= 0).all()
+        and len(set(marker_cls.tolist())) == M
+    ):
+        for f, (d, cls) in enumerate(zip(dets, blob_cls, strict=True)):
+            hits = [np.flatnonzero(cls == c) for c in marker_cls]
+            if all(len(h) == 1 for h in hits):
+                return f, d.xy[[int(h[0]) for h in hits]].copy(), "their colours"
+        raise InputError(
+            "no frame shows exactly one blob of each marker's colour, so the markers cannot be "
+            "told apart automatically: give --labels (or check [track.colors])"
+        )
     if M == 1:
         f0 = next(f for f, d in enumerate(dets) if len(d))
         d = dets[f0]
@@ -375,7 +397,8 @@ def _init_auto(dets: Sequence[Detections], skeleton: Skeleton) -> tuple[int, np.
     if not is_chain:
         raise InputError(
             "cannot tell the markers apart automatically for a branching skeleton: "
-            "give --labels (a tracks CSV placing every marker in one frame)"
+            "give --labels (a tracks CSV placing every marker in one frame), or a colour of "
+            "its own to each marker ([track.colors])"
         )
     frames = [f for f, d in enumerate(dets) if len(d) == M]
     if not frames:
