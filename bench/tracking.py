@@ -245,6 +245,25 @@ def marker_colors(markers: tuple[str, ...]) -> np.ndarray:
     return np.array([SIDE_COLORS.get(m.split("_")[0], MIDLINE.get(m, INK)) for m in markers])
 
 
+def _colour_walk(yaw: float, quick: bool):
+    """The walk seen from ``yaw`` (shortened with ``quick``): skeleton, points, fps, the
+    true image positions and visibility, frame-0 labels and the markers' colours."""
+    skeleton, pts, fps = walk_scene(yaw_deg=yaw)
+    if quick:
+        pts = pts[:80]
+    M = pts.shape[1]
+    uv, vis = marker_truth(pts, CAMERA, SIZE, RADIUS)
+    labels = Tracks(skeleton.markers, np.array([0]), uv[:1], np.ones((1, M)))
+    return skeleton, pts, fps, uv, vis, labels, marker_colors(skeleton.markers)
+
+
+def _tally(tracks: Tracks, uv: np.ndarray, vis: np.ndarray, frames_per_s: float) -> list:
+    """Swapped marker-frames (episodes), tracked visible marker-frames, and a speed."""
+    swaps, episodes = count_swaps(tracks.uv, uv, vis)
+    ok = np.isfinite(tracks.uv[..., 0])
+    return [f"{swaps} ({episodes})", int((ok & vis).sum()), f"{frames_per_s:.0f}"]
+
+
 def bench_colors(tmp: Path, quick: bool, options: TrackOptions) -> None:
     """The walk with the markers told apart by colour (``[track.colors]``) against the same
     discs all one grey: swaps, tracked marker-frames, detection speed on decoded frames;
@@ -254,68 +273,39 @@ def bench_colors(tmp: Path, quick: bool, options: TrackOptions) -> None:
 
     rows = []
     for yaw, noise, blur in ((0, 2.0, 0.0), (30, 2.0, 0.0), (45, 2.0, 0.0), (45, 5.0, 1.0)):
-        skeleton, pts, _fps = walk_scene(yaw_deg=yaw)
-        if quick:
-            pts = pts[:80]
-        F, M = pts.shape[:2]
-        uv, vis = marker_truth(pts, CAMERA, SIZE, RADIUS)
-        labels = Tracks(skeleton.markers, np.array([0]), uv[:1], np.ones((1, M)))
-        colors = marker_colors(skeleton.markers)
+        skeleton, pts, _fps, uv, vis, labels, colors = _colour_walk(yaw, quick)
         row = [yaw, noise, blur]
         for use in (False, True):
+            paint = colors if use else None
             frames = list(
-                render_markers(
-                    pts,
-                    CAMERA,
-                    SIZE,
-                    RADIUS,
-                    noise=noise,
-                    blur=blur,
-                    seed=1,
-                    colors=colors if use else None,
-                )
-            )
+                render_markers(pts, CAMERA, SIZE, RADIUS, noise=noise, blur=blur, seed=1,
+                               colors=paint)
+            )  # fmt: skip
             t0 = time.perf_counter()
-            if use:
-                dets = [
-                    detect_markers(cv2.cvtColor(f, cv2.COLOR_BGR2GRAY), None, None, f)
-                    for f in frames
-                ]
-            else:
-                dets = [detect_markers(f) for f in frames]
-            speed = F / (time.perf_counter() - t0)
+            dets = [
+                detect_markers(cv2.cvtColor(f, cv2.COLOR_BGR2GRAY), None, None, f)
+                if use
+                else detect_markers(f)
+                for f in frames
+            ]
+            speed = len(frames) / (time.perf_counter() - t0)
             opts = replace(options, colors=tuple(map(tuple, colors)) if use else ())
             tracks, _ = associate(dets, skeleton, opts, labels)
-            swaps, episodes = count_swaps(tracks.uv, uv, vis)
-            ok = np.isfinite(tracks.uv[..., 0])
-            row += [f"{swaps} ({episodes})", int((ok & vis).sum()), f"{speed:.0f}"]
+            row += _tally(tracks, uv, vis, speed)
         rows.append(row)
     table(
         "Colour-coded markers on the walk (left red, right blue, spine and neck green, the "
         "rest black), labels at frame 0: swapped marker-frames (episodes), tracked visible "
         "marker-frames, detection frames/s on decoded 1280x720 frames",
         [
-            "yaw",
-            "noise",
-            "blur",
-            "grey swaps",
-            "grey tracked",
-            "grey det/s",
-            "colour swaps",
-            "colour tracked",
-            "colour det/s",
+            "yaw", "noise", "blur", "grey swaps", "grey tracked", "grey det/s",
+            "colour swaps", "colour tracked", "colour det/s",
         ],
         rows,
-    )
+    )  # fmt: skip
     rows = []
     for yaw in (0, 45):
-        skeleton, pts, fps = walk_scene(yaw_deg=yaw)
-        if quick:
-            pts = pts[:80]
-        F, M = pts.shape[:2]
-        uv, vis = marker_truth(pts, CAMERA, SIZE, RADIUS)
-        labels = Tracks(skeleton.markers, np.array([0]), uv[:1], np.ones((1, M)))
-        colors = marker_colors(skeleton.markers)
+        skeleton, pts, fps, uv, vis, labels, colors = _colour_walk(yaw, quick)
         for ext in (".mp4", ".avi"):
             video = tmp / f"walk_colors_{yaw}{ext}"
             frames = render_markers(pts, CAMERA, SIZE, RADIUS, noise=2.0, seed=1, colors=colors)
@@ -325,26 +315,17 @@ def bench_colors(tmp: Path, quick: bool, options: TrackOptions) -> None:
                 opts = replace(options, colors=tuple(map(tuple, colors)) if use else ())
                 t0 = time.perf_counter()
                 tracks, _ = track_video(str(video), skeleton, opts, labels)
-                speed = F / (time.perf_counter() - t0)
-                swaps, episodes = count_swaps(tracks.uv, uv, vis)
-                ok = np.isfinite(tracks.uv[..., 0])
-                row += [f"{swaps} ({episodes})", int((ok & vis).sum()), f"{speed:.0f}"]
+                row += _tally(tracks, uv, vis, len(pts) / (time.perf_counter() - t0))
             rows.append(row)
     table(
         "The coloured walk from a video file (2 px noise), `posefit track` end to end: read "
         "in grey or with [track.colors]; swapped marker-frames (episodes), tracked, frames/s",
         [
-            "yaw",
-            "file",
-            "grey swaps",
-            "grey tracked",
-            "grey fps",
-            "colour swaps",
-            "colour tracked",
-            "colour fps",
+            "yaw", "file", "grey swaps", "grey tracked", "grey fps", "colour swaps",
+            "colour tracked", "colour fps",
         ],
         rows,
-    )
+    )  # fmt: skip
 
 
 def count_swaps(

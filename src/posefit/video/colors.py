@@ -109,3 +109,10 @@ def compatible(marker_cls: np.ndarray, blob_cls: np.ndarray) -> np.ndarray:
     """(m, k) bool: which blobs each marker may take. ``marker_cls`` (m,), ``blob_cls``
     (k,): a marker without a colour takes any blob, one with a colour only blobs of it."""
     return (marker_cls[:, None] < 0) | (marker_cls[:, None] == blob_cls[None, :])
+
+
+def distinct(marker_cls: np.ndarray) -> np.ndarray:
+    """(M, M) bool: the pairs of markers their colours tell apart (both have a colour, and
+    they differ): never exchanged by the tracker's settling or the repair."""
+    c = np.asarray(marker_cls)
+    return (c[:, None] >= 0) & (c[None, :] >= 0) & (c[:, None] != c[None, :])

@@ -22,6 +22,7 @@ from scipy.ndimage import maximum_filter1d
 
 from ..model import Skeleton
 from ..skeleton import segment_vectors
+from .colors import distinct
 
 MEET_PX = 16.0  # two markers this close (or vanished together) may have swapped
 SCALE_WINDOW = 31  # frames over which the largest length ratio gives the image scale
@@ -55,8 +56,7 @@ def repair_identities(
     if M < 3 or F < 3:
         return out, swaps
     parents = np.concatenate([[-1], skeleton.parents]).astype(int)
-    cls = np.full(M, -1) if classes is None else np.asarray(classes)
-    distinct = (cls[:, None] >= 0) & (cls[None, :] >= 0) & (cls[:, None] != cls[None, :])
+    apart = distinct(np.full(M, -1) if classes is None else classes)
     at = [_segments_at(parents, (m,)) for m in range(M)]
     for _ in range(4 * M):  # each round lowers the total excess; this only bounds the loop
         ratios = _ratios(out, skeleton)
@@ -67,7 +67,7 @@ def repair_identities(
         found = []
         for a in range(1, M):
             for b in range(a + 1, M):
-                if distinct[a, b]:
+                if apart[a, b]:
                     continue
                 stretches = _stretches(out[:, a], out[:, b], meet)
                 if pinned is not None:

@@ -20,7 +20,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-from .colors import compatible
+from .colors import compatible, distinct
 from .detect import Detections
 from .separation import smoothest
 
@@ -78,9 +78,7 @@ class Tracker:
         M = len(parent)
         self.marker_cls = np.full(M, -1) if marker_cls is None else np.asarray(marker_cls)
         self.blob_cls = [np.full(len(d), -1) for d in dets] if blob_cls is None else list(blob_cls)
-        cls = self.marker_cls
-        # pairs of markers whose colours tell them apart
-        self.distinct = (cls[:, None] >= 0) & (cls[None, :] >= 0) & (cls[:, None] != cls[None, :])
+        self.distinct = distinct(self.marker_cls)
         # Each marker's skeleton neighbours, parent and children, as lists of indices.
         self.nbrs = [
             [int(q) for q in np.flatnonzero((parent == m) | (np.arange(len(parent)) == parent[m]))]
