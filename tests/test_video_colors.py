@@ -48,7 +48,9 @@ def test_a_blob_is_of_the_nearest_colour_or_of_none():
     got = blob_classes(seen, palette, 60.0)
     assert got[0] == cls[1] and got[1] == cls[2]
     assert got[2] == -1  # grey: far from every colour
-    # red and orange: a blob between them is of neither (ΔE 29.4 and 29.7)
+    # the real red ball of ../shared/realvideo, dark in its shade: red by its hue
+    assert got[0] == blob_classes(np.array([(5.0, 2.0, 98.0)]), palette, 30.0)[0]
+    # red and orange (hue 36 and 62 degrees): a blob at 49 is of neither
     cls, palette = marker_classes(np.array([(30, 30, 220), (20, 130, 240)]))
     assert blob_classes(np.array([(25.0, 90.0, 230.0)]), palette, 60.0)[0] == -1
     assert blob_classes(np.array([(25.0, 60.0, 228.0)]), palette, 60.0)[0] == cls[0]

@@ -58,3 +58,20 @@ def test_track_lies_on_a_circle_arc_within_the_footage_noise(ball_track):
     # Frame-to-frame jitter, what the detector adds: second differences of the residual.
     jitter = np.sqrt(np.mean((res[1:-1] - 0.5 * (res[:-2] + res[2:])) ** 2) / 1.5)
     assert jitter < 0.2
+
+
+def test_the_ball_named_red_is_followed_by_its_colour(tmp_path, capsys):
+    # [track.colors]: the ball reads BGR about (5, 2, 98), far from a bright red in
+    # lightness but not in hue; named blue it is never taken.
+    if not VIDEO.exists():
+        pytest.skip(f"real footage not found at {VIDEO}")
+    codes = {}
+    for colour in ("red", "blue"):
+        cfg = tmp_path / f"{colour}.toml"
+        cfg.write_text(f'root = "ball"\n[track.colors]\nball = "{colour}"\n')
+        codes[colour] = main(["track", str(VIDEO), "-c", str(cfg), "-o",
+                              str(tmp_path / f"{colour}.csv"), "--quiet"])  # fmt: skip
+    assert codes == {"red": 0, "blue": 2}
+    assert np.isfinite(read_tracks(tmp_path / "red.csv").uv).all()
+    assert "ball (blue) matched no blob in any frame" in capsys.readouterr().err
+    assert not (tmp_path / "blue.csv").exists()

@@ -5,10 +5,14 @@ overlap and part again and again, and which is which is then a guess). Markers o
 colours cannot: a marker given a colour takes only blobs of that colour, so two markers of
 different colours never exchange blobs, nor names in the settling and the repair after.
 
-A blob's colour is the mean of its pixels (BGR), compared in CIE Lab (OpenCV's 8-bit Lab)
-with the configured colours: it is of the nearest one when that is within ``tolerance``
-(ΔE, Lab units) and no other is nearly as near; else it is of no class, and only markers
-without a colour may take it (a blob of two colours run together, a marker in shadow).
+A blob's colour is the mean of its pixels (BGR), read in CIE Lab (OpenCV's 8-bit Lab) as
+lightness, chroma and hue. Lighting and shade change a marker's lightness and chroma far
+more than its hue (the real red ball of ``../shared/realvideo`` reads BGR (5, 2, 98), ΔE 83
+from a bright red but 2 degrees of hue from it), so a blob with chroma is of the named
+colour nearest in hue, when that is within ``tolerance`` degrees and clearly nearer than
+the next one; a blob without chroma (black, white, grey markers) is of the achromatic named
+colour nearest in lightness. Otherwise it is of no colour, and only markers without a
+colour may take it (a blob of two colours run together, a marker in shadow).
 Markers without a colour take any blob.
 """
 
@@ -33,8 +37,10 @@ NAMED = {  # RGB
     "magenta": (210, 40, 180),
     "cyan": (30, 190, 210),
 }
-TOLERANCE = 60.0  # ΔE in OpenCV's 8-bit Lab: a blob farther from every colour has none
+TOLERANCE = 30.0  # degrees of hue a blob may be off its colour
 MARGIN = 0.8  # the nearest colour must be nearer than this share of the second nearest
+CHROMA = 15.0  # Lab chroma (8-bit scale) below which a colour is black, white or grey
+LIGHTNESS = 100.0  # the farthest (8-bit Lab lightness) an achromatic blob may be off its colour
 
 
 def parse_colors(table: Any, markers: tuple[str, ...], source: str | None = None) -> np.ndarray:
@@ -82,26 +88,42 @@ def _lab(bgr: np.ndarray) -> np.ndarray:
     return cv2.cvtColor(px, cv2.COLOR_BGR2Lab).reshape(-1, 3).astype(float)
 
 
+def _lch(bgr: np.ndarray) -> np.ndarray:
+    """(N, 3): Lab lightness (0..255), chroma and hue (degrees) of (N, 3) BGR values."""
+    lab = _lab(bgr)
+    a, b = lab[:, 1] - 128.0, lab[:, 2] - 128.0
+    return np.stack([lab[:, 0], np.hypot(a, b), np.degrees(np.arctan2(b, a))], axis=1)
+
+
 def marker_classes(colors: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """From per-marker colours (M, 3) (-1 rows: none): each marker's class (M,) int (-1:
-    none) and the palette (C, 3) Lab, one entry per distinct colour."""
+    none) and the palette (C, 3) lightness, chroma, hue, one entry per distinct colour."""
     named = colors[:, 0] >= 0
     palette_bgr, cls = np.unique(colors[named], axis=0, return_inverse=True)
     out = np.full(len(colors), -1)
     out[named] = cls.ravel()
-    return out, _lab(palette_bgr) if len(palette_bgr) else np.zeros((0, 3))
+    return out, _lch(palette_bgr) if len(palette_bgr) else np.zeros((0, 3))
 
 
 def blob_classes(mean_bgr: np.ndarray, palette: np.ndarray, tolerance: float) -> np.ndarray:
     """(N,) int: each blob's colour class (see the module doc), -1 where it has none.
-    ``mean_bgr``: (N, 3) the blobs' mean colours (BGR); ``palette``: (C, 3) Lab."""
+    ``mean_bgr``: (N, 3) the blobs' mean colours (BGR); ``palette``: (C, 3) from
+    :func:`marker_classes`; ``tolerance``: degrees of hue."""
     if len(palette) == 0 or len(mean_bgr) == 0:
         return np.full(len(mean_bgr), -1)
-    dist = np.linalg.norm(_lab(mean_bgr)[:, None, :] - palette[None, :, :], axis=-1)
+    blob = _lch(mean_bgr)
+    vivid = palette[:, 1] >= CHROMA
+    hue = np.abs((blob[:, None, 2] - palette[None, :, 2] + 180.0) % 360.0 - 180.0)
+    light = np.abs(blob[:, None, 0] - palette[None, :, 0])
+    # a blob with chroma is compared in hue with the vivid colours, one without in
+    # lightness with the black, white and grey ones
+    coloured = blob[:, 1] >= CHROMA
+    dist = np.where(coloured[:, None], np.where(vivid, hue, np.inf), np.where(vivid, np.inf, light))
+    limit = np.where(coloured, tolerance, LIGHTNESS)
     best = np.argmin(dist, axis=1)
     near = dist[np.arange(len(dist)), best]
-    second = np.sort(dist, axis=1)[:, 1] if palette.shape[0] > 1 else np.full(len(dist), np.inf)
-    ok = (near <= tolerance) & (near < MARGIN * second)
+    second = np.sort(dist, axis=1)[:, 1] if len(palette) > 1 else np.full(len(dist), np.inf)
+    ok = (near <= limit) & (near < MARGIN * second)
     return np.where(ok, best, -1)
 
 

@@ -29,7 +29,7 @@ from scipy.optimize import linear_sum_assignment
 from ..config import parse_options
 from ..errors import ConfigError, InputError
 from ..model import Config, Skeleton, Tracks
-from .colors import TOLERANCE, blob_classes, marker_classes, parse_colors
+from .colors import NAMED, TOLERANCE, blob_classes, marker_classes, parse_colors
 from .detect import Detections, DetectorOptions, background_level, detect_markers
 from .reader import open_video
 from .repair import MEETING_FRAMES, long_meetings, repair_identities
@@ -66,7 +66,7 @@ class TrackOptions(DetectorOptions):
     - ``colors``: per marker (skeleton order) its colour, BGR 0..255, or (-1, -1, -1) for
       none, from the ``[track.colors]`` table (marker = "red", "#rrggbb", ...); empty: the
       video is read in grey and any marker may take any blob (:mod:`posefit.video.colors`);
-    - ``color_tolerance``: ΔE (8-bit Lab) beyond which a blob's mean colour is none of them.
+    - ``color_tolerance``: degrees of hue (Lab) a blob's mean colour may be off a named one.
     """
 
     gate: float = 30.0
@@ -108,8 +108,8 @@ class TrackOptions(DetectorOptions):
         for key in ("grow", "max_coast", "lookahead", "window", "length_weight", "ambiguity"):
             if not getattr(self, key) >= 0:
                 raise fail(key, "must be >= 0")
-        if not self.color_tolerance > 0:
-            raise fail("color_tolerance", "must be > 0 (Lab units)")
+        if not 0 < self.color_tolerance < 180:
+            raise fail("color_tolerance", "must be between 0 and 180 degrees of hue")
 
     def detector(self) -> DetectorOptions:
         return DetectorOptions(**{f.name: getattr(self, f.name) for f in fields(DetectorOptions)})
@@ -147,6 +147,13 @@ class TrackSummary:
     meetings: list[tuple[str, str, int, int]] = field(default_factory=list)
     colors: int = 0  # distinct colours of [track.colors] (0: markers alike)
     blobs_without_color: float = 0.0  # share of the blobs of none of them
+    colored: list[bool] = field(default_factory=list)  # per marker: has a colour
+
+    def _colours_missed(self) -> bool:
+        """Whether blobs of no colour may be markers missed: a coloured marker seen in under
+        half the frames while many blobs were of none of the colours."""
+        seen = [s for s, c in zip(self.seen, self.colored, strict=True) if c]
+        return bool(seen) and self.blobs_without_color > 0.2 and min(seen) < self.n_frames / 2
 
     def lines(self) -> list[str]:
         out = [f"identities from {self.init_how} at frame {self.init_frame}"]
@@ -156,7 +163,7 @@ class TrackSummary:
                 f"{100 * self.blobs_without_color:.1f} % of the blobs of none of them"
                 + (
                     " (check the colours' names, the lighting, or [track] color_tolerance)"
-                    if self.blobs_without_color > 0.2
+                    if self._colours_missed()
                     else ""
                 )
             )
@@ -231,6 +238,15 @@ def track_video(
             path=path,
         )
     tracks, summary = associate(dets, skeleton, opts, labels)
+    colored = summary.colored or [False] * len(summary.seen)
+    unseen = [m for m, (n, c) in enumerate(zip(summary.seen, colored, strict=True)) if c and not n]
+    if unseen:
+        names = ", ".join(f"{skeleton.markers[m]} ({_color_name(opts.colors[m])})" for m in unseen)
+        raise InputError(
+            f"{names} matched no blob in any frame: check [track.colors] (and the lighting, or "
+            f"[track] color_tolerance, now {opts.color_tolerance:g} degrees of hue)",
+            path=path,
+        )
     time = tracks.frames / fps
     return (
         Tracks(tracks.markers, tracks.frames, tracks.uv, tracks.weight, time, str(path)),
@@ -284,10 +300,20 @@ def associate(
     if opts.colors:
         every = np.concatenate(blob_cls) if blob_cls else np.zeros(0)
         summary.colors = int(marker_cls.max()) + 1
+        summary.colored = [bool(c >= 0) for c in marker_cls]
         summary.blobs_without_color = float((every < 0).mean()) if every.size else 0.0
     summary.repaired = [(markers[a], markers[b], lo, hi) for a, b, lo, hi in repaired]
     summary.meetings = [(markers[a], markers[b], lo, hi) for a, b, lo, hi in long_meetings(uv)]
     return Tracks(markers, np.arange(F), uv, weight), summary
+
+
+def _color_name(bgr: tuple[int, int, int]) -> str:
+    """A configured colour as the user named it: its name, else "#rrggbb"."""
+    b, g, r = bgr
+    for name, rgb in NAMED.items():
+        if rgb == (r, g, b):
+            return name
+    return f"#{r:02x}{g:02x}{b:02x}"
 
 
 def _color_classes(
