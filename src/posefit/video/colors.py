@@ -44,7 +44,7 @@ LIGHTNESS = 100.0  # the farthest (8-bit Lab lightness) an achromatic blob may b
 
 
 def parse_colors(table: Any, markers: tuple[str, ...], source: str | None = None) -> np.ndarray:
-    """(M, 3) uint8 BGR per marker of ``markers`` from a ``[track.colors]`` table (marker =
+    """(M, 3) int BGR (0..255) per marker of ``markers`` from a ``[track.colors]`` table (marker =
     a colour name or "#rrggbb"); -1 rows for markers it does not name. Errors name
     ``track.colors.MARKER``."""
     out = np.full((len(markers), 3), -1, dtype=int)
