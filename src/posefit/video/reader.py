@@ -69,7 +69,7 @@ class VideoReader:
                 ok, frame = self._cap.read()
                 if not ok:
                     break
-            yield frame if color else _gray(frame)
+            yield frame if color else to_gray(frame)
         self._cap.release()
 
     def close(self) -> None:
@@ -81,7 +81,8 @@ def open_video(path: str | Path) -> VideoReader:
     return VideoReader(path)
 
 
-def _gray(frame: np.ndarray) -> np.ndarray:
+def to_gray(frame: np.ndarray) -> np.ndarray:
+    """(H, W) uint8 of a decoded frame, grey already (H, W) or BGR (H, W, 3)."""
     return frame if frame.ndim == 2 else cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY)
 
 

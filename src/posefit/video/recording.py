@@ -11,7 +11,7 @@ import numpy as np
 from ..io.atomic import atomic_path
 from ..model import Tracks
 from .detect import DetectorOptions, detect_markers
-from .reader import open_video
+from .reader import open_video, to_gray
 
 
 def record_tracking(
@@ -44,7 +44,7 @@ def record_tracking(
             small = frame if scale == 1.0 else cv2.resize(frame, None, fx=scale, fy=scale)
             if small.ndim == 3:
                 small = cv2.cvtColor(small, cv2.COLOR_BGR2RGB)
-            gray = cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY) if frame.ndim == 3 else frame
+            gray = to_gray(frame)
             rec.log("video", rr.Image(small).compress(jpeg_quality=80))
             dets = detect_markers(gray, options)
             # Pixel centres: rerun puts pixel (i, j)'s centre at (i + 0.5, j + 0.5).

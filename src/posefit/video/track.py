@@ -22,7 +22,6 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, fields, replace
 from itertools import pairwise, permutations
 
-import cv2
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
@@ -31,7 +30,7 @@ from ..errors import ConfigError, InputError
 from ..model import Config, Skeleton, Tracks
 from .colors import NAMED, TOLERANCE, blob_classes, marker_classes, parse_colors
 from .detect import Detections, DetectorOptions, background_level, detect_markers
-from .reader import open_video
+from .reader import open_video, to_gray
 from .repair import MEETING_FRAMES, long_meetings, repair_identities
 from .tracker import Tracker
 
@@ -207,7 +206,7 @@ def detect_video(
     out: list[Detections] = []
     bg = None
     for i, frame in enumerate(reader.frames(color=color)):
-        gray = cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY) if frame.ndim == 3 else frame
+        gray = to_gray(frame)
         # The background level is re-estimated now and then: lighting drifts slowly.
         if i % 10 == 0:
             bg = background_level(gray)
