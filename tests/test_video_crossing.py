@@ -151,3 +151,26 @@ def test_smoothest_reorders_three_paths_at_a_free_frame():
     assert np.allclose(pos[4, list(perm)], paths[4])  # that frame put back in order
     assert (order[np.arange(9) != 4] == 0).all()
     assert cost == pytest.approx(0.0, abs=1e-9)
+
+
+def test_a_lost_marker_is_not_found_again_beyond_its_segments_reach():
+    # 100 px per metre: the hip 10 px below the pelvis, the shoulder 45 px above it. The
+    # shoulder is lost at frame 3 and the walk carries it out of its own gate; the hip is
+    # lost from frame 25; at frame 30 only the shoulder's disc comes back, within the hip's
+    # gate and its allowed change of distance to the pelvis, but 4.5 hip lengths from it.
+    skeleton = make_skeleton(
+        "pelvis", [Segment("pelvis", "hip", 0.1), Segment("pelvis", "shoulder", 0.45)]
+    )
+    t = np.arange(40.0)
+    pelvis = np.stack([100 + 10 * t, 200 + 0 * t], 1)
+    below, above = np.array([0.0, 10.0]), np.array([0.0, -45.0])
+    truth = np.stack([pelvis, pelvis + below, pelvis + above], 1)
+    dets = []
+    for f, pts in enumerate(truth):
+        seen = [0] + ([1] if f < 25 else []) + ([2] if f < 3 or f >= 30 else [])
+        dets.append(_frame(pts[seen]))
+    labels = Tracks(skeleton.markers, np.array([0]), truth[:1], np.ones((1, 3)))
+    tracks, _ = associate(dets, skeleton, TrackOptions(), labels)
+    hip = tracks.uv[30:, 1]
+    assert np.isnan(hip).all() or np.nanmax(np.linalg.norm(hip - truth[30:, 1], axis=-1)) < 1
+    assert np.isfinite(tracks.uv[:25, 1, 0]).all()  # seen while it was in view

@@ -272,7 +272,12 @@ def associate(
     uv = np.full((F, M, 2), np.nan)
     weight = np.zeros((F, M))
     tracker = Tracker(
-        dets, np.concatenate([[-1], skeleton.parents]).astype(int), opts, marker_cls, blob_cls
+        dets,
+        np.concatenate([[-1], skeleton.parents]).astype(int),
+        opts,
+        marker_cls,
+        blob_cls,
+        np.concatenate([[np.nan], skeleton.lengths]),
     )
     # A labelled frame that places every marker starts the identities afresh up to the next
     # such frame; one that places some markers puts those on their spots and lets the others

@@ -30,6 +30,9 @@ GATE_SIGMAS = 4.0  # a seen marker's gate: this many RMS prediction errors (with
 # Frames followed on, and looked back on before the window, when two markers part: on the
 # walk bench 3 did best (2 to 6 tried); further on, other markers' crossings blur the score.
 PART_AHEAD = 3
+# A lost marker's reach from its parent, as a multiple of its length times the px per metre
+# seen so far (:meth:`Tracker._beyond_reach`).
+REACH_MARGIN = 1.3
 
 
 @dataclass
@@ -37,7 +40,8 @@ class State:
     """``pos``/``vel`` (M, 2) px and px/frame; ``missed`` (M,) frames since last seen;
     ``area_ref`` (M,) px² usual blob area; ``small_run`` (M,) frames in a row seen small;
     ``seg`` (M,) px image distance to the parent when last seen; ``innov`` (M,) px², the
-    running mean square distance between prediction and detection."""
+    running mean square distance between prediction and detection; ``reach`` px per metre,
+    the largest image length per metre of length any segment has had (NaN: none seen)."""
 
     pos: np.ndarray
     vel: np.ndarray
@@ -46,6 +50,7 @@ class State:
     small_run: np.ndarray
     seg: np.ndarray
     innov: np.ndarray
+    reach: float = np.nan
 
     @staticmethod
     def start(xy: np.ndarray, gate: float) -> State:
@@ -56,7 +61,9 @@ class State:
         return State(xy.copy(), np.zeros((M, 2)), missed, nan.copy(), np.zeros(M, int), nan, innov)
 
     def copy(self) -> State:
-        return replace(self, **{k: v.copy() for k, v in vars(self).items()})
+        return replace(
+            self, **{k: v.copy() for k, v in vars(self).items() if isinstance(v, np.ndarray)}
+        )
 
 
 class Tracker:
@@ -64,7 +71,8 @@ class Tracker:
     marker's parent index, -1 for the root) under ``opts`` (a ``TrackOptions``).
     ``marker_cls`` (M,) and ``blob_cls`` (one (N,) array per frame): colour classes
     (:mod:`posefit.video.colors`; -1: none), by which a marker with a colour takes only
-    blobs of it and two markers of different colours never change places."""
+    blobs of it and two markers of different colours never change places. ``length`` (M,)
+    metres, each marker's segment to its parent (NaN for the root; None: unknown)."""
 
     def __init__(
         self,
@@ -73,9 +81,11 @@ class Tracker:
         opts,
         marker_cls: np.ndarray | None = None,
         blob_cls: Sequence[np.ndarray] | None = None,
+        length: np.ndarray | None = None,
     ) -> None:
         self.dets, self.parent, self.opts = dets, parent, opts
         M = len(parent)
+        self.length = np.full(M, np.nan) if length is None else np.asarray(length, float)
         self.marker_cls = np.full(M, -1) if marker_cls is None else np.asarray(marker_cls)
         self.blob_cls = [np.full(len(d), -1) for d in dets] if blob_cls is None else list(blob_cls)
         self.distinct = distinct(self.marker_cls)
@@ -140,6 +150,7 @@ class Tracker:
 
     def _assign(self, st: State, f: int, fixed: np.ndarray | None = None):
         opts, d = self.opts, self.dets[f]
+        self._f = f
         M = st.pos.shape[0]
         steps = np.minimum(st.missed + 1, opts.max_coast)
         pred = st.pos + st.vel * steps[:, None]
@@ -183,12 +194,33 @@ class Tracker:
             if len(group) == 0 or len(free) == 0:
                 continue
             cost = cost_fn(group, free)
+            if group is lost:
+                cost = np.where(self._beyond_reach(st, group, d.xy[free], matched), BIG, cost)
             rows, cols = linear_sum_assignment(cost)
             for r, c in zip(rows, cols, strict=True):
                 if cost[r, c] < BIG:
                     matched[group[r]] = free[c]
                     taken[free[c]] = True
         return pred, cost_fn, matched
+
+    def _beyond_reach(self, st: State, ms: np.ndarray, xy: np.ndarray, matched: np.ndarray):
+        """(len(ms), len(xy)) bool: detections farther from marker m's parent, where it was
+        found this frame, than its segment can be long in the image. No segment's image is
+        longer than its length times the px per metre at its depth, and the segments seen so
+        far bound that from below (``reach``); a margin covers a subject nearer the camera
+        than it was and segments not yet seen in the image plane. A hip lost behind the body
+        then does not come back on a shoulder of its colour."""
+        out = np.zeros((len(ms), len(xy)), bool)
+        if not np.isfinite(st.reach):
+            return out
+        for r, m in enumerate(ms):
+            p = self.parent[m]
+            if p < 0 or not np.isfinite(self.length[m]) or matched[p] < 0:
+                continue
+            at = self.dets[self._f].xy[matched[p]]
+            far = REACH_MARGIN * st.reach * self.length[m] + self.opts.min_gate
+            out[r] = np.linalg.norm(xy - at, axis=-1) > far
+        return out
 
     def _length_change(self, st: State, ms: np.ndarray, xy: np.ndarray, pred: np.ndarray):
         p = self.parent[ms]
@@ -265,7 +297,8 @@ class Tracker:
             # states change places too.
             relabelled = st.copy()
             for v in vars(relabelled).values():
-                v[[m, n]] = v[[n, m]]
+                if isinstance(v, np.ndarray):
+                    v[[m, n]] = v[[n, m]]
             # Their image distances to parent and children were measured on the other path.
             relabelled.seg[[m, n]] = np.nan
             relabelled.seg[np.isin(self.parent, [m, n])] = np.nan
@@ -396,6 +429,9 @@ class Tracker:
         ok = (parent >= 0) & np.isfinite(seen[:, 0])
         ok &= np.isfinite(seen[np.maximum(parent, 0), 0])
         st.seg[ok] = np.linalg.norm(seen[ok] - seen[parent[ok]], axis=-1)
+        per_m = st.seg[ok] / self.length[ok]
+        if np.isfinite(per_m).any():
+            st.reach = float(np.nanmax([np.nanmax(per_m), st.reach]))
 
     def _observe(self, st: State, m: int, xy: np.ndarray) -> None:
         gap = st.missed[m] + 1
