@@ -216,3 +216,34 @@ def test_markers_each_of_its_own_colour_need_no_labels(tmp_path, capsys):
     tracks = read_tracks(out)
     b = list(tracks.markers).index("b")
     assert tracks.uv[2, b] == pytest.approx((350.0, 210.0), abs=0.3)  # b is the blue one
+
+
+def _seen(points: np.ndarray, colors: list[tuple[int, int, int]]) -> Detections:
+    """Detections of isolated discs of ``colors`` (BGR) at ``points`` (N, 2) px."""
+    one = np.ones(len(points))
+    spread = np.tile([3.0, 0.0, 3.0], (len(points), 1))
+    return Detections(points, 40 * one, one, 100 * one, 0.9 * one, spread, np.array(colors, float))
+
+
+def test_a_coloured_marker_lost_long_is_looked_for_at_its_place_beside_its_parent():
+    # The walk carries the red marker b, hidden from frame 3 to 29, some 250 px past the
+    # spot where it was lost; it comes back beside its parent a as it was. Looked for
+    # only where it was lost, it is never found again; at its last offset from a, it is.
+    t = np.arange(40.0)
+    a = np.stack([100 + 10 * t, 200 + 0 * t], 1)
+    offset = np.array([0.0, -45.0])
+    dets = [
+        _seen(np.stack([a[f], a[f] + offset]) if f < 3 or f >= 30 else a[f : f + 1],
+              [BLACK, RED] if f < 3 or f >= 30 else [BLACK])
+        for f in range(40)
+    ]  # fmt: skip
+    skeleton = make_skeleton("a", [Segment("a", "b", 0.45)])
+    labels = Tracks(
+        skeleton.markers, np.array([0]), np.stack([a[:1], a[:1] + offset], 1), np.ones((1, 2))
+    )
+    for colors, found in (((BLACK, RED), True), ((), False)):
+        tracks, _ = associate(dets, skeleton, TrackOptions(colors=colors), labels)
+        back = tracks.uv[30:, 1]
+        assert np.isfinite(back[:, 0]).all() == found
+        if found:
+            assert np.abs(back - (a[30:] + offset)).max() < 1e-6

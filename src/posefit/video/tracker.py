@@ -2,9 +2,11 @@
 
 Per frame: predict every marker at constant velocity, assign detections by the Hungarian
 method in two rounds (markers seen in the previous frame, then lost ones with a widening
-gate), then update. The cost of giving detection k to marker m is its distance to m's
-prediction plus ``length_weight`` times the change it would make to m's distance from its
-parent in the image (segments turn about their parent far more than they change length).
+gate, never farther from their parent than their segment can reach in the image, and a
+coloured one lost long looked for beside its parent), then update. The cost of giving
+detection k to marker m is its distance to m's prediction plus ``length_weight`` times the
+change it would make to m's distance from its parent in the image (segments turn about
+their parent far more than they change length).
 Where two markers could swap detections for little extra cost (they cross at similar
 speeds), both ways are followed ``lookahead`` frames on and the cheaper one is kept. Where two
 markers that shared a blob part again, the pairing with the smoother paths through the whole
@@ -40,7 +42,9 @@ class State:
     """``pos``/``vel`` (M, 2) px and px/frame; ``missed`` (M,) frames since last seen;
     ``area_ref`` (M,) px² usual blob area; ``small_run`` (M,) frames in a row seen small;
     ``seg`` (M,) px image distance to the parent when last seen; ``innov`` (M,) px², the
-    running mean square distance between prediction and detection; ``reach`` px per metre,
+    running mean square distance between prediction and detection; ``rel`` (M, 2) px, the
+    offset from the parent at the marker's last sighting (NaN: the parent was not seen
+    then); ``reach`` px per metre,
     the largest image length per metre of length any segment has had (NaN: none seen)."""
 
     pos: np.ndarray
@@ -50,6 +54,7 @@ class State:
     small_run: np.ndarray
     seg: np.ndarray
     innov: np.ndarray
+    rel: np.ndarray
     reach: float = np.nan
 
     @staticmethod
@@ -58,7 +63,10 @@ class State:
         missed = np.where(np.isfinite(xy[:, 0]), 0, NEVER)
         nan = np.full(M, np.nan)
         innov = np.full(M, (gate / GATE_SIGMAS) ** 2)
-        return State(xy.copy(), np.zeros((M, 2)), missed, nan.copy(), np.zeros(M, int), nan, innov)
+        return State(
+            xy.copy(), np.zeros((M, 2)), missed, nan.copy(), np.zeros(M, int), nan, innov,
+            np.full((M, 2), np.nan),
+        )  # fmt: skip
 
     def copy(self) -> State:
         return replace(
@@ -141,6 +149,8 @@ class Tracker:
         st.innov[fixed] = (self.opts.gate / GATE_SIGMAS) ** 2
         st.seg[fixed] = np.nan
         st.seg[np.isin(self.parent, np.flatnonzero(fixed))] = np.nan
+        st.rel[fixed] = np.nan
+        st.rel[np.isin(self.parent, np.flatnonzero(fixed))] = np.nan
         self.placed_at[fixed] = self._i
         self.settled[fixed, :] = self.shared[fixed, :]
         self.settled[:, fixed] = self.shared[:, fixed]
@@ -193,6 +203,8 @@ class Tracker:
             free = np.flatnonzero(~taken)
             if len(group) == 0 or len(free) == 0:
                 continue
+            if group is lost:
+                self._follow_parent(st, group, pred, gates, matched)
             cost = cost_fn(group, free)
             if group is lost:
                 cost = np.where(self._beyond_reach(st, group, d.xy[free], matched), BIG, cost)
@@ -202,6 +214,24 @@ class Tracker:
                     matched[group[r]] = free[c]
                     taken[free[c]] = True
         return pred, cost_fn, matched
+
+    def _follow_parent(self, st, group, pred, gates, matched) -> None:
+        """A coloured marker lost past its coasting is looked for at its offset from its
+        parent when last seen, where the parent was found this frame, within the widest gate
+        (in place: ``pred``, ``gates``). Waiting where it was lost, a marker on a walking
+        body is soon left behind by it and never found again (a shoulder hidden for a few
+        frames side-on, lost for the rest of the clip). Markers alike are not: near the
+        parent there is often another marker's blob (the other knee), while a coloured
+        marker takes only blobs of its colour."""
+        d = self.dets[self._f]
+        for m in group:
+            p = self.parent[m]
+            if self.marker_cls[m] < 0 or st.missed[m] <= self.opts.max_coast:
+                continue
+            if p < 0 or matched[p] < 0 or not np.isfinite(st.rel[m, 0]):
+                continue
+            pred[m] = d.xy[matched[p]] + st.rel[m]
+            gates[m] = self.opts.reacquire
 
     def _beyond_reach(self, st: State, ms: np.ndarray, xy: np.ndarray, matched: np.ndarray):
         """(len(ms), len(xy)) bool: detections farther from marker m's parent, where it was
@@ -302,6 +332,8 @@ class Tracker:
             # Their image distances to parent and children were measured on the other path.
             relabelled.seg[[m, n]] = np.nan
             relabelled.seg[np.isin(self.parent, [m, n])] = np.nan
+            relabelled.rel[[m, n]] = np.nan
+            relabelled.rel[np.isin(self.parent, [m, n])] = np.nan
             keep = self._episode_cost(st, frames, i, pred, matched, m, n)
             swap = self._episode_cost(st, frames, i, pred, swapped, m, n)
             both = self._episode_cost(relabelled, frames, i, pred, swapped, m, n)
@@ -429,6 +461,8 @@ class Tracker:
         ok = (parent >= 0) & np.isfinite(seen[:, 0])
         ok &= np.isfinite(seen[np.maximum(parent, 0), 0])
         st.seg[ok] = np.linalg.norm(seen[ok] - seen[parent[ok]], axis=-1)
+        st.rel[np.isfinite(seen[:, 0])] = np.nan
+        st.rel[ok] = seen[ok] - seen[parent[ok]]
         per_m = st.seg[ok] / self.length[ok]
         if np.isfinite(per_m).any():
             st.reach = float(np.nanmax([np.nanmax(per_m), st.reach]))
