@@ -272,7 +272,9 @@ def bench_colors(tmp: Path, quick: bool, options: TrackOptions) -> None:
     import cv2
 
     rows = []
-    for yaw, noise, blur in ((0, 2.0, 0.0), (30, 2.0, 0.0), (45, 2.0, 0.0), (45, 5.0, 1.0)):
+    views = ((0, 2.0, 0.0), (30, 2.0, 0.0), (45, 2.0, 0.0), (45, 5.0, 1.0), (60, 2.0, 0.0),
+             (90, 2.0, 0.0))  # fmt: skip
+    for yaw, noise, blur in views:
         skeleton, pts, _fps, uv, vis, labels, colors = _colour_walk(yaw, quick)
         row = [yaw, noise, blur]
         for use in (False, True):
