@@ -335,14 +335,8 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
     windows_info: list[dict] = []
     status = np.array(["ok"] * n, dtype=object)
     if opts.refine:
-        import os
-        from dataclasses import replace as _r
-        ropts = opts
-        if os.environ.get("LAMS"):
-            lo = float(os.environ["LAMS"])
-            ropts = _r(opts, smoothness=opts.smoothness * float(np.clip(sigma_px**2, lo, 4.0)))
         root, d, status, windows_info = refine_windows(
-            sub, seen, root0, d0, est.scale, lengths, parents, camera, ropts, zp, wp
+            sub, seen, root0, d0, est.scale, lengths, parents, camera, opts, zp, wp
         )
     else:
         root, d = root0, d0
