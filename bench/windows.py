@@ -4,7 +4,8 @@
 decision flips a segment for the rest of its window, so a single row swings by tens of
 millimetres with the noise draw or the window. Here every row is 18 solves: 150-frame windows
 (30 fps) starting at BVH frames 0, 130, 260, 395 of 131_01 and 0, 160, 320, 480, 648 of 131_02,
-two noise draws each; body17 (thorax-shoulder non-rigid), scale or root depth given. Rows: the
+two noise draws each; body17 (thorax-shoulder non-rigid), scale or root depth given (``--scale
+est``: estimated, the smallest feasible scale or the apparent-size depth curve). Rows: the
 view, first-frame hints or none, and the limits: ``all`` (the knee and elbow hinges and the
 hip and shoulder distances of configs/body17.toml), ``hinges`` (the hinges only) or ``none``.
 Table: median and mean MPJPE (mm), mean wrong depth signs (%), share of windows ≤ 50 mm.
@@ -48,7 +49,8 @@ LIMITS = {"all": "knees, elbows, distances", "hinges": "knees, elbows", "none": 
 def _solve(args: tuple) -> tuple[float, float, int, int]:
     """MPJPE mm, wrong signs %, and the hint requests made and answered (0, 0 unless
     asked)."""
-    folder, clip_name, start, view, sigma, seed, hints, limits = args
+    folder, clip_name, start, view, sigma, seed, hints, limits, scale = args
+    given_scale = scale == "given"
     logging.getLogger("posefit").setLevel(logging.ERROR)
     if clip_name not in _CLIPS:
         _CLIPS[clip_name] = load_clip(Path(folder) / f"scaled_{clip_name}.bvh")
@@ -63,14 +65,14 @@ def _solve(args: tuple) -> tuple[float, float, int, int]:
     )
     first, asked = hints.split(" + ") if " + " in hints else (hints, None)
     given = {"frame 0": sc.truth_hints(0), "most tilted": sc.tilted_hints(), "none": ()}
-    config = sc.config(given=True, hints=given[first])
+    config = sc.config(given=given_scale, hints=given[first])
     result = posefit.solve(sc.tracks, config, method="optimize")
     made = answered = 0
     if asked:
         requests = result_hint_requests(result, config)
         answers = answer_requests(sc, requests)
         made, answered = len(requests), len(answers)
-        config = sc.config(given=True, hints=config.hints + answers)
+        config = sc.config(given=given_scale, hints=config.hints + answers)
         result = posefit.solve(sc.tracks, config, method="optimize")
     est = result.poses.xyz
     wrong = wrong_sign_fraction(sc.truth.xyz, est, sc.skeleton.parents).fraction
@@ -107,6 +109,13 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--jobs", type=int, default=2, help="worker processes")
     p.add_argument("--limits", nargs="+", choices=LIMITS, default=list(LIMITS))
     p.add_argument(
+        "--scale",
+        choices=["given", "est"],
+        default="given",
+        help="the scale or root depth given (the true scale; the pinhole root depth's median "
+        "over the window), or estimated (smallest feasible; pinhole: the apparent-size curve)",
+    )
+    p.add_argument(
         "--hints",
         nargs="+",
         choices=["frame 0", "most tilted", "none", "frame 0 + asked", "none + asked"],
@@ -127,7 +136,7 @@ def main(argv: list[str] | None = None) -> int:
         for limits in args.limits
     ]
     jobs = [
-        (row, (str(folder), n, st, row[0], args.sigma, seed, row[1], row[2]))
+        (row, (str(folder), n, st, row[0], args.sigma, seed, row[1], row[2], args.scale))
         for row in rows
         for n in names
         for st in STARTS[n]
@@ -137,7 +146,8 @@ def main(argv: list[str] | None = None) -> int:
     with ProcessPoolExecutor(args.jobs) as ex:
         results = list(ex.map(_solve, [a for _, a in jobs], chunksize=4))
     print(
-        f"\nbody17, σ {args.sigma:g} px, scale/root depth given; {len(jobs) // len(rows)} "
+        f"\nbody17, σ {args.sigma:g} px, scale/root depth "
+        f"{'given' if args.scale == 'given' else 'estimated'}; {len(jobs) // len(rows)} "
         f"windows x draws per row ({time.perf_counter() - t0:.0f} s)\n"
     )
     print(
