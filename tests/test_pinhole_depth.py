@@ -74,3 +74,34 @@ def test_widest_segment_pins_its_frame_and_follows_the_curve_elsewhere():
     assert result.root_depth[frame] == pytest.approx(z_rule, rel=1e-3)
     # measured 77 mm; before (free elsewhere, no curve): 129 mm
     assert mpjpe_mm(scene.truth.xyz, result.poses.xyz) < 100.0
+
+
+def test_a_segment_off_the_axis_is_read_on_its_childs_ray():
+    # A root 1.5 m right of and 1 m below the optical axis walking from 4 to 6 m, with one
+    # segment perpendicular to its child's ray (its longest possible image at that depth),
+    # pointing outward in the image and tilted toward the camera: read on the child's ray it
+    # gives f / Z exactly; its image length over L (weak perspective) puts the root nearer.
+    from posefit.camera import project_pinhole
+    from posefit.model import Camera, Tracks
+    from posefit.solvers.depth import per_frame_scale
+
+    camera = Camera(model="pinhole", fx=1000.0, fy=1000.0, cx=640.0, cy=360.0)
+    L, F = 0.4, 40
+    z = np.linspace(4.0, 6.0, F)
+    root = np.stack([np.full(F, 1.5), np.full(F, 1.0), z], axis=1)
+    unit = root / np.linalg.norm(root, axis=1, keepdims=True)
+    # in the plane of the root's ray and the optical axis: outward in the image
+    across = np.cross(unit, np.cross(unit, [0.0, 0.0, 1.0]))
+    across /= np.linalg.norm(across, axis=1, keepdims=True)
+    a = -L / np.linalg.norm(root, axis=1, keepdims=True)  # u . root = -L: u ⊥ the child
+    child = root + L * (a * unit + np.sqrt(1 - a**2) * across)
+    assert np.allclose(np.sum((child - root) * child, axis=1), 0.0, atol=1e-12)
+    assert np.all(child[:, 2] < root[:, 2])  # the child nearer the camera
+    uv = project_pinhole(np.stack([root, child], axis=1), camera)
+    tracks = Tracks(("root", "child"), np.arange(F), uv, np.ones((F, 2)))
+    parents, lengths = np.array([0]), np.array([L])
+    exact = per_frame_scale(tracks, parents, lengths, camera=camera)
+    weak = per_frame_scale(tracks, parents, lengths)
+    truth = 1000.0 / z
+    assert np.abs(exact / truth - 1).max() < 1e-3
+    assert np.min(weak / truth) > 1.05  # 7-15 % here: the root that much too near

@@ -8,13 +8,14 @@ scale f / Z_root is at least each segment's projected length over its true lengt
 module turns that per-frame lower bound into a smooth depth curve:
 
 1. per frame, the largest temporally smoothed, noise-lowered ratio l' / L over the segments
-   (as the sequence's ``min_feasible`` scale, frame by frame);
+   (as the sequence's ``min_feasible`` scale, frame by frame), each segment read on its
+   child's ray (:func:`per_frame_scale`);
 2. a smooth soft upper envelope of those values (:func:`upper_envelope`: a frame whose
    segments all leave the image plane says little, so frames above the curve weigh more than
    frames below), smooth over ``half`` frames so that it follows a subject walking toward
    the camera but not the gait, turned into depth Z = f / s;
-3. once a first reconstruction is known, again with every segment read at its own depth
-   (the fit calls this twice): the near-side limbs look larger than the root's scale.
+3. once a first reconstruction is known, again with every segment read at its parent's
+   depth (the fit calls this twice): the near-side limbs look larger than the root's scale.
 
 The level comes from the frames themselves, not from the sequence's ``min_feasible`` scale:
 that one is a max over the sequence, so a subject who comes nearer once would set it for
@@ -31,7 +32,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..model import Tracks
+from ..camera import backproject_pinhole
+from ..model import Camera, Tracks
 from .init import NOISE_MARGIN, smoothed_segment_vectors
 from .scale_estimate import length_spikes
 
@@ -72,14 +74,23 @@ def per_frame_scale(
     lengths: np.ndarray,
     half: int = 4,
     depth_gain: np.ndarray | None = None,
+    camera: Camera | None = None,
 ) -> np.ndarray:
     """(F,) px/m: per frame the largest smoothed, noise-lowered l' / L (NaN where no segment
     is measurable), the frame's lower bound on the weak-perspective scale at the root.
 
-    ``depth_gain`` (F, K): Z of each segment's midpoint over Z of the root, from a first
+    With a pinhole ``camera`` each segment is read on its child's ray: its parent, at depth
+    Z on its own pixel's ray r (r_z = 1), lies Z |r| sin θ from the child's ray (θ the angle
+    between the two rays), and that is at most L, with equality where the segment is
+    perpendicular to the child's ray. So f |r| sin θ / L bounds f / Z from below exactly,
+    where the image length over L (weak perspective) overstates it for a segment off the
+    optical axis tilted toward the camera (the CMU walk's shank at the image's bottom edge:
+    up to 7 % over its parent's scale, the root put that much too near).
+
+    ``depth_gain`` (F, K): Z of each segment's parent over Z of the root, from a first
     reconstruction. A segment on the near side of the body looks larger than one at the
-    root's depth (3 % for 0.15 m at 5 m), which the max would otherwise pick; times the gain
-    its ratio is the root's scale again."""
+    root's depth (3 % for 0.15 m at 5 m; a front knee 0.45 m nearer on the CMU walk: 9 %),
+    which the max would otherwise pick; times the gain its ratio is the root's scale again."""
     raw = tracks.uv[:, 1:, :] - tracks.uv[:, parents, :]
     # a detection far off in one frame would pull the root that frame's way (a wrist 1,000
     # px off: the synthetic arm at 4 m came out at 3.2 m), so it weighs nothing here
@@ -91,7 +102,17 @@ def per_frame_scale(
         n = 2 * max(half, 2) + 1
         hat = 3 * (3 * n**2 - 7) / (4 * n * (n**2 - 4))  # centre weight of the quadratic fit
         sigma = 1.4826 * float(np.median(np.abs(resid))) * np.sqrt(hat / (1 - hat))
-    ratio = (np.linalg.norm(sm, axis=-1) - NOISE_MARGIN * sigma) / lengths
+    length = np.linalg.norm(sm, axis=-1)
+    ratio = (length - NOISE_MARGIN * sigma) / lengths
+    if camera is not None and camera.model == "pinhole":
+        at = tracks.uv[:, parents, :]
+        rp = backproject_pinhole(at, 1.0, camera)
+        rc = backproject_pinhole(at + sm, 1.0, camera)
+        # |rp| sin θ, θ the angle between the rays of the parent and the child
+        off = np.linalg.norm(np.cross(rp, rc), axis=-1) / np.linalg.norm(rc, axis=-1)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            lowered = (length - NOISE_MARGIN * sigma) / length
+            ratio = np.sqrt(camera.fx * camera.fy) * off / lengths * lowered
     if depth_gain is not None:
         ratio = ratio * depth_gain
     ratio = np.where(np.isfinite(ratio), ratio, -np.inf)
@@ -137,21 +158,23 @@ def depth_curve(
     half: int,
     rel_depth: np.ndarray | None = None,
     z_prev: np.ndarray | None = None,
+    camera: Camera | None = None,
 ) -> np.ndarray:
     """(F,) m: the prior root depth per frame (see the module docstring). ``focal``: px
     (sqrt(fx fy)); ``scale``: the sequence's weak-perspective scale, px/m, used alone (the
     constant f / scale) when ``half`` is 0, there are fewer than 5 frames or no segment is
     measurable; ``half``: frames of smoothing (frame gaps are not stretched); ``rel_depth``
-    (F, K) m: each segment's midpoint depth minus the root's in a first reconstruction whose
+    (F, K) m: each segment's parent's depth minus the root's in a first reconstruction whose
     root depth was ``z_prev`` (F,) m (corrects the near-side bias, see
-    :func:`per_frame_scale`)."""
+    :func:`per_frame_scale`); ``camera``: the pinhole, to read each segment on its child's
+    ray."""
     F = tracks.n_frames
     if half <= 0 or F < 5:
         return np.full(F, focal / scale)
     gain = None
     if rel_depth is not None and z_prev is not None:
         gain = np.clip(1.0 + rel_depth / z_prev[:, None], 0.5, 2.0)
-    s_t = per_frame_scale(tracks, parents, lengths, depth_gain=gain)
+    s_t = per_frame_scale(tracks, parents, lengths, depth_gain=gain, camera=camera)
     if not np.isfinite(s_t).any():
         return np.full(F, focal / scale)
     env = upper_envelope(s_t, half, ENVELOPE_P)

@@ -310,9 +310,10 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
                 hints = [h for h, v in zip(hints, vague, strict=True) if not v]
             curved = free_depth or (anchor is not None and anchor.any())
             if curved and pass_no == 0 and opts.depth_smoothing > 0:
-                # the curve again, each segment read at its own depth (near-side limbs)
-                mid = 0.5 * (rel[:, 1:] + rel[:, parents])
-                z0 = _curve(sub, parents, lengths, camera, est.scale, opts, anchor, mid, z0)
+                # the curve again, each segment read at its parent's depth (near-side limbs)
+                z0 = _curve(
+                    sub, parents, lengths, camera, est.scale, opts, anchor, rel[:, parents], z0
+                )
                 zp = z0
                 root0 = backproject_pinhole(uv_f[:, 0], z0, camera)
             if settled or pass_no + 1 == passes:
@@ -470,7 +471,7 @@ def _curve(sub, parents, lengths, camera, scale, opts, anchor, rel=None, z_prev=
     """(n,) m: the apparent-size depth curve (:func:`posefit.solvers.depth.depth_curve`),
     scaled to the rule's depth f / scale at the ``anchor`` frame when there is one."""
     f = focal_px(camera)
-    z = depth_curve(sub, parents, lengths, f, scale, opts.depth_smoothing, rel, z_prev)
+    z = depth_curve(sub, parents, lengths, f, scale, opts.depth_smoothing, rel, z_prev, camera)
     if anchor is not None and anchor.any():
         z = z * (f / scale) / float(np.median(z[anchor]))
     return z
