@@ -103,7 +103,8 @@ def per_frame_scale(
         hat = 3 * (3 * n**2 - 7) / (4 * n * (n**2 - 4))  # centre weight of the quadratic fit
         sigma = 1.4826 * float(np.median(np.abs(resid))) * np.sqrt(hat / (1 - hat))
     length = np.linalg.norm(sm, axis=-1)
-    ratio = (length - NOISE_MARGIN * sigma) / lengths
+    lowered = length - NOISE_MARGIN * sigma  # px
+    ratio = lowered / lengths
     if camera is not None and camera.model == "pinhole":
         at = tracks.uv[:, parents, :]
         rp = backproject_pinhole(at, 1.0, camera)
@@ -111,8 +112,7 @@ def per_frame_scale(
         # |rp| sin θ, θ the angle between the rays of the parent and the child
         off = np.linalg.norm(np.cross(rp, rc), axis=-1) / np.linalg.norm(rc, axis=-1)
         with np.errstate(invalid="ignore", divide="ignore"):
-            lowered = (length - NOISE_MARGIN * sigma) / length
-            ratio = np.sqrt(camera.fx * camera.fy) * off / lengths * lowered
+            ratio = np.sqrt(camera.fx * camera.fy) * off / lengths * (lowered / length)
     if depth_gain is not None:
         ratio = ratio * depth_gain
     ratio = np.where(np.isfinite(ratio), ratio, -np.inf)

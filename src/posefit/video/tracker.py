@@ -44,8 +44,8 @@ class State:
     ``seg`` (M,) px image distance to the parent when last seen; ``innov`` (M,) px², the
     running mean square distance between prediction and detection; ``rel`` (M, 2) px, the
     offset from the parent at the marker's last sighting (NaN: the parent was not seen
-    then); ``reach`` px per metre,
-    the largest image length per metre of length any segment has had (NaN: none seen)."""
+    then); ``reach`` px per metre, the largest image length per metre of length any segment
+    has had (NaN: none seen)."""
 
     pos: np.ndarray
     vel: np.ndarray
@@ -147,14 +147,18 @@ class Tracker:
         st.small_run[fixed] = 0
         st.area_ref[fixed] = np.nan
         st.innov[fixed] = (self.opts.gate / GATE_SIGMAS) ** 2
-        st.seg[fixed] = np.nan
-        st.seg[np.isin(self.parent, np.flatnonzero(fixed))] = np.nan
-        st.rel[fixed] = np.nan
-        st.rel[np.isin(self.parent, np.flatnonzero(fixed))] = np.nan
+        self._forget_segments(st, np.flatnonzero(fixed))
         self.placed_at[fixed] = self._i
         self.settled[fixed, :] = self.shared[fixed, :]
         self.settled[:, fixed] = self.shared[:, fixed]
         return fixed
+
+    def _forget_segments(self, st: State, ms: np.ndarray) -> None:
+        """The image distances and offsets of markers ``ms`` to their parents and children,
+        learnt on what may have been another marker's path."""
+        near = np.isin(np.arange(len(self.parent)), ms) | np.isin(self.parent, ms)
+        st.seg[near] = np.nan
+        st.rel[near] = np.nan
 
     # -- one frame --------------------------------------------------------------------
 
@@ -330,10 +334,7 @@ class Tracker:
                 if isinstance(v, np.ndarray):
                     v[[m, n]] = v[[n, m]]
             # Their image distances to parent and children were measured on the other path.
-            relabelled.seg[[m, n]] = np.nan
-            relabelled.seg[np.isin(self.parent, [m, n])] = np.nan
-            relabelled.rel[[m, n]] = np.nan
-            relabelled.rel[np.isin(self.parent, [m, n])] = np.nan
+            self._forget_segments(relabelled, np.array([m, n]))
             keep = self._episode_cost(st, frames, i, pred, matched, m, n)
             swap = self._episode_cost(st, frames, i, pred, swapped, m, n)
             both = self._episode_cost(relabelled, frames, i, pred, swapped, m, n)
