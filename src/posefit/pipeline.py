@@ -8,9 +8,10 @@ from typing import Any, Literal
 
 import numpy as np
 
-from .camera import backproject_pinhole, distort_points, undistort_points
+from .camera import distort_points, undistort_points
 from .errors import InputError, SolveError
 from .model import Config, Result, Tracks
+from .solvers.depth import beyond_reach, out_of_reach_frames, over_reach, reach_of
 
 log = logging.getLogger("posefit")
 
@@ -224,11 +225,6 @@ STEEP_SHARE = 0.1  # image length / true length below which no segment is ever "
 _STATED = ("given", "reference_distance")  # rules that do not look at the segments
 
 
-REACH_SLACK = 0.03  # relative excess over a marker's reach from the root that is tolerated
-REACH_FRAMES = 0.05  # share of the frames (at least MIN_REACH_FRAMES) that must exceed it
-MIN_REACH_FRAMES = 5
-
-
 def _reach_warning(prepared: Tracks, config: Config, result: Result) -> str | None:
     """A warning where a stated scale or root depth leaves markers beyond their reach.
 
@@ -248,9 +244,6 @@ def _reach_warning(prepared: Tracks, config: Config, result: Result) -> str | No
     if result.method != "optimize" or not (stated or config.camera.model == "pinhole"):
         return None
     sk = config.skeleton
-    reach = np.zeros(sk.n_markers)
-    for k, (parent, seg) in enumerate(zip(sk.parents, sk.segments, strict=True)):
-        reach[k + 1] = reach[parent] + seg.length  # a parent comes before its children
     uv = prepared.uv  # (F, M, 2) px, undistorted
     noise = float(result.info.get("noise_px_estimate") or 0.0)
     cam = config.camera
@@ -258,12 +251,7 @@ def _reach_warning(prepared: Tracks, config: Config, result: Result) -> str | No
         if result.root_depth is None:
             return None
         depth = np.asarray(result.root_depth, dtype=float)  # (F,)
-        rays = backproject_pinhole(uv, 1.0, cam)  # (F, M, 3), at depth 1
-        root = rays[:, 0] * depth[:, None]  # (F, 3) m
-        unit = rays[:, 1:] / np.linalg.norm(rays[:, 1:], axis=-1, keepdims=True)
-        along = np.einsum("fmi,fi->fm", unit, root)
-        dist = np.linalg.norm(root[:, None] - along[..., None] * unit, axis=-1)  # (F, M-1) m
-        metres_per_px = depth[:, None] / np.sqrt(cam.fx * cam.fy)
+        over, ratio = beyond_reach(uv, depth, cam, sk.parents, sk.lengths, noise)
         cause = (
             "the subject is nearer the camera there than that value allows (does it move in depth?)"
         )
@@ -285,6 +273,8 @@ def _reach_warning(prepared: Tracks, config: Config, result: Result) -> str | No
             return None
         dist = np.linalg.norm(uv[:, 1:] - uv[:, :1], axis=-1) / float(result.scale)
         metres_per_px = np.full((uv.shape[0], 1), 1.0 / float(result.scale))
+        reach = reach_of(sk.parents, sk.lengths)[1:]
+        over, ratio = over_reach(dist, reach, noise, metres_per_px)
         given = f"[camera] scale = {float(result.scale):g} px/m"
         if config.scale.source == "reference_distance":
             given = "the scale of the [scale] reference distance"
@@ -292,12 +282,8 @@ def _reach_warning(prepared: Tracks, config: Config, result: Result) -> str | No
             "the subject is nearer the camera there than that value allows (does it move in depth?)"
         )
         advice = 'a subject that moves in depth needs [camera] model = "pinhole"'
-    with np.errstate(invalid="ignore"):
-        ratio = dist / reach[None, 1:]
-        limit = 1.0 + REACH_SLACK + 4.0 * noise * metres_per_px / reach[None, 1:]
-        over = np.nan_to_num(ratio - limit, nan=-1.0) > 0  # (F, M-1)
-    frames = np.flatnonzero(over.any(axis=1))
-    if frames.size < max(MIN_REACH_FRAMES, REACH_FRAMES * prepared.n_frames):
+    frames = out_of_reach_frames(over)
+    if frames is None:
         return None
     worst = float(np.nanmax(np.where(over, ratio, np.nan)))
     first, last = int(prepared.frames[frames[0]]), int(prepared.frames[frames[-1]])

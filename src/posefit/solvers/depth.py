@@ -63,9 +63,74 @@ def root_stays_put(uv: np.ndarray, parents: np.ndarray) -> bool:
     if not (longest > 0).any():
         return False
     size = float(np.median(longest[longest > 0]))
-    d2 = np.diff(pts, n=2, axis=0)
-    sigma = 1.4826 * float(np.median(np.abs(d2))) / np.sqrt(6.0) if len(d2) else 0.0
+    sigma = image_noise_px(pts[:, None])
     return spread <= max(STATIC_SHARE * size, 3.0 * sigma)
+
+
+REACH_SLACK = 0.03  # relative excess over a marker's reach from the root that is tolerated
+REACH_FRAMES = 0.05  # share of the frames (at least MIN_REACH_FRAMES) that must exceed it
+MIN_REACH_FRAMES = 5
+
+
+def reach_of(parents: np.ndarray, lengths: np.ndarray) -> np.ndarray:
+    """(M,) m: each marker's reach from the root, the sum of the segment lengths between
+    them (``parents`` (K,), ``lengths`` (K,) m; a parent comes before its children)."""
+    reach = np.zeros(len(parents) + 1)
+    for k, parent in enumerate(parents):
+        reach[k + 1] = reach[parent] + lengths[k]
+    return reach
+
+
+def beyond_reach(
+    uv: np.ndarray,
+    depth: np.ndarray,
+    camera: Camera,
+    parents: np.ndarray,
+    lengths: np.ndarray,
+    noise_px: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Markers farther from the root than their reach, with the root at ``depth`` (F,) m on
+    its pixel's ray: (over (F, K) bool, ratio (F, K) distance over reach). ``uv`` (F, M, 2)
+    px, undistorted; the distance is the root's from the marker's pixel ray, a lower bound
+    on their distance whatever the marker's depth; ``noise_px`` widens the tolerance."""
+    reach = reach_of(parents, lengths)
+    rays = backproject_pinhole(uv, 1.0, camera)  # (F, M, 3), at depth 1
+    root = rays[:, 0] * np.asarray(depth, dtype=float)[:, None]  # (F, 3) m
+    unit = rays[:, 1:] / np.linalg.norm(rays[:, 1:], axis=-1, keepdims=True)
+    along = np.einsum("fmi,fi->fm", unit, root)
+    dist = np.linalg.norm(root[:, None] - along[..., None] * unit, axis=-1)  # (F, K) m
+    metres_per_px = np.asarray(depth, dtype=float)[:, None] / np.sqrt(camera.fx * camera.fy)
+    return over_reach(dist, reach[1:], noise_px, metres_per_px)
+
+
+def over_reach(
+    dist: np.ndarray, reach: np.ndarray, noise_px: float, metres_per_px: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """(over (F, K) bool, ratio (F, K)): ``dist`` (F, K) m over ``reach`` (K,) m beyond the
+    slack and four times the noise ``noise_px`` at ``metres_per_px`` (F, 1)."""
+    with np.errstate(invalid="ignore"):
+        ratio = dist / reach[None]
+        limit = 1.0 + REACH_SLACK + 4.0 * noise_px * metres_per_px / reach[None]
+        over = np.nan_to_num(ratio - limit, nan=-1.0) > 0
+    return over, ratio
+
+
+def out_of_reach_frames(over: np.ndarray) -> np.ndarray | None:
+    """Frame indices where ``over`` (F, K) has a marker beyond its reach, if they are a
+    stretch worth a word (``REACH_FRAMES`` of the frames, at least ``MIN_REACH_FRAMES``);
+    None otherwise."""
+    frames = np.flatnonzero(over.any(axis=1))
+    if frames.size < max(MIN_REACH_FRAMES, REACH_FRAMES * over.shape[0]):
+        return None
+    return frames
+
+
+def image_noise_px(uv: np.ndarray) -> float:
+    """px: the per-coordinate noise of the tracks ``uv`` (F, M, 2) from their second
+    differences in time (robust: median absolute value), NaN ignored."""
+    d2 = np.diff(uv, n=2, axis=0)
+    d2 = d2[np.isfinite(d2)]
+    return 1.4826 * float(np.median(np.abs(d2))) / np.sqrt(6.0) if d2.size else 0.0
 
 
 def per_frame_scale(
@@ -182,4 +247,13 @@ def depth_curve(
     return focal / env
 
 
-__all__ = ["depth_curve", "per_frame_scale"]
+__all__ = [
+    "beyond_reach",
+    "depth_curve",
+    "image_noise_px",
+    "out_of_reach_frames",
+    "over_reach",
+    "per_frame_scale",
+    "reach_of",
+    "root_stays_put",
+]
