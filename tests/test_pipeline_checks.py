@@ -97,3 +97,32 @@ def test_a_pinhole_depth_estimated_too_far_for_the_markers_reach_is_warned_about
     given = dataclasses.replace(config, camera=dataclasses.replace(camera, root_depth=3.0))
     given = dataclasses.replace(given, scale=ScaleSpec("given"))
     assert not any("beyond their reach" in w for w in solve(tracks, given).warnings)
+
+
+def test_a_root_depth_the_markers_refuse_sets_the_level_of_the_apparent_size():
+    # The root walks from 3.0 to 4.0 m; [camera] root_depth states its median. Held in every
+    # frame, that depth leaves the markers out of reach where the subject is nearer; taken
+    # as the level of the depth that follows the apparent size, the fit comes nearer the
+    # truth. root_motion = "fixed" keeps the one depth.
+    from posefit.metrics import mpjpe_mm
+    from posefit.model import ScaleSpec
+
+    camera = Camera("pinhole", fx=1000.0, fy=1000.0, cx=640.0, cy=360.0)
+    tracks, config, xyz, extra = scene(ARM, F=150, camera=camera, noise=0.3, depth_motion=1.0)
+    median = float(np.median(extra["root"][:, 2]))
+    config = dataclasses.replace(
+        hinted(config, xyz), camera=dataclasses.replace(camera, root_depth=median)
+    )
+    level = solve(tracks, config)
+    assert level.info["scale"]["depth"].startswith("the apparent-size curve at the level of")
+    assert any("it cannot hold in every frame" in w for w in level.warnings)
+    assert np.ptp(level.root_depth) > 0.3
+    fixed = solve(
+        tracks, dataclasses.replace(config, scale=ScaleSpec("given", root_motion="fixed"))
+    )
+    assert fixed.info["scale"]["depth"] == "pinned" and np.ptp(fixed.root_depth) < 1e-3
+    assert mpjpe_mm(xyz, level.poses.xyz) < mpjpe_mm(xyz, fixed.poses.xyz) - 20.0
+    moving = solve(
+        tracks, dataclasses.replace(config, scale=ScaleSpec("given", root_motion="moving"))
+    )
+    assert "[scale] root_motion" in moving.info["scale"]["depth"]

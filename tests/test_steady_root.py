@@ -135,7 +135,8 @@ def test_root_motion_overrides_the_guess(tmp_path):
     with pytest.raises(ConfigError, match=r"scale\.root_motion.*one number for the sequence"):
         parse_config({**base, "scale": {"root_motion": "moving"}})
     pin = {"model": "pinhole", "fx": 1.0, "fy": 1.0, "cx": 0.0, "cy": 0.0, "root_depth": 3.0}
-    with pytest.raises(ConfigError, match='"moving" contradicts source "given"'):
-        parse_config({**base, "camera": pin, "scale": {"root_motion": "moving"}})
+    # a stated depth with a root that moves: the level of the apparent-size curve
+    moving = parse_config({**base, "camera": pin, "scale": {"root_motion": "moving"}})
+    assert moving.scale.source == "given" and moving.scale.root_motion == "moving"
     with pytest.raises(ConfigError, match="unknown value 'still'"):
         parse_config({**base, "scale": {"root_motion": "still"}})

@@ -273,11 +273,6 @@ def _scale(table: Any, camera: Camera, skeleton: Skeleton, fail) -> ScaleSpec:
             "applies to a pinhole camera: the orthographic scale is one number for the "
             "sequence (use the pinhole model for a subject that moves in depth)",
         )
-    if motion == "moving" and source in ("given", "reference_distance"):
-        raise fail(
-            "scale.root_motion",
-            f'"moving" contradicts source "{source}", which gives one depth for every frame',
-        )
     return ScaleSpec(source, segment, frame, points, distance, motion)
 
 

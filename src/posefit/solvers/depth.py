@@ -36,6 +36,7 @@ from ..camera import backproject_pinhole
 from ..model import Camera, Tracks
 from .init import NOISE_MARGIN, smoothed_segment_vectors
 from .scale_estimate import length_spikes
+from .smoothing import local_quadratic
 
 ENVELOPE_P = 0.4  # weight of a frame above the envelope is 1 - this: a soft upper quantile
 # A root that stays within this share of its longest segment's image length (or within 3 of
@@ -63,7 +64,8 @@ def root_stays_put(uv: np.ndarray, parents: np.ndarray) -> bool:
     if not (longest > 0).any():
         return False
     size = float(np.median(longest[longest > 0]))
-    sigma = image_noise_px(pts[:, None])
+    d2 = np.diff(pts, n=2, axis=0)
+    sigma = 1.4826 * float(np.median(np.abs(d2))) / np.sqrt(6.0) if len(d2) else 0.0
     return spread <= max(STATIC_SHARE * size, 3.0 * sigma)
 
 
@@ -125,12 +127,15 @@ def out_of_reach_frames(over: np.ndarray) -> np.ndarray | None:
     return frames
 
 
-def image_noise_px(uv: np.ndarray) -> float:
-    """px: the per-coordinate noise of the tracks ``uv`` (F, M, 2) from their second
-    differences in time (robust: median absolute value), NaN ignored."""
-    d2 = np.diff(uv, n=2, axis=0)
-    d2 = d2[np.isfinite(d2)]
-    return 1.4826 * float(np.median(np.abs(d2))) / np.sqrt(6.0) if d2.size else 0.0
+def image_noise_px(tracks: Tracks) -> float:
+    """px: the per-coordinate noise of ``tracks`` from the residuals of a local quadratic in
+    time over 7 frames (robust: median absolute deviation), as the fit estimates it from
+    its segments (:func:`posefit.solvers.init.depth_evidence`)."""
+    sm = local_quadratic(tracks.uv, tracks.frames, 3)
+    r = (tracks.uv - sm)[np.isfinite(tracks.uv - sm)]
+    if r.size < 8:
+        return 0.0
+    return 1.4826 * float(np.median(np.abs(r - np.median(r)))) / np.sqrt(1.0 - 1.0 / 3.0)
 
 
 def per_frame_scale(

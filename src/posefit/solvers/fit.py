@@ -38,7 +38,13 @@ from ..model import Config, Poses, Result, Tracks
 from ..scale import focal_px
 from ..skeleton import forward_kinematics, segment_name
 from .branches import choose_branches
-from .depth import depth_curve, root_stays_put
+from .depth import (
+    beyond_reach,
+    depth_curve,
+    image_noise_px,
+    out_of_reach_frames,
+    root_stays_put,
+)
 from .hints import (
     hint_indices,
     uninformative_hints,
@@ -228,6 +234,20 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
     anchor = None
     if pinhole and not steady and config.scale.source in ("segment_in_plane", "widest_segment"):
         anchor = sub.frames == est.frame
+    level_only = pinhole and _one_depth_as_level(sub, config, est.scale, motion)
+    if level_only:
+        # the stated depth is the curve's level (at its median), its shape the apparent size
+        anchor = np.ones(n, dtype=bool)
+        why = (
+            '[scale] root_motion = "moving"'
+            if motion == "moving"
+            else "it cannot hold in every frame (markers out of reach from the root in a "
+            "stretch of frames: the subject moves in depth)"
+        )
+        warnings.append(
+            f"{_stated_depth(config)}: {why}; the depth follows the subject's apparent size, "
+            "at that value's level (the median frame)"
+        )
     if pinhole:
         z0 = np.full(n, focal_px(camera) / est.scale)
         wp = np.full(n, opts.depth_prior)
@@ -428,6 +448,12 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
         if steady:
             why = "[scale] root_motion" if motion == "fixed" else "the root keeps its place"
             info["scale"]["depth"] = f"one depth in every frame ({why})"
+        elif level_only:
+            info["scale"]["depth"] = (
+                f"the apparent-size curve at the level of {_stated_depth(config)} ("
+                + ("[scale] root_motion" if motion == "moving" else "one depth out of reach")
+                + ")"
+            )
         elif (wp >= PIN).all():
             info["scale"]["depth"] = "pinned"
         elif anchor is not None and anchor.any() and opts.depth_prior > 0:
@@ -453,6 +479,36 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
         warnings=warnings,
         info=info,
     )
+
+
+def _stated_depth(config: Config) -> str:
+    if config.scale.source == "reference_distance":
+        return "the root depth of the [scale] reference distance"
+    return f"[camera] root_depth = {config.camera.root_depth:g} m"
+
+
+def _one_depth_as_level(sub: Tracks, config: Config, scale: float, motion: str) -> bool:
+    """Whether the one pinhole root depth that ``[camera] root_depth`` or a reference
+    distance states (as ``scale`` = f / Z px/m) is to set the level of the apparent-size
+    curve rather than every frame's depth: with ``[scale] root_motion = "moving"``, or with
+    ``"auto"`` for a root that moves in the image where that depth puts markers beyond
+    their reach from the root in a stretch of frames
+    (:func:`posefit.solvers.depth.beyond_reach`). The subject then comes nearer the camera
+    than that depth, and held there the fit can only miss those markers (the CMU walk seen
+    at yaw 30°, 3.5-5.7 m from the camera, pinned at its median depth: 120.1 mm; its
+    apparent size at that level: 76.8 mm)."""
+    if config.scale.source not in ("given", "reference_distance") or motion == "fixed":
+        return False
+    if motion == "moving":
+        return True
+    parents = config.skeleton.parents
+    if root_stays_put(sub.uv, parents):
+        return False
+    depth = np.full(sub.n_frames, focal_px(config.camera) / scale)
+    over, _ = beyond_reach(
+        sub.uv, depth, config.camera, parents, config.skeleton.lengths, image_noise_px(sub)
+    )
+    return out_of_reach_frames(over) is not None
 
 
 def _ray_depth(uv, pts, parents, camera) -> np.ndarray:
