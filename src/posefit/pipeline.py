@@ -11,6 +11,7 @@ import numpy as np
 from .camera import distort_points, undistort_points
 from .errors import InputError, SolveError
 from .model import Config, Result, Tracks
+from .scale import stated_depth
 from .solvers.depth import beyond_reach, out_of_reach_frames, over_reach, reach_of
 
 log = logging.getLogger("posefit")
@@ -256,10 +257,8 @@ def _reach_warning(prepared: Tracks, config: Config, result: Result) -> str | No
             "the subject is nearer the camera there than that value allows (does it move in depth?)"
         )
         advice = "leave [camera] root_depth out, and the fit follows the subject's apparent size"
-        if config.scale.source == "reference_distance":
-            given = "the root depth of the [scale] reference distance"
-        elif stated:
-            given = f"[camera] root_depth = {cam.root_depth:g} m"
+        if stated:
+            given = stated_depth(config.scale, cam)
         else:
             # the depth curve of a pinhole without root_depth: a fixed root (an arm's
             # shoulder 3 m away) came out 2.7-3.7 m as the arm tilted, 186 mm off, unsaid

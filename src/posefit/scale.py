@@ -68,6 +68,14 @@ def focal_px(camera: Camera) -> float:
     return float(np.sqrt(camera.fx * camera.fy))
 
 
+def stated_depth(spec: ScaleSpec, camera: Camera) -> str:
+    """How a message names the one pinhole root depth that the config states: the root
+    depth of a reference distance, else ``[camera] root_depth``."""
+    if spec.source == "reference_distance":
+        return "the root depth of the [scale] reference distance"
+    return f"[camera] root_depth = {camera.root_depth:g} m"
+
+
 def segment_index(skeleton: Skeleton, pair: tuple[str, str]) -> int:
     """Index of the segment joining the two markers ``pair`` (either order)."""
     a, b = pair

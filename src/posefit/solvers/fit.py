@@ -35,7 +35,7 @@ from ..camera import backproject_pinhole, project_orthographic, project_pinhole
 from ..config import parse_options
 from ..errors import ConfigError, SolveError
 from ..model import Config, Poses, Result, Tracks
-from ..scale import focal_px
+from ..scale import focal_px, stated_depth
 from ..skeleton import forward_kinematics, segment_name
 from .branches import choose_branches
 from .depth import (
@@ -245,8 +245,8 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
             "stretch of frames: the subject moves in depth)"
         )
         warnings.append(
-            f"{_stated_depth(config)}: {why}; the depth follows the subject's apparent size, "
-            "at that value's level (the median frame)"
+            f"{stated_depth(config.scale, camera)}: {why}; the depth follows the subject's "
+            "apparent size, at that value's level (the median frame)"
         )
     if pinhole:
         z0 = np.full(n, focal_px(camera) / est.scale)
@@ -450,7 +450,7 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
             info["scale"]["depth"] = f"one depth in every frame ({why})"
         elif level_only:
             info["scale"]["depth"] = (
-                f"the apparent-size curve at the level of {_stated_depth(config)} ("
+                f"the apparent-size curve at the level of {stated_depth(config.scale, camera)} ("
                 + ("[scale] root_motion" if motion == "moving" else "one depth out of reach")
                 + ")"
             )
@@ -479,12 +479,6 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
         warnings=warnings,
         info=info,
     )
-
-
-def _stated_depth(config: Config) -> str:
-    if config.scale.source == "reference_distance":
-        return "the root depth of the [scale] reference distance"
-    return f"[camera] root_depth = {config.camera.root_depth:g} m"
 
 
 def _one_depth_as_level(sub: Tracks, config: Config, scale: float, motion: str) -> bool:
