@@ -174,8 +174,9 @@ def per_frame_scale(
         sigma = 1.4826 * float(np.median(np.abs(resid))) * np.sqrt(hat / (1 - hat))
     length = np.linalg.norm(sm, axis=-1)
     lowered = length - NOISE_MARGIN * sigma  # px
-    ratio = lowered / lengths
-    if camera is not None and camera.model == "pinhole":
+    if camera is None or camera.model != "pinhole":
+        ratio = lowered / lengths
+    else:
         at = tracks.uv[:, parents, :]
         rp = backproject_pinhole(at, 1.0, camera)
         rc = backproject_pinhole(at + sm, 1.0, camera)

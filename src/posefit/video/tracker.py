@@ -164,7 +164,6 @@ class Tracker:
 
     def _assign(self, st: State, f: int, fixed: np.ndarray | None = None):
         opts, d = self.opts, self.dets[f]
-        self._f = f
         M = st.pos.shape[0]
         steps = np.minimum(st.missed + 1, opts.max_coast)
         pred = st.pos + st.vel * steps[:, None]
@@ -208,10 +207,11 @@ class Tracker:
             if len(group) == 0 or len(free) == 0:
                 continue
             if group is lost:
-                self._follow_parent(st, group, pred, gates, matched)
+                self._follow_parent(st, group, pred, gates, matched, d.xy)
             cost = cost_fn(group, free)
             if group is lost:
-                cost = np.where(self._beyond_reach(st, group, d.xy[free], matched), BIG, cost)
+                far = self._beyond_reach(st, group, d.xy[free], d.xy, matched)
+                cost = np.where(far, BIG, cost)
             rows, cols = linear_sum_assignment(cost)
             for r, c in zip(rows, cols, strict=True):
                 if cost[r, c] < BIG:
@@ -219,27 +219,30 @@ class Tracker:
                     taken[free[c]] = True
         return pred, cost_fn, matched
 
-    def _follow_parent(self, st, group, pred, gates, matched) -> None:
+    def _follow_parent(self, st, group, pred, gates, matched, found) -> None:
         """A coloured marker lost past its coasting is looked for at its offset from its
         parent when last seen, where the parent was found this frame, within the widest gate
         (in place: ``pred``, ``gates``). Waiting where it was lost, a marker on a walking
         body is soon left behind by it and never found again (a shoulder hidden for a few
         frames side-on, lost for the rest of the clip). Markers alike are not: near the
         parent there is often another marker's blob (the other knee), while a coloured
-        marker takes only blobs of its colour."""
-        d = self.dets[self._f]
+        marker takes only blobs of its colour. ``found``: (N, 2) px, this frame's detections
+        (``matched`` indexes them)."""
         for m in group:
             p = self.parent[m]
             if self.marker_cls[m] < 0 or st.missed[m] <= self.opts.max_coast:
                 continue
             if p < 0 or matched[p] < 0 or not np.isfinite(st.rel[m, 0]):
                 continue
-            pred[m] = d.xy[matched[p]] + st.rel[m]
+            pred[m] = found[matched[p]] + st.rel[m]
             gates[m] = self.opts.reacquire
 
-    def _beyond_reach(self, st: State, ms: np.ndarray, xy: np.ndarray, matched: np.ndarray):
-        """(len(ms), len(xy)) bool: detections farther from marker m's parent, where it was
-        found this frame, than its segment can be long in the image. No segment's image is
+    def _beyond_reach(
+        self, st: State, ms: np.ndarray, xy: np.ndarray, found: np.ndarray, matched: np.ndarray
+    ) -> np.ndarray:
+        """(len(ms), len(xy)) bool: detections ``xy`` farther from marker m's parent, where it
+        was found this frame (``found`` (N, 2) px, indexed by ``matched``), than its segment
+        can be long in the image. No segment's image is
         longer than its length times the px per metre at its depth, and the segments seen so
         far bound that from below (``reach``); a margin covers a subject nearer the camera
         than it was and segments not yet seen in the image plane. A hip lost behind the body
@@ -251,7 +254,7 @@ class Tracker:
             p = self.parent[m]
             if p < 0 or not np.isfinite(self.length[m]) or matched[p] < 0:
                 continue
-            at = self.dets[self._f].xy[matched[p]]
+            at = found[matched[p]]
             far = REACH_MARGIN * st.reach * self.length[m] + self.opts.min_gate
             out[r] = np.linalg.norm(xy - at, axis=-1) > far
         return out
