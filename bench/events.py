@@ -1,6 +1,6 @@
 """How much of the fit's error comes from the sign stage's event decisions (diagnostic).
 
-The default fit on the synthetic scenes of ``tests/scenes.py`` (scale given, first-frame
+The default fit on the synthetic scenes of ``posefit.tree_scenes`` (scale given, first-frame
 hints, orthographic 200 px/m, 150 frames, median of seeds), once as is and once with every
 plane-passing event decided by the truth (the run signs on either side of the event read
 from the ground truth at the run's most tilted frame; everything else unchanged). Table:
@@ -13,17 +13,13 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import sys
-from pathlib import Path
 
 import numpy as np
 
 import posefit.solvers.branches as branches
 from posefit.metrics import mpjpe_mm, wrong_sign_fraction
 from posefit.solvers.fit import solve_fit
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-from scenes import ARM, BODY17, first_frame_hints, scene, signs_of
+from posefit.tree_scenes import ARM, BODY17, first_frame_hints, scene, signs_of
 
 ALL_RUNS = branches.all_runs
 STATE: dict = {}

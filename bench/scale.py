@@ -2,7 +2,7 @@
 
 Scenes: the CMU walks (body17, body17-rigid, the right arm; side and top orthographic views,
 150 frames at 30 fps) when the mocap is present, and the synthetic scenes of
-``tests/scenes.py`` (arm, tree, body17 lengths; 200 px/m, 150 frames). Table: median over
+``posefit.tree_scenes`` (arm, tree, body17 lengths; 200 px/m, 150 frames). Table: median over
 seeds of the scale found / the true one, for the plain max, the old smoothed-and-lowered
 max, and the estimate the fit uses.
 
@@ -10,7 +10,7 @@ max, and the estimate the fit uses.
     PYTHONPATH=src python bench/scale.py --fit    # the fit on the synthetic scenes (minutes)
 
 ``--fit``: the README's synthetic table instead: the default fit (first-frame hints) on the
-arm and body17 scenes of ``tests/scenes.py`` with the scale given and ``min_feasible``; MPJPE
+arm and body17 scenes of ``posefit.tree_scenes`` with the scale given and ``min_feasible``; MPJPE
 (mm), wrong depth signs (% of segment-frames), scale found / true, medians over seeds.
 """
 
@@ -26,9 +26,8 @@ from posefit.mocap import load_clip
 from posefit.solvers.init import estimate_scale
 
 REPO = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO / "tests"))
 sys.path.insert(0, str(REPO / "bench"))
-from scenes import ARM, BODY17, TREE, first_frame_hints, scene  # noqa: E402
+from posefit.tree_scenes import ARM, BODY17, TREE, first_frame_hints, scene  # noqa: E402
 
 CLIP_START = {"131_01": 300, "131_02": 240}
 

@@ -21,11 +21,10 @@ import sys
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from baseline import per_frame_fit
 from posefit.solvers.fit import solve_fit
-from scenes import ARM, BODY17, first_frame_hints, scene
+from posefit.tree_scenes import ARM, BODY17, first_frame_hints, scene
 
 HAVE_NAIVE = importlib.util.find_spec("posefit.solvers.naive") is not None
 
