@@ -7,9 +7,11 @@ import dataclasses
 import numpy as np
 import pytest
 
+from posefit.camera import project_pinhole
 from posefit.errors import ConfigError, SolveError
-from posefit.model import Camera, ScaleSpec, Tracks
+from posefit.model import Camera, Config, Hint, ScaleSpec, Segment, Tracks
 from posefit.pipeline import solve
+from posefit.skeleton import make_skeleton
 from posefit.solvers.fit import solve_fit
 from posefit.synthetic import tilted_hints
 from scenes import ARM, BODY17, TREE, directions, first_frame_hints, mpjpe, scene, signs_of
@@ -323,6 +325,38 @@ def test_a_pinhole_hint_both_readings_satisfy_is_not_used():
     assert solve_fit(tracks, dataclasses.replace(config, hints=kept)).poses.xyz == pytest.approx(
         result.poses.xyz, abs=1e-6
     )
+
+
+def test_a_pinhole_hint_where_the_segment_lies_across_its_ray_is_not_used():
+    # 0.9 m off the optical axis, the upper arm starts across its elbow's pixel ray (one
+    # reading, the elbow 0.11 L nearer the camera than the shoulder from where it is in the
+    # image alone) and then turns away along the ray. The true "toward" at frame 0 was read
+    # as "the nearer point" for the whole run and mirrored it (386 mm), reported as decided
+    # by the hint; the CMU walk's shoulders so, README's session 11.
+    cam = Camera("pinhole", fx=1000.0, fy=1000.0, cx=640.0, cy=360.0, root_depth=3.0)
+    F, L = 60, 0.30
+    root = np.array([0.9, 0.1, 3.0])
+    tilt = 0.35 * (1 - np.cos(np.pi * np.arange(F) / (F - 1)))  # rad, out of the ray's normal
+    xyz = np.zeros((F, 2, 3))
+    xyz[:, 0] = root
+    for f in range(F):
+        across = np.array([1.0, 0.3, 0.0]) / np.linalg.norm([1.0, 0.3, 0.0])
+        child = root + L * across
+        for _ in range(30):  # the child's own ray, found by iteration
+            ray = child / np.linalg.norm(child)
+            across = across - (across @ ray) * ray
+            across /= np.linalg.norm(across)
+            child = root + L * (np.cos(tilt[f]) * across + np.sin(tilt[f]) * ray)
+        xyz[f, 1] = child
+    uv = project_pinhole(xyz, cam)
+    skeleton = make_skeleton("shoulder", [Segment("shoulder", "elbow", 0.998 * L)])
+    tracks = Tracks(skeleton.markers, np.arange(F), uv, np.ones((F, 2)))
+    assert xyz[0, 1, 2] < root[2]  # the hint is true in camera Z
+    config = Config(skeleton, cam, ScaleSpec("given"), (Hint(0, "elbow", "toward"),), {})
+    result = solve_fit(tracks, config)
+    assert result.info["signs"]["shoulder-elbow"]["decided_by"] == "unresolved"
+    assert any(w.startswith("hint at frame 0 (elbow)") and "not used" in w for w in result.warnings)
+    assert any("not fixed by [[hints]]" in w for w in result.warnings)
 
 
 def test_the_segment_in_plane_rule_reads_its_frame_raw_even_at_a_sharp_peak():

@@ -323,7 +323,7 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
                 # at 3 m, 1 px, 6 seeds 44.5 -> 27.5 mm; bench/windows.py's pinhole 70.1 -> 67.9)
                 vague = uninformative_hints(hints, uv_f, seen, pts, skeleton, camera)
                 warnings += [
-                    vague_hint_warning(h, skeleton, sub.frames)
+                    vague_hint_warning(h, skeleton, sub.frames, v)
                     for h, v in zip(hints, vague, strict=True)
                     if v
                 ]

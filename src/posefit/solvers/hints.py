@@ -8,7 +8,10 @@ around the parent. Along the ray the nearer point also has the smaller camera Z,
 usually picks one of them. Off the optical axis, for a segment nearly perpendicular to its
 ray, both points can lie on the hint's side of the parent. Then the hint cannot choose
 between them, and reading it as "the nearer point" is a coin toss that a hint enforces
-over the whole run (measured in README, the fit's stage 2).
+over the whole run (measured in README, the fit's stage 2). Where the ray misses the
+sphere (the segment looks at least its length long: it lies across its ray) the two
+readings are one point, whose camera Z beside the parent's comes from where the segment is
+in the image, not from the side it leaves that plane to; such a hint cannot choose either.
 """
 
 from __future__ import annotations
@@ -27,25 +30,32 @@ def uninformative_hints(
     points: np.ndarray,
     skeleton: Skeleton,
     camera: Camera,
-) -> list[bool]:
-    """Per hint ``(frame index, segment, sign)`` (sign +1: toward), whether both readings of
-    its segment satisfy it at its frame. ``uv`` (F, M, 2) px undistorted tracks, ``seen``
-    (F, M), ``points`` (F, M, 3) m the markers in camera axes from a first reconstruction
-    (the parent's position is taken from there). A hint whose child is unseen there, or
-    whose ray misses the sphere (both readings one point), counts as informative."""
+) -> list[str]:
+    """Per hint ``(frame index, segment, sign)`` (sign +1: toward), why it cannot choose
+    between the two readings of its segment at its frame: ``"both"`` where both satisfy it,
+    ``"one"`` where the child's ray misses the segment's sphere (one reading), ``""`` where
+    it can choose. ``uv`` (F, M, 2) px undistorted tracks, ``seen`` (F, M), ``points`` (F,
+    M, 3) m the markers in camera axes from a first reconstruction (the parent's position
+    is taken from there). A hint whose child is unseen there counts as able to choose.
+
+    The ray missing the sphere counts (the CMU walk seen side-on at 5 m, frame-0 hints: a
+    shoulder across its ray at frame 0, its hint "toward" from the pixel's place alone, set
+    the following 35 frames nearer where they were farther; `bench/windows.py`'s pinhole
+    windows 67.4 -> 63.2 mm mean, 131_02's row of `bench/accuracy.py` 54.5 -> 34.7)."""
     out = []
     for i, k, sign in hints:
         child = k + 1
         P = points[i, skeleton.parents[k]]
         if not seen[i, child] or not np.isfinite(P).all():
-            out.append(False)
+            out.append("")
             continue
         _, near, far = ray_sphere(uv[i, child], P, skeleton.lengths[k], camera)
-        if near == far:  # the ray misses the sphere (or touches it): one reading
-            out.append(False)
+        if near == far:
+            out.append("one")
             continue
         # the readings' camera Z are near and far (the ray at depth 1 is q)
-        out.append(bool(far < P[2]) if sign > 0 else bool(near > P[2]))
+        both = bool(far < P[2]) if sign > 0 else bool(near > P[2])
+        out.append("both" if both else "")
     return out
 
 
@@ -77,14 +87,24 @@ def weak_hint_warnings(hints, mag, tau, frames: np.ndarray, skeleton) -> list[st
     return out
 
 
-def vague_hint_warning(hint, skeleton, frames: np.ndarray) -> str:
-    """The warning for a hint :func:`uninformative_hints` leaves out."""
+def vague_hint_warning(hint, skeleton, frames: np.ndarray, why: str = "both") -> str:
+    """The warning for a hint :func:`uninformative_hints` leaves out, for its reason
+    ``why``."""
     i, k, sign = hint
     seg = skeleton.segments[k]
     side = "nearer the camera than" if sign > 0 else "farther from the camera than"
+    if why == "one":
+        reading = (
+            f"{seg.parent}-{seg.child} looks at least its length long there (it lies across "
+            "its pixel's ray): its one reading tells nothing of the side it turns to"
+        )
+    else:
+        reading = (
+            f"both readings of {seg.parent}-{seg.child} there put {seg.child} {side} "
+            f"{seg.parent}: the hint cannot choose between them"
+        )
     return (
-        f"hint at frame {int(frames[i])} ({seg.child}): through the pinhole both readings of "
-        f"{seg.parent}-{seg.child} there put {seg.child} {side} {seg.parent}, so the hint "
-        "cannot choose between them and is not used; give one where the segment is clearly "
-        "tilted (posefit solve --suggest-hints lists such frames)"
+        f"hint at frame {int(frames[i])} ({seg.child}): through the pinhole {reading}, so it "
+        "is not used; give one where the segment is clearly tilted (posefit solve "
+        "--suggest-hints lists such frames)"
     )
