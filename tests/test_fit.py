@@ -13,6 +13,7 @@ from posefit.model import Camera, Config, Hint, ScaleSpec, Segment, Tracks
 from posefit.pipeline import solve
 from posefit.skeleton import make_skeleton
 from posefit.solvers.fit import solve_fit
+from posefit.solvers.hints import uninformative_hints
 from posefit.synthetic import tilted_hints
 from scenes import ARM, BODY17, TREE, directions, first_frame_hints, mpjpe, scene, signs_of
 
@@ -357,6 +358,24 @@ def test_a_pinhole_hint_where_the_segment_lies_across_its_ray_is_not_used():
     assert result.info["signs"]["shoulder-elbow"]["decided_by"] == "unresolved"
     assert any(w.startswith("hint at frame 0 (elbow)") and "not used" in w for w in result.warnings)
     assert any("not fixed by [[hints]]" in w for w in result.warnings)
+
+
+def test_a_one_point_pinhole_reading_keeps_a_hint_it_does_not_satisfy():
+    # the elbow's ray passes 1 mm beyond the sphere of the upper arm's length: one reading,
+    # 0.02 m farther than the shoulder. "away" it satisfies: the hint cannot choose; "toward"
+    # only a reading on the near side can meet (the true one, hidden by noise), so it holds
+    cam = Camera("pinhole", fx=1000.0, fy=1000.0, cx=640.0, cy=360.0)
+    skeleton = make_skeleton("shoulder", [Segment("shoulder", "elbow", 0.30)])
+    shoulder = np.array([-0.5, 0.0, 3.0])
+    ray = np.array([-0.2, 0.0, 3.0]) / np.linalg.norm([-0.2, 0.0, 3.0])
+    across = np.array([1.0, 0.0, 0.0]) - ray[0] * ray
+    elbow = shoulder + 0.301 * across / np.linalg.norm(across)  # the ray's point nearest
+    assert elbow[2] > shoulder[2]
+    uv = project_pinhole(np.stack([shoulder, elbow])[None], cam)
+    points = np.stack([shoulder, elbow])[None]
+    seen = np.ones((1, 2), dtype=bool)
+    why = uninformative_hints([(0, 0, -1), (0, 0, 1)], uv, seen, points, skeleton, cam)
+    assert why == ["one", ""]
 
 
 def test_the_segment_in_plane_rule_reads_its_frame_raw_even_at_a_sharp_peak():

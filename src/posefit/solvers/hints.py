@@ -33,15 +33,18 @@ def uninformative_hints(
 ) -> list[str]:
     """Per hint ``(frame index, segment, sign)`` (sign +1: toward), why it cannot choose
     between the two readings of its segment at its frame: ``"both"`` where both satisfy it,
-    ``"one"`` where the child's ray misses the segment's sphere (one reading), ``""`` where
-    it can choose. ``uv`` (F, M, 2) px undistorted tracks, ``seen`` (F, M), ``points`` (F,
-    M, 3) m the markers in camera axes from a first reconstruction (the parent's position
-    is taken from there). A hint whose child is unseen there counts as able to choose.
+    ``"one"`` where the child's ray misses the segment's sphere (one reading) and that
+    reading satisfies it, ``""`` where it can choose. ``uv`` (F, M, 2) px undistorted
+    tracks, ``seen`` (F, M), ``points`` (F, M, 3) m the markers in camera axes from a first
+    reconstruction (the parent's position is taken from there). A hint whose child is unseen
+    there counts as able to choose.
 
     The ray missing the sphere counts (the CMU walk seen side-on at 5 m, frame-0 hints: a
     shoulder across its ray at frame 0, its hint "toward" from the pixel's place alone, set
     the following 35 frames nearer where they were farther; `bench/windows.py`'s pinhole
-    windows 67.4 -> 63.2 mm mean, 131_02's row of `bench/accuracy.py` 54.5 -> 34.7)."""
+    windows 67.4 -> 63.2 mm mean, 131_02's row of `bench/accuracy.py` 54.5 -> 34.7). A
+    one-point reading against the hint keeps it (the windows 63.2 -> 60.1 mm; all of them
+    left out, σ 2: 70.4 against 67.4)."""
     out = []
     for i, k, sign in hints:
         child = k + 1
@@ -51,7 +54,10 @@ def uninformative_hints(
             continue
         _, near, far = ray_sphere(uv[i, child], P, skeleton.lengths[k], camera)
         if near == far:
-            out.append("one")
+            # one point: if it satisfies the hint the hint cannot choose; if not, only the
+            # reading on the hint's side can (the ray missed by noise or a short length)
+            agrees = bool(near < P[2]) if sign > 0 else bool(near > P[2])
+            out.append("one" if agrees else "")
             continue
         # the readings' camera Z are near and far (the ray at depth 1 is q)
         both = bool(far < P[2]) if sign > 0 else bool(near > P[2])
