@@ -191,7 +191,7 @@ def per_frame_scale(
     return np.where(np.isfinite(out) & (out > 0), out, np.nan)
 
 
-def upper_envelope(values: np.ndarray, half: float, p: float, iterations: int = 30):
+def upper_envelope(values: np.ndarray, half: float, p: float, iterations: int = 30) -> np.ndarray:
     """(F,) a smooth curve over ``values`` (F,), NaN allowed, that most of them lie under.
 
     Asymmetric least squares (Eilers' baseline smoother turned upside down): minimise

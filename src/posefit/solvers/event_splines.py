@@ -164,7 +164,14 @@ def _prior_bands(coef: np.ndarray, B: int, N: int) -> np.ndarray:
     return ab
 
 
-def spline_steps(coef, cc, ww, z, iterations: int, hold=None) -> np.ndarray:
+def spline_steps(
+    coef: np.ndarray,
+    cc: np.ndarray,
+    ww: np.ndarray,
+    z: np.ndarray,
+    iterations: int,
+    hold: np.ndarray | None = None,
+) -> np.ndarray:
     """Gauss-Newton on :func:`spline_cost` for a batch: ``coef`` (B, N-2, 3) or (N-2, 3),
     ``cc``, ``ww`` (B, N) or (N,), starts ``z`` (B, N). With ``hold`` (B, N) in {-1, 0, +1}
     the frames where it is ±1 are held at least ``HINT_MARGIN`` on that side (projected: a

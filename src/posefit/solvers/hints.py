@@ -65,7 +65,9 @@ def uninformative_hints(
     return out
 
 
-def hint_indices(config: Config, frames: np.ndarray, skeleton) -> tuple[list, list[str]]:
+def hint_indices(
+    config: Config, frames: np.ndarray, skeleton: Skeleton
+) -> tuple[list[tuple[int, int, int]], list[str]]:
     """The config's hints as (frame index, segment, sign +1 toward) on ``frames`` (the frame
     numbers with data), and warnings for those at frames without data."""
     index = {int(f): i for i, f in enumerate(frames)}
@@ -77,7 +79,13 @@ def hint_indices(config: Config, frames: np.ndarray, skeleton) -> tuple[list, li
     return out, hints_without_data(config, frames)
 
 
-def weak_hint_warnings(hints, mag, tau, frames: np.ndarray, skeleton) -> list[str]:
+def weak_hint_warnings(
+    hints: list[tuple[int, int, int]],
+    mag: np.ndarray,
+    tau: np.ndarray,
+    frames: np.ndarray,
+    skeleton: Skeleton,
+) -> list[str]:
     """Warnings for hints at frames where their segment lies within the plane band: there
     the image hardly tells toward from away (and, with a pinhole camera off the axis, both
     mirror points can be nearer than the parent), so a hint may mislead the whole run."""
@@ -93,7 +101,9 @@ def weak_hint_warnings(hints, mag, tau, frames: np.ndarray, skeleton) -> list[st
     return out
 
 
-def vague_hint_warning(hint, skeleton, frames: np.ndarray, why: str = "both") -> str:
+def vague_hint_warning(
+    hint: tuple[int, int, int], skeleton: Skeleton, frames: np.ndarray, why: str = "both"
+) -> str:
     """The warning for a hint :func:`uninformative_hints` leaves out, for its reason
     ``why``."""
     i, k, sign = hint

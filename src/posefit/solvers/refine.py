@@ -6,11 +6,16 @@ otherwise left at its start (the frames then say ``"fallback"``)."""
 from __future__ import annotations
 
 import logging
+from typing import TYPE_CHECKING
 
 import numpy as np
 
+from ..model import Camera, Tracks
 from . import nlp
 from .smoothing import accel_coefficients
+
+if TYPE_CHECKING:  # fit imports this module
+    from .fit import FitOptions
 
 log = logging.getLogger("posefit")
 progress = logging.getLogger("posefit.progress")
@@ -46,7 +51,19 @@ def start_prior_weights(layout: nlp.Layout, scale: float, lengths: np.ndarray) -
     return np.concatenate([np.full(layout.W * layout.R, root), np.tile(seg, layout.W)])
 
 
-def refine_windows(sub, seen, root0, d0, scale, lengths, parents, camera, opts, zp, wp):
+def refine_windows(
+    sub: Tracks,
+    seen: np.ndarray,
+    root0: np.ndarray,
+    d0: np.ndarray,
+    scale: float,
+    lengths: np.ndarray,
+    parents: np.ndarray,
+    camera: Camera,
+    opts: FitOptions,
+    zp: np.ndarray | None,
+    wp: np.ndarray | None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[dict]]:
     """Refine the branch solution (root ``root0`` (n, R), directions ``d0`` (n, K, 3)) window
     by window; returns (root, directions, per-frame status, per-window solver facts).
     ``sub``: the frames with data; ``seen`` (n, M); ``scale`` px/m (orthographic, or the
