@@ -61,6 +61,12 @@ TRACK_CASES = {
         "marker(s) of the config not in the tracks: w",
     ),
     "infinite": ("frame,marker,x,y\n0,s,inf,1\n", "t.csv:2: x: not a finite number"),
+    # squares of such values overflow on the way (warnings from numpy and casadi, a failed fit)
+    "absurd coordinate": (
+        "frame,marker,x,y\n0,s,1,1\n0,e,1,-1e300\n",
+        "t.csv:3: y: '-1e300' is no pixel coordinate",
+    ),
+    "absurd wide coordinate": ("frame,s_x,s_y\n0,2e9,1\n", "t.csv:2: s_x: '2e9' is no pixel"),
     "semicolons": ("frame;marker;x;y\n0;s;1,5;1\n", "t.csv:1: columns separated by semicolons"),
     "tabs": ("frame\tmarker\tx\ty\n0\ts\t1\t1\n", "t.csv:1: columns separated by tabs"),
     "huge frame": ("frame,marker,x,y\n0,s,1,1\n1e30,s,1,1\n", "t.csv:3: frame: too large"),

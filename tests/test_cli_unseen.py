@@ -105,11 +105,8 @@ def test_naive_says_why_frames_without_the_root_are_empty(tmp_path, capsys):
     assert np.isnan(xyz[3:5]).all() and np.isfinite(xyz[5]).all()
 
 
-@pytest.mark.parametrize(
-    ("jump", "loss", "warned"),
-    [(0, "l2", False), (1000, "l2", True), (1000, "huber", False)],
-)
-def test_a_far_off_detection_with_squared_errors_is_named(tmp_path, capsys, jump, loss, warned):
+@pytest.mark.parametrize(("jump", "loss"), [(0, "l2"), (1000, "l2"), (1000, "huber")])
+def test_a_far_off_detection_is_left_out_and_named(tmp_path, capsys, jump, loss):
     # one wrist 1,000 px off pulled the whole window of an l2 fit, without a word
     rows = arm_rows(60).splitlines()
     for j, r in enumerate(rows):
@@ -117,8 +114,10 @@ def test_a_far_off_detection_with_squared_errors_is_named(tmp_path, capsys, jump
             f, m, x, y, w = r.split(",")
             rows[j] = f"{f},{m},{float(x) + jump:.3f},{y},{w}"
     config = ARM + f'[camera]\nscale = 100.0\n[fit]\nloss = "{loss}"\n'
-    code, err, _ = solve(tmp_path, capsys, "\n".join(rows) + "\n", config)
+    code, err, out = solve(tmp_path, capsys, "\n".join(rows) + "\n", config)
     assert code == 0, err
-    assert ("lie far from the fit (the worst" in err) == warned, err
-    if warned:
-        assert "'w' at frame 15" in err
+    assert ("1 detection(s) left out as missing (w at frame 15)" in err) == bool(jump), err
+    assert "lie far from the fit" not in err
+    # the wrist is then a missing observation: empty in that frame, the rest there
+    xyz = read_poses(out).xyz[15]
+    assert np.isfinite(xyz[:2]).all() and np.isnan(xyz[2]).all() == bool(jump)

@@ -10,6 +10,7 @@ import pytest
 
 from posefit import solve
 from posefit.model import Camera, ScaleSpec
+from posefit.solvers.outliers import gross_outliers
 from posefit.solvers.scale_estimate import length_spikes
 from scenes import ARM, first_frame_hints, scene
 
@@ -35,7 +36,35 @@ def outlier(tracks, frame=40, marker=2, px=1000.0):
 
 
 @pytest.mark.parametrize("loss", ["l2", "huber"])
-def test_a_1000_px_outlier_leaves_the_min_feasible_scale(loss):
+def test_a_120_px_outlier_leaves_the_min_feasible_scale(loss):
+    # the forearm (100 px) then looks 1.6 times its length elsewhere: a spike for the scale,
+    # not so far that no pose could explain it, so the fit still sees it
+    tracks, config, xyz, _ = scene(ARM, F=80, seed=3, scale=400.0, noise=0.5)
+    config = dataclasses.replace(
+        config,
+        camera=Camera(),
+        scale=ScaleSpec("min_feasible"),
+        hints=first_frame_hints(xyz, config.skeleton),
+        options={"fit": {"loss": loss}},
+    )
+    clean = solve(tracks, config)
+    dirty = solve(outlier(tracks, px=120.0), config)
+    assert dirty.scale == pytest.approx(clean.scale, rel=0.01)
+    assert dirty.info["scale"]["length_spikes_dropped"] == 1
+    assert dirty.info["gross_outliers"] == []
+    # squared errors are pulled by it, and say so; the pseudo-Huber loss is not
+    far = any("lie far from the fit" in w for w in dirty.warnings)
+    assert far == (loss == "l2")
+    if loss == "huber":
+        err = np.linalg.norm(dirty.poses.xyz - xyz, axis=-1)[:, 1:]
+        assert np.nanmean(err) < 0.02  # m
+
+
+@pytest.mark.parametrize("loss", ["l2", "huber"])
+def test_a_1000_px_outlier_is_left_out_of_the_fit(loss):
+    # ten times the forearm's image length: no pose explains it; with squared errors it
+    # pulled the whole window (11 frames at 1,000 px, the seed's tour jump at 100,000 px: 19
+    # observations far from the fit, and from 10^7 px the refinement failed)
     tracks, config, xyz, _ = scene(ARM, F=80, seed=3, scale=400.0, noise=0.5)
     config = dataclasses.replace(
         config,
@@ -47,10 +76,16 @@ def test_a_1000_px_outlier_leaves_the_min_feasible_scale(loss):
     clean = solve(tracks, config)
     dirty = solve(outlier(tracks), config)
     assert dirty.scale == pytest.approx(clean.scale, rel=0.01)
-    assert dirty.info["scale"]["length_spikes_dropped"] == 1
-    if loss == "huber":
-        err = np.linalg.norm(dirty.poses.xyz - xyz, axis=-1)[:, 1:]
-        assert np.nanmean(err) < 0.02  # m
+    assert dirty.info["gross_outliers"] == [{"frame": 40, "marker": "wrist"}]
+    assert any(
+        w.startswith("1 detection(s) left out as missing (wrist at frame 40)")
+        for w in dirty.warnings
+    )
+    assert not any("lie far from the fit" in w for w in dirty.warnings)
+    err = np.linalg.norm(dirty.poses.xyz - xyz, axis=-1)[:, 1:]
+    assert np.nanmean(err) < 0.01  # m
+    # a missing leaf is left empty, as the contract has it, and nothing else
+    assert np.isnan(dirty.poses.xyz[40, 2]).all() and np.isfinite(dirty.poses.xyz[40, :2]).all()
 
 
 def test_a_1000_px_outlier_leaves_the_pinhole_depth():
@@ -62,3 +97,15 @@ def test_a_1000_px_outlier_leaves_the_pinhole_depth():
     clean = solve(tracks, config)
     dirty = solve(outlier(tracks), config)
     assert np.median(dirty.root_depth) == pytest.approx(np.median(clean.root_depth), rel=0.02)
+
+
+def test_gross_outliers_blame_the_marker_that_jumped():
+    # shoulder -> elbow -> wrist: one elbow far off makes both its segments long; the wrist
+    # and the shoulder, each with one long segment, stay
+    tracks, config, _, _ = scene(ARM, F=40, seed=1, scale=400.0, noise=0.5)
+    uv = tracks.uv.copy()
+    uv[20, 1] += (900.0, -400.0)
+    uv[33, 2] += (0.0, 700.0)  # and a wrist alone
+    flags = gross_outliers(uv, np.asarray(config.skeleton.parents))
+    assert sorted(zip(*np.nonzero(flags), strict=True)) == [(20, 1), (33, 2)]
+    assert not gross_outliers(tracks.uv, np.asarray(config.skeleton.parents)).any()

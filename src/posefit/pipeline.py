@@ -316,5 +316,11 @@ def _largest_image_share(prepared: Tracks, config: Config, result: Result) -> fl
 
 
 def reprojection_errors(tracks: Tracks, result: Result) -> np.ndarray:
-    """(F, M) px distance between observed and reprojected points (NaN where either is missing)."""
-    return np.linalg.norm(tracks.uv - result.uv_fit, axis=-1)
+    """(F, M) px distance between observed and reprojected points (NaN where either is
+    missing, and where the fit left a detection out as no pose's: ``info["gross_outliers"]``,
+    warned about on its own)."""
+    err = np.linalg.norm(tracks.uv - result.uv_fit, axis=-1)
+    row = {int(f): i for i, f in enumerate(tracks.frames)}
+    for d in result.info.get("gross_outliers", []):
+        err[row[d["frame"]], tracks.markers.index(d["marker"])] = np.nan
+    return err

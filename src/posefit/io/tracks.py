@@ -84,8 +84,13 @@ def _data_rows(
         yield n, row
 
 
-def _float(cell: str, path: Path, line: int, column: str) -> float:
-    """A number, or NaN for an empty cell."""
+# far beyond any image; squares of larger values overflow on the way (1e300 px: inf)
+MAX_COORDINATE = 1e9
+
+
+def _float(cell: str, path: Path, line: int, column: str, pixel: bool = False) -> float:
+    """A number, or NaN for an empty cell; ``pixel``: a coordinate, refused beyond
+    ``MAX_COORDINATE``."""
     cell = cell.strip()
     if cell == "" or cell.lower() == "nan":
         return math.nan
@@ -95,6 +100,12 @@ def _float(cell: str, path: Path, line: int, column: str) -> float:
         raise InputError(f"{column}: not a number: {cell!r}", path=path, where=str(line)) from None
     if not math.isfinite(value):
         raise InputError(f"{column}: not a finite number: {cell!r}", path=path, where=str(line))
+    if pixel and abs(value) > MAX_COORDINATE:
+        raise InputError(
+            f"{column}: {cell!r} is no pixel coordinate (beyond {MAX_COORDINATE:g} px)",
+            path=path,
+            where=str(line),
+        )
     return value
 
 
@@ -202,8 +213,8 @@ def _read_long(path: Path, header: list[str], body: list[list[str]]) -> Tracks:
                 path=path,
                 where=str(n),
             )
-        x = _float(row[i_x], path, n, "x")
-        y = _float(row[i_y], path, n, "y")
+        x = _float(row[i_x], path, n, "x", pixel=True)
+        y = _float(row[i_y], path, n, "y", pixel=True)
         w = 1.0 if i_w is None else _weight(row[i_w], path, n, "weight")
         obs[key] = (x, y, w)
         if i_t is not None:
@@ -254,8 +265,8 @@ def _read_wide(path: Path, header: list[str], body: list[list[str]]) -> Tracks:
             raise InputError(f"frame {frame} appears twice", path=path, where=str(n))
         seen.add(frame)
         for m, (jx, jy, jw) in enumerate(cols):
-            x = _float(row[jx], path, n, header[jx])
-            y = _float(row[jy], path, n, header[jy])
+            x = _float(row[jx], path, n, header[jx], pixel=True)
+            y = _float(row[jy], path, n, header[jy], pixel=True)
             w = 1.0 if jw is None else _weight(row[jw], path, n, header[jw])
             obs[(frame, m)] = (x, y, w)
         if i_t is not None:
@@ -304,8 +315,8 @@ def _read_dlc(path: Path, rows: list[list[str]]) -> Tracks:
             raise InputError(f"frame {frame} appears twice", path=path, where=str(n))
         for m, name in enumerate(markers):
             c = cols[name]
-            x = _float(row[c["x"]], path, n, f"{name} x")
-            y = _float(row[c["y"]], path, n, f"{name} y")
+            x = _float(row[c["x"]], path, n, f"{name} x", pixel=True)
+            y = _float(row[c["y"]], path, n, f"{name} y", pixel=True)
             w = (
                 _weight(row[c["likelihood"]], path, n, f"{name} likelihood")
                 if "likelihood" in c

@@ -34,7 +34,7 @@ import numpy as np
 from ..camera import backproject_pinhole, project_orthographic, project_pinhole
 from ..config import parse_options
 from ..errors import ConfigError, SolveError
-from ..model import Config, Poses, Result, Tracks
+from ..model import Config, Poses, Result, Skeleton, Tracks
 from ..scale import focal_px, stated_depth
 from ..skeleton import forward_kinematics, segment_name
 from .branches import choose_branches
@@ -60,6 +60,7 @@ from .init import (
     segment_vectors_of,
 )
 from .limits import parse_limits
+from .outliers import gross_outliers
 from .refine import refine_windows
 
 # Pinhole sign passes at most. A parent's depth comes from the signs of the segments above
@@ -186,6 +187,7 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
     if F == 0:
         raise SolveError("the tracks hold no frame", path=tracks.source)
     limits = parse_limits(config.options.get("limits"), skeleton, source=config.source)
+    tracks, outlier_warn, dropped = _without_gross_outliers(tracks, skeleton)
     seen_all = tracks.observed
     alive = seen_all.any(axis=1)
     if not alive.any():
@@ -218,6 +220,7 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
         and (motion == "fixed" or (motion == "auto" and root_stays_put(sub.uv, skeleton.parents)))
     )
     est, warnings, scale_info = estimate_scale(sub, config, opts.scale_smoothing, steady)
+    warnings = outlier_warn + warnings
     if not (np.isfinite(est.scale) and est.scale > 0):
         raise SolveError(f"the scale rule gave {est.scale!r} px/m: {est.detail}")
     n = sub.n_frames
@@ -442,6 +445,7 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
         "options": dataclasses.asdict(opts),
         "limits": [h.name for h in limits],
         "smoothness_weight": opts.smoothness,
+        "gross_outliers": dropped,
     }
     if pinhole:
         info["scale"]["initial_root_depth_m"] = float(zp[0])
@@ -479,6 +483,35 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
         warnings=warnings,
         info=info,
     )
+
+
+def _without_gross_outliers(
+    tracks: Tracks, skeleton: Skeleton
+) -> tuple[Tracks, list[str], list[dict]]:
+    """``tracks`` with the detections :func:`posefit.solvers.outliers.gross_outliers` blames
+    made missing, the warning that names them, and which they are (frame number, marker)."""
+    gross = gross_outliers(tracks.uv, skeleton.parents) & tracks.observed
+    n = int(gross.sum())
+    if not n:
+        return tracks, [], []
+    uv = tracks.uv.copy()
+    uv[gross] = np.nan
+    weight = np.where(gross, 0.0, tracks.weight)
+    f, m = np.nonzero(gross)
+    pairs = zip(f[:3], m[:3], strict=True)
+    named = ", ".join(f"{skeleton.markers[j]} at frame {int(tracks.frames[i])}" for i, j in pairs)
+    more = f" and {n - 3} more" if n > 3 else ""
+    warning = (
+        f"{n} detection(s) left out as missing ({named}{more}): each makes a segment look at "
+        "least twice as long as in any other frame, so no pose explains it; check the tracks "
+        "there"
+    )
+    out = dataclasses.replace(tracks, uv=uv, weight=weight)
+    which = [
+        {"frame": int(tracks.frames[i]), "marker": skeleton.markers[j]}
+        for i, j in zip(f, m, strict=True)
+    ]
+    return out, [warning], which
 
 
 def _one_depth_as_level(sub: Tracks, config: Config, scale: float, motion: str) -> bool:

@@ -41,7 +41,12 @@ SPIKE_EDGE_REL = 1.0  # ... (twice the median) within SPIKE_HALF rows of either 
 SPIKE_HALF = 2  # rows either side: outliers up to two frames long are caught
 
 
-def length_spikes(length: np.ndarray, half: int = SPIKE_HALF) -> np.ndarray:
+def length_spikes(
+    length: np.ndarray,
+    half: int = SPIKE_HALF,
+    rel: float = SPIKE_REL,
+    edge_rel: float = SPIKE_EDGE_REL,
+) -> np.ndarray:
     """(F, K) bool: frames where a segment's image length ``length`` (F, K) px (NaN where
     unseen) jumps far above the median of the frames within ``half`` rows either side.
 
@@ -54,7 +59,9 @@ def length_spikes(length: np.ndarray, half: int = SPIKE_HALF) -> np.ndarray:
     the median, and SPIKE_REL above the segment's longest unflagged length), so noise and
     the curvature of a smooth peak never are. The window is
     short (±2 rows): at ±4, the CMU walk seen from above had its legs' true peaks flagged
-    (a leg's image length rises and falls within a few frames there).
+    (a leg's image length rises and falls within a few frames there). ``rel`` and
+    ``edge_rel`` replace SPIKE_REL and SPIKE_EDGE_REL (:func:`posefit.solvers.outliers.
+    gross_outliers` asks for a doubling).
     """
     F, K = length.shape
     if F < 3:
@@ -69,15 +76,15 @@ def length_spikes(length: np.ndarray, half: int = SPIKE_HALF) -> np.ndarray:
     # within ``half`` of either end the window is one-sided, and a segment turning fast
     # toward the line of sight there looks like a spike (the CMU walk from above, frame 0,
     # noise-free): only a doubling is judged there
-    rel = np.full((F, 1), SPIKE_REL)
-    rel[:half], rel[F - half :] = SPIKE_EDGE_REL, SPIKE_EDGE_REL
+    share = np.full((F, 1), rel)
+    share[:half], share[F - half :] = edge_rel, edge_rel
     with np.errstate(invalid="ignore"):
-        local = (dev > SPIKE_MADS * np.nan_to_num(mad)) & (dev > rel * med)
+        local = (dev > SPIKE_MADS * np.nan_to_num(mad)) & (dev > share * med)
         # and above everything else the segment shows: only a length that would set the
         # segment's peak is judged (the CMU walk seen from above, at 1 px, has legs whose
         # image length rises and falls within a few frames: such frames are real motion)
         rest = np.where(local | ~np.isfinite(length), -np.inf, length).max(axis=0)
-        return local & (length > (1.0 + SPIKE_REL) * rest)
+        return local & (length > (1.0 + rel) * rest)
 
 
 def smoothed_lengths(length: np.ndarray, t: np.ndarray, half: int) -> np.ndarray:
