@@ -35,10 +35,8 @@ def outlier(tracks, frame=40, marker=2, px=1000.0):
     return dataclasses.replace(tracks, uv=uv)
 
 
-@pytest.mark.parametrize("loss", ["l2", "huber"])
-def test_a_120_px_outlier_leaves_the_min_feasible_scale(loss):
-    # the forearm (100 px) then looks 1.6 times its length elsewhere: a spike for the scale,
-    # not so far that no pose could explain it, so the fit still sees it
+def arm_min_feasible(loss: str):
+    """The synthetic arm (400 px/m, 0.5 px), its scale left to min_feasible, frame-0 hints."""
     tracks, config, xyz, _ = scene(ARM, F=80, seed=3, scale=400.0, noise=0.5)
     config = dataclasses.replace(
         config,
@@ -47,6 +45,14 @@ def test_a_120_px_outlier_leaves_the_min_feasible_scale(loss):
         hints=first_frame_hints(xyz, config.skeleton),
         options={"fit": {"loss": loss}},
     )
+    return tracks, config, xyz
+
+
+@pytest.mark.parametrize("loss", ["l2", "huber"])
+def test_a_120_px_outlier_leaves_the_min_feasible_scale(loss):
+    # the forearm (100 px) then looks 1.6 times its length elsewhere: a spike for the scale,
+    # not so far that no pose could explain it, so the fit still sees it
+    tracks, config, xyz = arm_min_feasible(loss)
     clean = solve(tracks, config)
     dirty = solve(outlier(tracks, px=120.0), config)
     assert dirty.scale == pytest.approx(clean.scale, rel=0.01)
@@ -62,17 +68,10 @@ def test_a_120_px_outlier_leaves_the_min_feasible_scale(loss):
 
 @pytest.mark.parametrize("loss", ["l2", "huber"])
 def test_a_1000_px_outlier_is_left_out_of_the_fit(loss):
-    # ten times the forearm's image length: no pose explains it; with squared errors it
-    # pulled the whole window (11 frames at 1,000 px, the seed's tour jump at 100,000 px: 19
-    # observations far from the fit, and from 10^7 px the refinement failed)
-    tracks, config, xyz, _ = scene(ARM, F=80, seed=3, scale=400.0, noise=0.5)
-    config = dataclasses.replace(
-        config,
-        camera=Camera(),
-        scale=ScaleSpec("min_feasible"),
-        hints=first_frame_hints(xyz, config.skeleton),
-        options={"fit": {"loss": loss}},
-    )
+    # ten times the forearm's image length: no pose explains it; with squared errors such a
+    # detection pulled its whole window (the seed's tour jump with an elbow at 100,000 px: 19
+    # observations far from the fit; from 10^7 px the refinement failed)
+    tracks, config, xyz = arm_min_feasible(loss)
     clean = solve(tracks, config)
     dirty = solve(outlier(tracks), config)
     assert dirty.scale == pytest.approx(clean.scale, rel=0.01)
