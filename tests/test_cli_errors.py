@@ -171,6 +171,12 @@ CONFIG_CASES = {
         "c.toml:scale.segment: 's' and 'w' are not joined by a segment",
     ),
     "binary config": ("\x00\x01\x02", "c.toml: not valid TOML"),
+    # squares of such values overflowed on the way (warnings from numpy and casadi)
+    "absurd length": (
+        'root = "s"\n' + SEG.format(p="s", c="e", L="1e300") + SEG.format(p="e", c="w", L=0.25),
+        "c.toml:segments[1].length: 1e+300 is out of range",
+    ),
+    "absurd scale": (ARM + "[camera]\nscale = 1e12\n", "camera.scale: 1000000000000.0 is out"),
 }
 
 

@@ -129,12 +129,19 @@ def parse_config(data: dict[str, Any], *, source: str | None = None) -> Config:
     return Config(skeleton, camera, scale, hints, options, source)
 
 
+# far beyond any length (m), focal length, scale or coordinate (px) a config can mean; squares
+# of larger values overflow on the way (a length of 1e300 m: warnings from numpy and casadi)
+MAX_VALUE = 1e9
+
+
 def _number(value: Any, where: str, fail, *, positive: bool = True) -> float:
     if isinstance(value, bool) or not isinstance(value, int | float):
         raise fail(where, f"must be a number, got {value!r}")
     value = float(value)
     if not math.isfinite(value) or (positive and value <= 0):
         raise fail(where, f"must be a positive number, got {value!r}")
+    if abs(value) > MAX_VALUE:
+        raise fail(where, f"{value!r} is out of range (beyond {MAX_VALUE:g})")
     return value
 
 
