@@ -3,7 +3,8 @@
 The fit on the CMU windows of ``bench/windows.py`` (body17, scale given, frame-0 hints, the
 limits of configs/body17.toml, two noise draws), once as is and once with every plane-passing
 event of the sign stage decided by the truth (``bench/events.py``'s oracle: the run signs on
-either side of an event read from the ground truth). Table: segment-frames by |ΔZ| / L of
+either side of an event read from the ground truth; through a pinhole, as the readings have
+them, along each child's ray: ``Scene.ray_signs``). Table: segment-frames by |ΔZ| / L of
 the truth (the sign metric skips |ΔZ| < 0.05 L), the share of them with the wrong sign, and
 how much of the total each bin makes; then the same per segment.
 
@@ -52,7 +53,8 @@ def _solve(args: tuple) -> tuple[np.ndarray, np.ndarray, list[str]]:
     tilt = np.abs(seg_true[..., 2]) / np.linalg.norm(seg_true, axis=-1)
     wrong = []
     for oracle in (False, True):
-        events.STATE.update(on=oracle, truth=sc.true_signs())
+        # the truth in the order the readings have: along each child's ray (pinhole)
+        events.STATE.update(on=oracle, truth=sc.ray_signs())
         est = posefit.solve(sc.tracks, config, method="optimize").poses.xyz
         dz = est[:, child, 2] - est[:, parents, 2]
         wrong.append(np.sign(dz) != np.sign(seg_true[..., 2]))

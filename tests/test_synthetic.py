@@ -213,3 +213,25 @@ def test_cmu_rigid_body_is_recovered_exactly_with_true_signs_and_scale():
         result = solve_naive(scene.tracks, scene.config(given=True), signs=scene.true_signs())
         assert mpjpe_mm(scene.truth.xyz, result.poses.xyz) < 1e-6
         assert np.isfinite(result.poses.xyz).all()
+
+
+def test_ray_signs_follow_the_pinhole_readings_not_camera_z():
+    # an upper arm 0.9 m off the optical axis, tilted 0.05 rad past the normal of its elbow's
+    # ray toward the far side: its elbow is still nearer the camera than its shoulder (by
+    # where it is in the image), but it is the farther of the ray's two points
+    root = np.array([0.9, 0.1, 3.0])
+    across = np.array([1.0, 0.3, 0.0]) / np.linalg.norm([1.0, 0.3, 0.0])
+    child = root + 0.3 * across
+    for _ in range(30):
+        ray = child / np.linalg.norm(child)
+        across = across - (across @ ray) * ray
+        across /= np.linalg.norm(across)
+        child = root + 0.3 * (np.cos(0.05) * across + np.sin(0.05) * ray)
+    world = np.stack([root, child])[None]
+    skeleton = skeleton_with_lengths((("shoulder", "elbow"),), [0.3])
+    pinhole = View(np.eye(3), np.zeros(3), Camera("pinhole", fx=1000.0, fy=1000.0, cx=640, cy=360))
+    scene = observe(world, skeleton, pinhole, fps=30.0)
+    assert scene.true_signs().tolist() == [[1]]  # nearer in camera Z
+    assert scene.ray_signs().tolist() == [[-1]]  # the farther point of its ray
+    ortho = observe(world, skeleton, View(np.eye(3), np.zeros(3), Camera(scale=300.0)), fps=30.0)
+    assert (ortho.ray_signs() == ortho.true_signs()).all()

@@ -142,7 +142,8 @@ class Scene:
     configure; ``camera``: intrinsics only (scale and root depth left to be estimated);
     ``true_scale``: px/m at the root (orthographic: exact; pinhole: f / median root depth);
     ``root_depth``: (F,) m, the root's camera Z (pinhole), or None; ``limits``: the
-    ``[[limits]]`` tables its configs carry (hinges and distances the motion obeys).
+    ``[[limits]]`` tables its configs carry (hinges and distances the motion obeys);
+    ``root_xyz``: (F, 3) m, the root in camera axes (pinhole), or None.
     """
 
     tracks: Tracks
@@ -154,6 +155,7 @@ class Scene:
     fps: float
     view: str = ""
     limits: tuple[dict, ...] = ()
+    root_xyz: np.ndarray | None = None
 
     def config(
         self,
@@ -186,6 +188,20 @@ class Scene:
         xyz = self.truth.xyz
         dz = xyz[:, 1:, 2] - xyz[:, self.skeleton.parents, 2]
         return np.where(dz < 0, 1, -1)
+
+    def ray_signs(self) -> np.ndarray:
+        """(F, M-1) int: +1 where the child is the nearer of the two points of its pixel's
+        ray at its segment's length from the parent, else -1: the order a pinhole's two
+        readings of a segment have (off the optical axis it is not the camera-Z order of
+        :meth:`true_signs`: a segment across its ray lies nearer or farther than its parent
+        by where it is in the image alone). Orthographic: :meth:`true_signs`."""
+        if self.root_xyz is None:
+            return self.true_signs()
+        at = self.truth.xyz + self.root_xyz[:, None]  # (F, M, 3) m, camera axes
+        child, parent = at[:, 1:], at[:, self.skeleton.parents]
+        ray = child / np.linalg.norm(child, axis=-1, keepdims=True)  # through the centre
+        along = np.einsum("fki,fki->fk", child - parent, ray)
+        return np.where(along < 0, 1, -1)
 
     def tilted_hints(self) -> tuple[Hint, ...]:
         """One hint per segment at the frame where it is most tilted (:func:`tilted_hints`)."""
@@ -256,7 +272,10 @@ def observe(
     tracks = Tracks(markers, frames, uv, weight, frames / fps, f"synthetic:{view.name}")
     truth = Poses(markers, frames, rel)
     intrinsics = replace(view.camera, scale=None)
-    return Scene(tracks, truth, skeleton, intrinsics, true_scale, depth, fps, view.name)
+    root_xyz = cam[:, 0].copy() if view.camera.model == "pinhole" else None
+    return Scene(
+        tracks, truth, skeleton, intrinsics, true_scale, depth, fps, view.name, root_xyz=root_xyz
+    )
 
 
 def subsample(world: np.ndarray, fps: float, *, to_fps: float, start: int, n: int) -> np.ndarray:
