@@ -56,9 +56,14 @@ TRACK_CASES = {
         "frame,marker,x,y,weight\n0,s,1,1,1.5\n",
         "t.csv:2: weight: must lie in 0..1",
     ),
+    # a config marker absent while the tracks name another: the names do not match
     "config marker absent": (
-        "frame,marker,x,y\n0,s,1,1\n0,e,1,50\n",
-        "marker(s) of the config not in the tracks: w",
+        "frame,marker,x,y\n0,s,1,1\n0,e,1,50\n0,wrist,1,80\n",
+        "marker(s) of the config not in the tracks: w (the tracks have: s, e, wrist)",
+    ),
+    "root absent": (
+        "frame,marker,x,y\n0,e,1,50\n0,w,1,80\n",
+        "marker(s) of the config not in the tracks: s (the tracks have: e, w)",
     ),
     "infinite": ("frame,marker,x,y\n0,s,inf,1\n", "t.csv:2: x: not a finite number"),
     # squares of such values overflow on the way (warnings from numpy and casadi, a failed fit)

@@ -121,3 +121,27 @@ def test_a_far_off_detection_is_left_out_and_named(tmp_path, capsys, jump, loss)
     # the wrist is then a missing observation: empty in that frame, the rest there
     xyz = read_poses(out).xyz[15]
     assert np.isfinite(xyz[:2]).all() and np.isnan(xyz[2]).all() == bool(jump)
+
+
+@pytest.mark.parametrize("method", ["optimize", "naive"])
+def test_a_config_marker_the_tracks_never_name_is_left_empty(tmp_path, capsys, method):
+    # a wrist the tracker never found has no rows at all: the rest is solved, the wrist's
+    # rows written empty (it used to be refused as bad input)
+    rows = [r for r in arm_rows(30).splitlines() if ",w," not in r]
+    config = ARM + "[camera]\nscale = 100.0\n"
+    code, err, out = solve(tmp_path, capsys, "\n".join(rows) + "\n", config, method=method)
+    assert code == 0, err
+    assert "never seen: w" in err
+    xyz = read_poses(out).xyz
+    assert np.isnan(xyz[:, 2]).all()
+    # the elbow everywhere (the closed form: where its cos α <= 1)
+    assert np.isfinite(xyz[:, 1]).all(axis=1).mean() > (0.99 if method == "optimize" else 0.7)
+
+
+def test_the_summary_counts_frames_with_a_marker_left_empty(tmp_path, capsys):
+    rows = [r for r in arm_rows(30).splitlines() if ",w," not in r]
+    t, c = tmp_path / "t.csv", tmp_path / "c.toml"
+    t.write_text("\n".join(rows) + "\n")
+    c.write_text(ARM + "[camera]\nscale = 100.0\n")
+    assert main(["solve", str(t), "-c", str(c), "-o", str(tmp_path / "o.csv")]) == 0
+    assert "0 / 30  (and 30 in part: some markers empty)" in capsys.readouterr().out

@@ -22,18 +22,20 @@ Method = Literal["optimize", "naive"]
 def prepare_tracks(tracks: Tracks, config: Config) -> Tracks:
     """Select the skeleton's markers in skeleton order and undistort them.
 
-    A marker of the config that the tracks never show is an :class:`InputError`; markers the
-    config does not use are dropped with a warning.
+    A marker of the config that the tracks never name is a marker never seen (the solvers
+    leave it empty, and what lies beyond it, with a warning), unless the tracks name markers
+    the config does not use, or never name the root: then the names do not match, an
+    :class:`InputError`. Markers the config does not use are dropped with a warning.
     """
     markers = config.skeleton.markers
     missing = [m for m in markers if m not in tracks.markers]
-    if missing:
+    unused = [m for m in tracks.markers if m not in markers]
+    if missing and (unused or config.skeleton.root in missing):
         raise InputError(
             f"marker(s) of the config not in the tracks: {', '.join(missing)} "
             f"(the tracks have: {', '.join(tracks.markers)})",
             path=tracks.source,
         )
-    unused = [m for m in tracks.markers if m not in markers]
     if unused:
         log.warning("markers not in the config, ignored: %s", ", ".join(unused))
     selected = tracks.select(markers)

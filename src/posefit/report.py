@@ -51,6 +51,8 @@ def build_report(
     len_err = np.abs(seg_len - skeleton.lengths)
     names = [segment_name(s) for s in skeleton.segments]
     reconstructed = np.isfinite(xyz).all(axis=(1, 2))
+    # the root is (0, 0, 0) in every frame that has a pose at all
+    partial = ~reconstructed & np.isfinite(xyz[:, 1:]).all(axis=2).any(axis=1)
     cos_fail = result.cos_failures
     report: dict[str, Any] = {
         "method": result.method,
@@ -59,6 +61,7 @@ def build_report(
         "frames": tracks.n_frames,
         "frames_reconstructed": int(reconstructed.sum()),
         "frames_incomplete": int((~reconstructed).sum()),
+        "frames_in_part": int(partial.sum()),
         "frames_with_missing_markers": int((~tracks.observed).any(axis=1).sum()),
         "markers": list(skeleton.markers),
         "camera_model": config.camera.model,
@@ -100,6 +103,14 @@ def build_report(
     return _jsonable(report)
 
 
+def _frames_line(report: dict[str, Any]) -> str:
+    """ "N / F", and how many more frames have a pose with some markers empty."""
+    line = f"{report['frames_reconstructed']} / {report['frames']}"
+    if report.get("frames_in_part"):
+        line += f"  (and {report['frames_in_part']} in part: some markers empty)"
+    return line
+
+
 def format_summary(report: dict[str, Any]) -> str:
     """A short human-readable table of a report, for the terminal."""
 
@@ -108,7 +119,7 @@ def format_summary(report: dict[str, Any]) -> str:
 
     rows = [
         ("method", report["method"]),
-        ("frames reconstructed", f"{report['frames_reconstructed']} / {report['frames']}"),
+        ("frames reconstructed", _frames_line(report)),
         ("camera", report["camera_model"]),
         ("scale (px/m)", f"{fmt(report['scale_px_per_m'], '.2f')}  [{report['scale_source']}]"),
     ]
