@@ -3,6 +3,8 @@ depth in every frame, fixed by the scale rule read on the children's rays."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -21,6 +23,7 @@ from posefit.synthetic import (
     pendulum_motion,
     skeleton_with_lengths,
 )
+from posefit.tree_scenes import ARM, first_frame_hints, scene
 
 CAM = Camera("pinhole", fx=1000.0, fy=1000.0, cx=640.0, cy=360.0)
 
@@ -140,3 +143,24 @@ def test_root_motion_overrides_the_guess(tmp_path):
     assert moving.scale.source == "given" and moving.scale.root_motion == "moving"
     with pytest.raises(ConfigError, match="unknown value 'still'"):
         parse_config({**base, "scale": {"root_motion": "still"}})
+
+
+def test_a_rule_s_depth_for_a_root_moving_sideways_says_how_to_hold_it():
+    # the arm's shoulder moves 0.1 m sideways 3 m from the camera, at one depth: the guess
+    # takes it for moving in depth and follows the apparent size from the rule's frame, which
+    # an arm's two segments seldom bound (116 mm noise-free); the warning names the setting
+    # that holds one depth, and that setting is exact
+    tracks, config, xyz, _ = scene(ARM, F=150, seed=1, camera=CAM)
+    tilt = xyz[:, 1, 2] / 0.30
+    frame = int(np.flatnonzero(np.abs(tilt) < 0.02)[0])
+    hints = first_frame_hints(xyz, config.skeleton)
+    for motion in ("auto", "fixed"):
+        spec = ScaleSpec(
+            "segment_in_plane", segment=("shoulder", "elbow"), frame=frame, root_motion=motion
+        )
+        result = solve(tracks, dataclasses.replace(config, scale=spec, hints=hints))
+        said = [w for w in result.warnings if 'set [scale] root_motion = "fixed"' in w]
+        assert bool(said) == (motion == "auto")
+        if motion == "fixed":
+            err = np.linalg.norm(result.poses.xyz - xyz, axis=-1)[:, 1:]
+            assert np.nanmean(err) < 0.002  # m

@@ -237,6 +237,15 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
     anchor = None
     if pinhole and not steady and config.scale.source in ("segment_in_plane", "widest_segment"):
         anchor = sub.frames == est.frame
+        if motion == "auto":
+            # the guess cannot tell a root moving sideways at one distance from one moving in
+            # depth, and the curve is poor where limbs reach far toward the camera (random
+            # motions at 3 m, root 0.1 m sideways: 30-370 mm, fixed 0.1-39; README)
+            warnings.append(
+                f"the root moves in the image: its depth is the [scale] rule's at frame "
+                f"{est.frame} and follows the subject's apparent size elsewhere; if the "
+                'subject keeps its distance from the camera, set [scale] root_motion = "fixed"'
+            )
     level_only = pinhole and _one_depth_as_level(sub, config, est.scale, motion)
     if level_only:
         # the stated depth is the curve's level (at its median), its shape the apparent size
