@@ -14,6 +14,7 @@ from posefit.pipeline import solve
 from posefit.skeleton import make_skeleton
 from posefit.solvers.fit import solve_fit
 from posefit.solvers.hints import uninformative_hints
+from posefit.solvers.init import ray_sphere
 from posefit.synthetic import tilted_hints
 from scenes import ARM, BODY17, TREE, directions, first_frame_hints, mpjpe, scene, signs_of
 
@@ -376,6 +377,36 @@ def test_a_one_point_pinhole_reading_keeps_a_hint_it_does_not_satisfy():
     seen = np.ones((1, 2), dtype=bool)
     why = uninformative_hints([(0, 0, -1), (0, 0, 1)], uv, seen, points, skeleton, cam)
     assert why == ["one", ""]
+
+
+def test_a_pinhole_hint_must_choose_at_both_places_of_its_parent():
+    # the elbow at the first pass's place E1, or at the other point of its pixel's ray E2 (its
+    # own sign mirrored): at E1 the wrist's two readings lie either side of the elbow's depth,
+    # at E2 both nearer. "toward" then chooses only if the first pass had the elbow right
+    # (CMU walk: a knee it had mirrored made "toward" pick an ankle 0.55 L nearer where the
+    # truth was 0.1 L farther); "away" can choose at both places (at E2 only the farther
+    # reading can come to meet it)
+    cam = Camera("pinhole", fx=1000.0, fy=1000.0, cx=640.0, cy=360.0)
+    skeleton = make_skeleton(
+        "shoulder", [Segment("shoulder", "elbow", 0.30), Segment("elbow", "wrist", 0.25)]
+    )
+    shoulder = np.array([0.7015, -0.5625, 3.0])
+    e1 = shoulder + 0.3 * np.array([-0.5489, 0.8344, -0.0501]) / np.linalg.norm(
+        [-0.5489, 0.8344, -0.0501]
+    )
+    wrist = e1 + 0.25 * np.array([0.5957, -0.5764, -0.5593]) / np.linalg.norm(
+        [0.5957, -0.5764, -0.5593]
+    )
+    points = np.stack([shoulder, e1, wrist])[None]
+    uv = project_pinhole(points, cam)
+    q, near, far = ray_sphere(uv[0, 1], shoulder, 0.30, cam)
+    e2 = q * (far if abs(near - e1[2]) < abs(far - e1[2]) else near)
+    _, n1, f1 = ray_sphere(uv[0, 2], e1, 0.25, cam)
+    _, _, f2 = ray_sphere(uv[0, 2], e2, 0.25, cam)
+    assert n1 < e1[2] < f1 and f2 < e2[2]  # the geometry the test is about
+    seen = np.ones((1, 3), dtype=bool)
+    why = uninformative_hints([(0, 1, 1), (0, 1, -1)], uv, seen, points, skeleton, cam)
+    assert why == ["parent", ""]
 
 
 def test_the_segment_in_plane_rule_reads_its_frame_raw_even_at_a_sharp_peak():

@@ -34,7 +34,8 @@ def uninformative_hints(
     """Per hint ``(frame index, segment, sign)`` (sign +1: toward), why it cannot choose
     between the two readings of its segment at its frame: ``"both"`` where both satisfy it,
     ``"one"`` where the child's ray misses the segment's sphere (one reading) and that
-    reading satisfies it, ``""`` where it can choose. ``uv`` (F, M, 2) px undistorted
+    reading satisfies it, ``"parent"`` where it could not choose with the parent at the
+    other point of its own ray, ``""`` where it can choose. ``uv`` (F, M, 2) px undistorted
     tracks, ``seen`` (F, M), ``points`` (F, M, 3) m the markers in camera axes from a first
     reconstruction (the parent's position is taken from there). A hint whose child is unseen
     there counts as able to choose.
@@ -44,25 +45,55 @@ def uninformative_hints(
     the following 35 frames nearer where they were farther; `bench/windows.py`'s pinhole
     windows 67.4 -> 63.2 mm mean, 131_02's row of `bench/accuracy.py` 54.5 -> 34.7). A
     one-point reading against the hint keeps it (the windows 63.2 -> 60.1 mm; all of them
-    left out, σ 2: 70.4 against 67.4)."""
+    left out, σ 2: 70.4 against 67.4). Judged at both places of the parent, the windows
+    60.1 -> 57.1 mm (noise-free 51.3 -> 46.8, σ 2 67.4 -> 62.1): a knee the first pass had
+    mirrored made a frame-0 "toward" choose an ankle 0.55 L nearer where the truth is 0.1 L
+    farther."""
     out = []
     for i, k, sign in hints:
-        child = k + 1
-        P = points[i, skeleton.parents[k]]
+        child, parent = k + 1, int(skeleton.parents[k])
+        P = points[i, parent]
         if not seen[i, child] or not np.isfinite(P).all():
             out.append("")
             continue
-        _, near, far = ray_sphere(uv[i, child], P, skeleton.lengths[k], camera)
-        if near == far:
-            # one point: if it satisfies the hint the hint cannot choose; if not, only the
-            # reading on the hint's side can (the ray missed by noise or a short length)
-            agrees = bool(near < P[2]) if sign > 0 else bool(near > P[2])
-            out.append("one" if agrees else "")
-            continue
-        # the readings' camera Z are near and far (the ray at depth 1 is q)
-        both = bool(far < P[2]) if sign > 0 else bool(near > P[2])
-        out.append("both" if both else "")
+        why = _cannot_choose(uv[i, child], P, skeleton.lengths[k], camera, sign)
+        if not why and parent > 0 and seen[i, parent]:
+            # the parent's place comes from its own segment's first-pass sign: at the other
+            # point of its ray the hint must choose too
+            other = _other_reading(uv[i, parent], P, points[i], parent, skeleton, camera)
+            if other is not None and _cannot_choose(
+                uv[i, child], other, skeleton.lengths[k], camera, sign
+            ):
+                why = "parent"
+        out.append(why)
     return out
+
+
+def _cannot_choose(uv_child: np.ndarray, P: np.ndarray, length: float, camera: Camera, sign: int):
+    """Why a hint (``sign`` +1: toward) cannot choose between the two points of the child's
+    ray at ``length`` from the parent at ``P`` (m): "both", "one" or "" (it can)."""
+    _, near, far = ray_sphere(uv_child, P, length, camera)
+    if near == far:
+        # one point: if it satisfies the hint the hint cannot choose; if not, only the
+        # reading on the hint's side can (the ray missed by noise or a short length)
+        agrees = bool(near < P[2]) if sign > 0 else bool(near > P[2])
+        return "one" if agrees else ""
+    # the readings' camera Z are near and far (the ray at depth 1 is q)
+    both = bool(far < P[2]) if sign > 0 else bool(near > P[2])
+    return "both" if both else ""
+
+
+def _other_reading(uv_parent, P, points, parent: int, skeleton: Skeleton, camera: Camera):
+    """(3,) m: the other point of the parent's pixel ray at its segment's length from the
+    grandparent (``points`` (M, 3) m, the first pass), or None where there is one point."""
+    kp = parent - 1
+    G = points[skeleton.parents[kp]]
+    if not np.isfinite(G).all():
+        return None
+    q, near, far = ray_sphere(uv_parent, G, skeleton.lengths[kp], camera)
+    if near == far:
+        return None
+    return q * (far if abs(near - P[2]) < abs(far - P[2]) else near)
 
 
 def hint_indices(
@@ -113,6 +144,12 @@ def vague_hint_warning(
         reading = (
             f"{seg.parent}-{seg.child} looks at least its length long there (it lies across "
             "its pixel's ray): its one reading tells nothing of the side it turns to"
+        )
+    elif why == "parent":
+        above = skeleton.segments[skeleton.segment_of(seg.parent)]
+        reading = (
+            f"the hint chooses between the readings of {seg.parent}-{seg.child} there only "
+            f"with {above.parent}-{above.child} pointing the way the first pass has it"
         )
     else:
         reading = (
