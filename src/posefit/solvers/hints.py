@@ -12,6 +12,9 @@ over the whole run (measured in README, the fit's stage 2). Where the ray misses
 sphere (the segment looks at least its length long: it lies across its ray) the two
 readings are one point, whose camera Z beside the parent's comes from where the segment is
 in the image, not from the side it leaves that plane to; such a hint cannot choose either.
+And the parent's own place comes from its segment's sign in a first pass: a hint that
+chooses only with the parent there, not at the other point of the parent's ray, is not
+used.
 """
 
 from __future__ import annotations
@@ -46,7 +49,7 @@ def uninformative_hints(
     windows 67.4 -> 63.2 mm mean, 131_02's row of `bench/accuracy.py` 54.5 -> 34.7). A
     one-point reading against the hint keeps it (the windows 63.2 -> 60.1 mm; all of them
     left out, σ 2: 70.4 against 67.4). Judged at both places of the parent, the windows
-    60.1 -> 57.1 mm (noise-free 51.3 -> 46.8, σ 2 67.4 -> 62.1): a knee the first pass had
+    60.1 -> 57.4 mm (noise-free 51.3 -> 46.6, σ 2 67.4 -> 62.0): a knee the first pass had
     mirrored made a frame-0 "toward" choose an ankle 0.55 L nearer where the truth is 0.1 L
     farther."""
     out = []
@@ -69,7 +72,9 @@ def uninformative_hints(
     return out
 
 
-def _cannot_choose(uv_child: np.ndarray, P: np.ndarray, length: float, camera: Camera, sign: int):
+def _cannot_choose(
+    uv_child: np.ndarray, P: np.ndarray, length: float, camera: Camera, sign: int
+) -> str:
     """Why a hint (``sign`` +1: toward) cannot choose between the two points of the child's
     ray at ``length`` from the parent at ``P`` (m): "both", "one" or "" (it can)."""
     _, near, far = ray_sphere(uv_child, P, length, camera)
