@@ -23,6 +23,7 @@ import warnings
 
 import numpy as np
 
+from .init import segment_vectors_of
 from .scale_estimate import SPIKE_HALF, length_spikes
 
 GROSS_REL = 1.0  # a length this fraction above its neighbours and its own peak elsewhere
@@ -35,8 +36,7 @@ def gross_outliers(uv: np.ndarray, parents: np.ndarray, half: int = SPIKE_HALF) 
     out = np.zeros((F, M), dtype=bool)
     if F < 3:
         return out
-    children = np.arange(1, M)
-    length = np.linalg.norm(uv[:, children] - uv[:, parents], axis=-1)
+    length = np.linalg.norm(segment_vectors_of(uv, parents), axis=-1)
     spikes = length_spikes(length, half, rel=GROSS_REL, edge_rel=GROSS_REL)
     if not spikes.any():
         return out
