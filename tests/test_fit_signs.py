@@ -100,6 +100,11 @@ def test_limits_with_marker_axes_and_errors_naming_the_key():
         [{"joint": "knee_r", "axis": ["hip_l", "hip_r"], "sign": "negative", "weight": 3}], sk
     )
     assert ok[0].name == "knee_r->ankle_r" and ok[0].sign == -1 and ok[0].weight == 3.0
+    assert ok[0].cone == 90.0
+    cone = parse_limits(
+        [{"joint": "knee_r", "axis": ["hip_l", "hip_r"], "sign": "negative", "cone": 45}], sk
+    )
+    assert cone[0].cone == 45.0
     bad = [
         ({"joint": "pelvis", "axis": [1, 0, 0], "sign": "positive"}, "limits[1].joint"),
         ({"joint": "knee_r", "axis": ["hip_l", "nose"], "sign": "positive"}, "limits[1].axis"),
@@ -111,6 +116,9 @@ def test_limits_with_marker_axes_and_errors_naming_the_key():
             "limits[1].child",
         ),
     ]
+    cones = [{"joint": "knee_r", "axis": [1, 0, 0], "sign": "negative", "cone": c} for c in
+             (0, 95, "45", True)]  # fmt: skip
+    bad += [(item, "limits[1].cone") for item in cones]
     for item, where in bad:
         with pytest.raises(ConfigError, match=re.escape(f"skel.toml:{where}")):
             parse_limits([item], sk, source="skel.toml")
@@ -143,22 +151,28 @@ def test_distance_limits_parse_and_errors_name_the_key():
 
 
 def test_a_distance_ties_a_hip_to_its_clearly_seen_sibling_on_a_real_walk():
-    """131_01 from the side (the subject turning at the start): alone, the right hip's
-    plane passing is misjudged and it points the wrong way for about 38 frames; the fixed hip
-    distance of configs/body17.toml lets the left hip, seen clearly, decide it."""
+    """131_01 from the side (the subject turning at the start): with the plain knee and elbow
+    hinges alone, the right hip's plane passing is misjudged and it points the wrong way for
+    about 38 frames; the fixed hip distance of configs/body17.toml lets the left hip, seen
+    clearly, decide it. (The knees' cones, which tie the hips' line to the legs, decide it
+    too.)"""
     from posefit.synthetic import mocap_scene
 
     clip = _cmu_clip("131_01")
     wrong = {}
-    for distances in (False, True):
+    for distances, cones in ((False, False), (True, False), (False, True)):
         sc = mocap_scene(clip, "side_ortho", sigma=1.0, start=300, seed=0, distances=distances)
-        result = solve_fit(sc.tracks, sc.config(given=True, hints=sc.truth_hints(0)))
+        limits = [{k: v for k, v in x.items() if cones or k != "cone"} for x in sc.limits]
+        config = sc.config(given=True, hints=sc.truth_hints(0), options={"limits": limits})
+        result = solve_fit(sc.tracks, config)
         k = sc.skeleton.markers.index("right_hip") - 1
         v = segment_vectors(sc.skeleton, sc.truth.xyz)[:, k]
         tilted = np.abs(v[:, 2]) > 0.1 * np.linalg.norm(v, axis=-1)
-        wrong[distances] = int((result.signs[tilted, k] != sc.true_signs()[tilted, k]).sum())
-    assert wrong[False] > 20  # the case this limit is for
-    assert wrong[True] < 0.25 * wrong[False]
+        signs = result.signs[tilted, k] != sc.true_signs()[tilted, k]
+        wrong[distances, cones] = int(signs.sum())
+    assert wrong[False, False] > 20  # the case this limit is for
+    assert wrong[True, False] < 0.25 * wrong[False, False]
+    assert wrong[False, True] < 0.25 * wrong[False, False]
 
 
 def test_crossings_just_before_the_sequence_ends_are_taken():
@@ -181,6 +195,51 @@ def test_crossings_just_before_the_sequence_ends_are_taken():
     config = dataclasses.replace(config, hints=first_frame_hints(xyz, sk))
     result = solve_fit(tracks, config)
     assert [int(result.signs[-1, k]) for k in late] == [int(truth[-1, k]) for k in late]
+
+
+def test_a_hinge_cone_refuses_a_sideways_bend_the_plain_hinge_allows():
+    """Thigh straight down, the shank bent by 40 deg: about the hinge's axis (x), about an
+    axis 30 deg from it, and sideways (about the line of sight, z). The plain hinge only
+    asks the side of the axis, so the sideways bend (triple product 0) passes it; a 45 deg
+    cone refuses that bend at weight * (sin 40 cos 45)^2 and passes the other two."""
+    from posefit.solvers.limits import Hinge, hinge_cost
+
+    sk = skeleton_of(TREE)
+    s, c = np.sin(np.radians(40)), np.cos(np.radians(40))
+    thigh = np.array([0.0, 1.0, 0.0])
+    about_x = np.array([0.0, c, s])  # (0, 1, 0) x this = (s, 0, 0)
+    tilted = np.array([s * np.sin(np.radians(30)), c, s * np.cos(np.radians(30))])
+    sideways = np.array([s, c, 0.0])  # bend normal (0, 0, -s)
+    d = np.zeros((3, sk.n_markers - 1, 3))
+    d[:, 0] = thigh
+    d[:, 1] = [about_x, tilted, sideways]
+    plain = Hinge("h", 0, 1, sign=1, weight=10.0, axis_vector=(1.0, 0.0, 0.0))
+    cone = dataclasses.replace(plain, cone=45.0)
+    np.testing.assert_allclose(hinge_cost(plain, sk, d), 0.0, atol=1e-12)
+    got = hinge_cost(cone, sk, d)
+    np.testing.assert_allclose(got[:2], 0.0, atol=1e-12)
+    assert got[2] == pytest.approx(10.0 * (s * np.cos(np.radians(45))) ** 2)
+    # the mirror image (depth reflected) of the good bend breaks both
+    mirrored = d * np.array([1.0, 1.0, -1.0])
+    assert hinge_cost(plain, sk, mirrored)[0] > 0 and hinge_cost(cone, sk, mirrored)[0] > 0
+
+
+def test_knee_cones_keep_the_thighs_from_mirroring_on_a_walk_seen_at_60_degrees():
+    """The CMU walk from 60 deg off side-on (orthographic, 1 px, frame-0 hints): without the
+    knees' cones a swinging thigh is mirrored alone for tens of frames, the knee bent
+    sideways (44 mm); with configs/body17.toml's cone = 45 it is not (21 mm)."""
+    from posefit.metrics import mpjpe_mm
+    from posefit.synthetic import mocap_scene
+
+    sc = mocap_scene(_cmu_clip("131_02"), "side_ortho", sigma=1.0, start=300, seed=0, yaw=60)
+    assert any(x.get("cone") == 45 for x in sc.limits)
+    errors = {}
+    for cone in (True, False):
+        limits = [{k: v for k, v in x.items() if cone or k != "cone"} for x in sc.limits]
+        config = sc.config(given=True, hints=sc.truth_hints(0), options={"limits": limits})
+        errors[cone] = mpjpe_mm(sc.truth.xyz, solve_fit(sc.tracks, config).poses.xyz)
+    assert errors[True] < 30.0
+    assert errors[True] < 0.6 * errors[False]
 
 
 def test_body17_hinges_resolve_the_reflection_on_a_real_walk():

@@ -84,13 +84,15 @@ MARKER_SETS: dict[str, tuple[tuple[str, str], ...]] = {"body17": BODY17, "arm": 
 # whole CMU walks 131_01/131_02 (tests/test_mocap.py): (thigh x shank) . (right hip - left
 # hip) is never positive beyond 1e-3 of the unit vectors' product (a leg standing straight),
 # and (upper arm x forearm) . (right shoulder - left shoulder) is negative beyond sin 6° in
-# at most 2 % of frames (an arm held about straight). The same tables are in
+# at most 2 % of frames (an arm held about straight). A knee's bend axis also stays within
+# 40° of the hips' line (``cone``: a thigh mirrored alone bends the knee sideways); an
+# elbow's does not (up to 90° from the shoulders'). The same tables are in
 # configs/body17.toml.
 BODY17_HINGES: tuple[dict, ...] = (
     {"joint": "left_knee", "child": "left_ankle", "axis": ["left_hip", "right_hip"],
-     "sign": "negative"},
+     "sign": "negative", "cone": 45},
     {"joint": "right_knee", "child": "right_ankle", "axis": ["left_hip", "right_hip"],
-     "sign": "negative"},
+     "sign": "negative", "cone": 45},
     {"joint": "left_elbow", "child": "left_wrist", "axis": ["left_shoulder", "right_shoulder"],
      "sign": "positive"},
     {"joint": "right_elbow", "child": "right_wrist",

@@ -96,15 +96,21 @@ def side_view(
     distance: float = 5.0,
     model: Model = "pinhole",
     focal: float = FOCAL_PX,
+    yaw: float = 0.0,
 ) -> View:
     """A camera at ``distance`` m from the clip's mean root position, level with it, looking
     across the direction of travel (a walk crosses the image). ``world``: (F, M, 3), Y up,
-    marker 0 the root. An orthographic view gets scale ``focal / distance`` px/m."""
+    marker 0 the root. An orthographic view gets scale ``focal / distance`` px/m. ``yaw``:
+    degrees the camera is turned about the vertical from there toward the direction of travel
+    (90: ahead of the subject, who walks toward it)."""
     root = world[:, 0]
     target = root.mean(axis=0)
-    side = np.cross(np.array([0.0, 1.0, 0.0]), _heading(root))
-    R, t = look_at(target + distance * side, target, np.array([0.0, 1.0, 0.0]))
-    return _view(R, t, model, focal, distance, "side")
+    heading = _heading(root)
+    side = np.cross(np.array([0.0, 1.0, 0.0]), heading)
+    a = np.radians(yaw)
+    eye = target + distance * (np.cos(a) * side + np.sin(a) * heading)
+    R, t = look_at(eye, target, np.array([0.0, 1.0, 0.0]))
+    return _view(R, t, model, focal, distance, f"side {yaw:g} deg" if yaw else "side")
 
 
 def top_view(
@@ -307,9 +313,11 @@ def mocap_scene(
     distance: float = 5.0,
     limits: bool = True,
     distances: bool = True,
+    yaw: float = 0.0,
 ) -> Scene:
     """A motion-capture clip seen from a standard view, subsampled to ``fps``, ``n_frames``
-    frames from BVH frame ``start``.
+    frames from BVH frame ``start``; the side views turned by ``yaw`` degrees toward the
+    direction of travel (:func:`side_view`).
 
     ``marker_set`` (e.g. ``"arm"``) keeps only those markers of the clip, seen by the camera
     placed for the whole clip. The skeleton's lengths are the clip's means over all its frames
@@ -320,9 +328,9 @@ def mocap_scene(
     """
     world = subsample(clip.world, clip.fps, to_fps=fps, start=start, n=n_frames)
     if view == "side":
-        v = side_view(world, distance=distance, model="pinhole")
+        v = side_view(world, distance=distance, model="pinhole", yaw=yaw)
     elif view == "side_ortho":
-        v = side_view(world, distance=distance, model="orthographic")
+        v = side_view(world, distance=distance, model="orthographic", yaw=yaw)
     elif view == "top":
         v = top_view(world, distance=distance, model="orthographic")
     else:

@@ -10,13 +10,26 @@ so the bend normal points along ``+a`` (``sign = "positive"``) or ``-a``. ``axis
 two markers ``[from, to]`` (e.g. the left and right hips: the axis is then a direction of the
 body, and the test is what the mirror image of a pose violates) or three numbers, a fixed
 direction in camera axes. A depth reflection flips every triple product (a reflection has
-determinant -1), so a hinge decides between a pose and its mirror image. Example::
+determinant -1), so a hinge decides between a pose and its mirror image.
+
+A hinge with ``cone`` (degrees, below 90) also asks that the bend's axis lie within that
+angle of ``a``:
+
+    sign * (d_in x d_out) . a_hat >= |d_in x d_out| cos(cone).
+
+Mirroring the thigh alone turns a bent knee's bend sideways, its axis across the hips' line:
+the triple product is then about 0 and the plain hinge holds at no cost (the CMU walks seen
+from the front and at 60 deg: a swinging thigh mirrored for 30-60 frames, the knee bent by
+35 deg sideways), where the cone refuses it. On the CMU walks a knee's bend axis stays within 40 deg
+of the hips' line (98 % of frames within 37); an elbow's turns with the upper arm (up to
+90 deg from the shoulders' line), so an elbow keeps the plain hinge. Example::
 
     [[limits]]
     joint = "right_knee"
     child = "right_ankle"            # optional when the joint has one child
     axis = ["left_hip", "right_hip"]
     sign = "negative"                # a human knee, seen against the hips' left-to-right axis
+    cone = 45                        # optional, degrees: the bend axis within 45 deg of axis
     weight = 10.0                    # optional: cost of a violation, relative to smoothness
 
 A limit of ``type = "distance"`` holds two markers a fixed distance apart, a rigid part of
@@ -42,7 +55,7 @@ import numpy as np
 from ..errors import ConfigError
 from ..model import Skeleton
 
-_KEYS = {"type", "joint", "child", "axis", "sign", "weight"}
+_KEYS = {"type", "joint", "child", "axis", "sign", "cone", "weight"}
 _DISTANCE_KEYS = {"type", "between", "distance", "weight"}
 DEFAULT_WEIGHT = 10.0
 
@@ -50,7 +63,8 @@ DEFAULT_WEIGHT = 10.0
 @dataclass(frozen=True)
 class Hinge:
     """A parsed hinge: segment indices ``seg_in`` -> ``seg_out``; ``axis_markers`` (a, b)
-    marker indices or ``axis_vector`` (3,); ``sign`` +1/-1; ``name`` for reports."""
+    marker indices or ``axis_vector`` (3,); ``sign`` +1/-1; ``cone``: degrees within which the
+    bend axis must lie of the axis (90: the side of the axis only); ``name`` for reports."""
 
     name: str
     seg_in: int
@@ -59,6 +73,7 @@ class Hinge:
     weight: float
     axis_markers: tuple[int, int] | None = None
     axis_vector: tuple[float, float, float] | None = None
+    cone: float = 90.0
 
 
 @dataclass(frozen=True)
@@ -143,6 +158,9 @@ def parse_limits(items: Any, skeleton: Skeleton, *, source: str | None = None) -
         sign = item.get("sign")
         if sign not in ("positive", "negative"):
             raise fail("sign", 'must be "positive" or "negative"')
+        cone = item.get("cone", 90.0)
+        if isinstance(cone, bool) or not isinstance(cone, int | float) or not 0 < cone <= 90:
+            raise fail("cone", f"must be a number of degrees above 0 and at most 90, got {cone!r}")
         weight = _weight(item, fail)
         out.append(
             Hinge(
@@ -153,6 +171,7 @@ def parse_limits(items: Any, skeleton: Skeleton, *, source: str | None = None) -
                 weight=float(weight),
                 axis_markers=axis_markers,
                 axis_vector=axis_vector,
+                cone=float(cone),
             )
         )
     return out
@@ -237,7 +256,8 @@ def limit_cost(limit: Limit, skeleton: Skeleton, directions: np.ndarray) -> np.n
 def hinge_cost(hinge: Hinge, skeleton: Skeleton, directions: np.ndarray) -> np.ndarray:
     """Cost per frame of the hinge on poses with unit ``directions`` (..., F, M-1, 3).
 
-    Returns (..., F): ``weight * max(0, -sign * (d_in x d_out) . a_hat)^2`` (0 when it holds).
+    Returns (..., F): ``weight * max(0, |c| cos(cone) - sign * c . a_hat)^2`` with
+    ``c = d_in x d_out`` (0 when it holds; the plain hinge at ``cone`` 90).
     """
     d_in = directions[..., hinge.seg_in, :]
     d_out = directions[..., hinge.seg_out, :]
@@ -249,8 +269,12 @@ def hinge_cost(hinge: Hinge, skeleton: Skeleton, directions: np.ndarray) -> np.n
         axis = _marker(skeleton, directions, lengths, b) - _marker(skeleton, directions, lengths, a)
         norm = np.linalg.norm(axis, axis=-1, keepdims=True)
         axis = axis / np.where(norm > 0, norm, 1.0)
-    triple = np.einsum("...i,...i->...", np.cross(d_in, d_out), axis)
-    return hinge.weight * np.maximum(0.0, -hinge.sign * triple) ** 2
+    bend = np.cross(d_in, d_out)
+    triple = np.einsum("...i,...i->...", bend, axis)
+    floor = 0.0
+    if hinge.cone < 90.0:
+        floor = np.linalg.norm(bend, axis=-1) * np.cos(np.radians(hinge.cone))
+    return hinge.weight * np.maximum(0.0, floor - hinge.sign * triple) ** 2
 
 
 def _marker(skeleton: Skeleton, directions: np.ndarray, lengths: np.ndarray, m: int) -> np.ndarray:
