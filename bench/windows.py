@@ -16,8 +16,11 @@ except where the true segment is within 0.2 L of the image plane (nobody can tel
 and the fit runs again with those hints added: what a user checking the frames posefit names
 gets.
 
+``--yaws 30 60``: the side views turned by those degrees toward the direction of travel
+(90: the subject walks toward the camera). ``--limits plain``: all, without the knees' cones.
+
     PYTHONPATH=src python bench/windows.py [--jobs 2] [--views side_ortho top side]
-        [--limits all hinges none]
+        [--limits all plain hinges none] [--yaws 0 30 60]
 """
 
 from __future__ import annotations
@@ -43,13 +46,18 @@ REPO = Path(__file__).resolve().parents[1]
 STARTS = {"131_01": (0, 130, 260, 395), "131_02": (0, 160, 320, 480, 648)}
 _CLIPS: dict[str, object] = {}
 CLEAR = 0.2  # |ΔZ| / L from which a user answering a hint request can tell the way
-LIMITS = {"all": "knees, elbows, distances", "hinges": "knees, elbows", "none": "none"}
+LIMITS = {
+    "all": "knees, elbows, distances",
+    "plain": "knees (no cone), elbows, distances",
+    "hinges": "knees, elbows",
+    "none": "none",
+}
 
 
 def _solve(args: tuple) -> tuple[float, float, int, int]:
     """MPJPE mm, wrong signs %, and the hint requests made and answered (0, 0 unless
     asked)."""
-    folder, clip_name, start, view, sigma, seed, hints, limits, scale = args
+    folder, clip_name, start, view, yaw, sigma, seed, hints, limits, scale = args
     given_scale = scale == "given"
     logging.getLogger("posefit").setLevel(logging.ERROR)
     if clip_name not in _CLIPS:
@@ -61,18 +69,23 @@ def _solve(args: tuple) -> tuple[float, float, int, int]:
         start=start,
         seed=seed,
         limits=limits != "none",
-        distances=limits == "all",
+        distances=limits in ("all", "plain"),
+        yaw=yaw,
     )
+    tables = [dict(x) for x in sc.limits]
+    if limits == "plain":
+        tables = [{k: v for k, v in x.items() if k != "cone"} for x in tables]
     first, asked = hints.split(" + ") if " + " in hints else (hints, None)
     given = {"frame 0": sc.truth_hints(0), "most tilted": sc.tilted_hints(), "none": ()}
-    config = sc.config(given=given_scale, hints=given[first])
+    options = {"limits": tables}
+    config = sc.config(given=given_scale, hints=given[first], options=options)
     result = posefit.solve(sc.tracks, config, method="optimize")
     made = answered = 0
     if asked:
         requests = result_hint_requests(result, config)
         answers = answer_requests(sc, requests)
         made, answered = len(requests), len(answers)
-        config = sc.config(given=given_scale, hints=config.hints + answers)
+        config = sc.config(given=given_scale, hints=config.hints + answers, options=options)
         result = posefit.solve(sc.tracks, config, method="optimize")
     est = result.poses.xyz
     wrong = wrong_sign_fraction(sc.truth.xyz, est, sc.skeleton.parents).fraction
@@ -104,6 +117,13 @@ def mocap_clips() -> tuple[Path, list[str]]:
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--views", nargs="+", default=["side_ortho", "side", "top"])
+    p.add_argument(
+        "--yaws",
+        nargs="+",
+        type=float,
+        default=[0.0],
+        help="degrees the side views are turned toward the direction of travel (90: ahead)",
+    )
     p.add_argument("--sigma", type=float, default=1.0)
     p.add_argument("--seeds", type=int, default=2)
     p.add_argument("--jobs", type=int, default=2, help="worker processes")
@@ -129,14 +149,12 @@ def main(argv: list[str] | None = None) -> int:
     if not names:
         print(f"no CMU clips in {folder}: set POSEFIT_MOCAP", file=sys.stderr)
         return 1
+    views = [(view, yaw) for view in args.views for yaw in (args.yaws if view != "top" else [0.0])]
     rows = [
-        (view, hints, limits)
-        for view in args.views
-        for hints in args.hints
-        for limits in args.limits
+        (view, hints, limits) for view in views for hints in args.hints for limits in args.limits
     ]
     jobs = [
-        (row, (str(folder), n, st, row[0], args.sigma, seed, row[1], row[2], args.scale))
+        (row, (str(folder), n, st, *row[0], args.sigma, seed, row[1], row[2], args.scale))
         for row in rows
         for n in names
         for st in STARTS[n]
@@ -158,7 +176,7 @@ def main(argv: list[str] | None = None) -> int:
     for row in rows:
         r = np.array([res for (rw, _), res in zip(jobs, results, strict=True) if rw == row])
         print(
-            f"| {row[0]} | {row[1]} | "
+            f"| {row[0][0]}{f' {row[0][1]:g}°' if row[0][1] else ''} | {row[1]} | "
             f"{LIMITS[row[2]]} | {np.median(r[:, 0]):.1f} | "
             f"{r[:, 0].mean():.1f} | {r[:, 1].mean():.1f} | {100 * (r[:, 0] <= 50).mean():.0f} % | "
             + (
