@@ -6,8 +6,9 @@ millimetres with the noise draw or the window. Here every row is 18 solves: 150-
 (30 fps) starting at BVH frames 0, 130, 260, 395 of 131_01 and 0, 160, 320, 480, 648 of 131_02,
 two noise draws each; body17 (thorax-shoulder non-rigid), scale or root depth given (``--scale
 est``: estimated, the smallest feasible scale or the apparent-size depth curve). Rows: the
-view, first-frame hints or none, and the limits: ``all`` (the knee and elbow hinges and the
-hip and shoulder distances of configs/body17.toml), ``hinges`` (the hinges only) or ``none``.
+view, first-frame hints or none, and the limits: ``all`` (the knee and elbow hinges, the trunk's
+perpendiculars and the hip and shoulder distances of configs/body17.toml), ``hinges`` (the
+hinges and perpendiculars) or ``none``.
 Table: median and mean MPJPE (mm), mean wrong depth signs (%), share of windows ≤ 50 mm.
 ``--hints "most tilted"``: each segment's truth hint at the frame where it is most tilted out
 of the image plane instead of frame 0. ``--hints "frame 0 + asked"`` (or ``"none + asked"``):
@@ -17,10 +18,11 @@ and the fit runs again with those hints added: what a user checking the frames p
 gets.
 
 ``--yaws 30 60``: the side views turned by those degrees toward the direction of travel
-(90: the subject walks toward the camera). ``--limits plain``: all, without the knees' cones.
+(90: the subject walks toward the camera). ``--limits noperp``: all without the trunk's
+perpendiculars; ``plain``: also without the knees' cones (session 11's limits).
 
     PYTHONPATH=src python bench/windows.py [--jobs 2] [--views side_ortho top side]
-        [--limits all plain hinges none] [--yaws 0 30 60]
+        [--limits all noperp plain hinges none] [--yaws 0 30 60]
 """
 
 from __future__ import annotations
@@ -47,9 +49,10 @@ STARTS = {"131_01": (0, 130, 260, 395), "131_02": (0, 160, 320, 480, 648)}
 _CLIPS: dict[str, object] = {}
 CLEAR = 0.2  # |ΔZ| / L from which a user answering a hint request can tell the way
 LIMITS = {
-    "all": "knees, elbows, distances",
+    "all": "knees, elbows, trunk, distances",
+    "noperp": "knees, elbows, distances",
     "plain": "knees (no cone), elbows, distances",
-    "hinges": "knees, elbows",
+    "hinges": "knees, elbows, trunk",
     "none": "none",
 }
 
@@ -69,10 +72,12 @@ def _solve(args: tuple) -> tuple[float, float, int, int]:
         start=start,
         seed=seed,
         limits=limits != "none",
-        distances=limits in ("all", "plain"),
+        distances=limits in ("all", "noperp", "plain"),
         yaw=yaw,
     )
     tables = [dict(x) for x in sc.limits]
+    if limits in ("noperp", "plain"):
+        tables = [x for x in tables if x.get("type") != "perpendicular"]
     if limits == "plain":
         tables = [{k: v for k, v in x.items() if k != "cone"} for x in tables]
     first, asked = hints.split(" + ") if " + " in hints else (hints, None)

@@ -162,7 +162,11 @@ def test_a_distance_ties_a_hip_to_its_clearly_seen_sibling_on_a_real_walk():
     wrong = {}
     for distances, cones in ((False, False), (True, False), (False, True)):
         sc = mocap_scene(clip, "side_ortho", sigma=1.0, start=300, seed=0, distances=distances)
-        limits = [{k: v for k, v in x.items() if cones or k != "cone"} for x in sc.limits]
+        limits = [
+            {k: v for k, v in x.items() if cones or k != "cone"}
+            for x in sc.limits
+            if x.get("type") != "perpendicular"  # which tie the hips to the trunk: here too
+        ]
         config = sc.config(given=True, hints=sc.truth_hints(0), options={"limits": limits})
         result = solve_fit(sc.tracks, config)
         k = sc.skeleton.markers.index("right_hip") - 1
@@ -195,6 +199,79 @@ def test_crossings_just_before_the_sequence_ends_are_taken():
     config = dataclasses.replace(config, hints=first_frame_hints(xyz, sk))
     result = solve_fit(tracks, config)
     assert [int(result.signs[-1, k]) for k in late] == [int(truth[-1, k]) for k in late]
+
+
+def test_perpendicular_limits_parse_and_errors_name_the_key():
+    from posefit.solvers.limits import Perpendicular
+
+    sk = skeleton_of(TREE)
+    item = {"type": "perpendicular", "child": "knee_r", "axis": ["hip_l", "hip_r"]}
+    (ok,) = parse_limits([{**item, "tolerance": 15}], sk)
+    assert isinstance(ok, Perpendicular) and ok.tolerance == 15.0 and ok.weight == 10.0
+    assert ok.seg == sk.segment_of("knee_r")
+    bad = [
+        ({**item, "tolerance": 0}, "tolerance"),
+        ({**item, "tolerance": 90}, "tolerance"),
+        ({**item, "tolerance": "15"}, "tolerance"),
+        (item, "tolerance"),  # no default: how far a body leans is the user's to say
+        ({**item, "tolerance": 15, "child": "pelvis"}, "child"),
+        ({**item, "tolerance": 15, "child": "nose"}, "child"),
+        ({**item, "tolerance": 15, "child": "hip_l"}, "axis"),  # the axis holds the segment
+        ({**item, "tolerance": 15, "axis": [0, 0, 0]}, "axis"),
+        ({**item, "tolerance": 15, "sign": "positive"}, "sign"),
+        ({**item, "tolerance": 15, "weight": -1}, "weight"),
+    ]
+    for table, key in bad:
+        with pytest.raises(ConfigError, match=re.escape(f"skel.toml:limits[1].{key}")):
+            parse_limits([table], sk, source="skel.toml")
+
+
+def test_a_perpendicular_costs_beyond_its_tolerance_and_breaks_for_a_mirrored_segment():
+    """A segment 10 deg from perpendicular to the axis costs nothing at a 15 deg tolerance,
+    one 30 deg off costs weight * (sin 30 - sin 15)^2; mirroring the segment in depth where
+    segment and axis are both tilted out of the image plane takes it far off."""
+    from posefit.solvers.limits import Perpendicular, limit_cost
+
+    sk = skeleton_of(TREE)
+    axis = np.array([0.0, np.sqrt(0.5), np.sqrt(0.5)])  # 45 deg out of the image plane
+    limit = Perpendicular("p", 0, 15.0, 10.0, axis_vector=tuple(axis))
+    across = np.array([1.0, 0.0, 0.0])  # perpendicular to the axis
+    toward = np.cross(axis, across)  # perpendicular too, tilted out of the image plane
+    d = np.zeros((3, sk.n_markers - 1, 3))
+    for f, off in enumerate((10.0, 30.0)):
+        r = np.radians(off)
+        d[f, 0] = np.cos(r) * across + np.sin(r) * axis
+    d[2, 0] = toward
+    got = limit_cost(limit, sk, d)
+    assert got[0] == 0.0 and got[2] == pytest.approx(0.0, abs=1e-24)
+    assert got[1] == pytest.approx(10.0 * (np.sin(np.radians(30)) - np.sin(np.radians(15))) ** 2)
+    mirrored = d * np.array([1.0, 1.0, -1.0])
+    assert limit_cost(limit, sk, mirrored)[2] == pytest.approx(
+        10.0 * (1.0 - np.sin(np.radians(15))) ** 2
+    )
+
+
+def test_the_trunk_perpendicular_decides_the_lower_back_on_a_walk_seen_at_60_degrees():
+    """No hints, the CMU walk from 60 deg off side-on: with the hinges and distances alone
+    the segment from the pelvis to the lower back has no limit and its reflection is a
+    convention (wrong in 105 of its 130 clearly tilted frames); perpendicular to the hips'
+    line within 15 deg (configs/body17.toml) ties it to the hips the knees decide."""
+    from posefit.synthetic import mocap_scene
+
+    sc = mocap_scene(_cmu_clip("131_02"), "side_ortho", sigma=1.0, start=160, seed=0, yaw=60)
+    assert any(x.get("type") == "perpendicular" for x in sc.limits)
+    k = sc.skeleton.markers.index("spine") - 1
+    v = segment_vectors(sc.skeleton, sc.truth.xyz)[:, k]
+    tilted = np.abs(v[:, 2]) > 0.1 * np.linalg.norm(v, axis=-1)
+    wrong, decided = {}, {}
+    for perp in (True, False):
+        limits = [dict(x) for x in sc.limits if perp or x.get("type") != "perpendicular"]
+        result = solve_fit(sc.tracks, sc.config(given=True, options={"limits": limits}))
+        wrong[perp] = int((result.signs[tilted, k] != sc.true_signs()[tilted, k]).sum())
+        decided[perp] = result.info["signs"]["pelvis-spine"]["decided_by"]
+    assert tilted.sum() > 100
+    assert wrong[False] > 0.6 * tilted.sum() and decided[False] == "unresolved"
+    assert wrong[True] < 0.3 * tilted.sum() and decided[True] == "perpendicular_limit"
 
 
 def test_a_hinge_cone_refuses_a_sideways_bend_the_plain_hinge_allows():
@@ -473,7 +550,10 @@ def test_the_tabled_global_flips_pick_what_trying_every_flip_picks(mocap_dir, mo
     monkeypatch.setattr(branches, "_all_global_flips", both)
     clip = load_clip(mocap_dir / "scaled_131_02.bvh", "body17")
     sc = mocap_scene(clip, "side_ortho", sigma=1.0, start=160, seed=0)
-    sc_result = solve_fit(sc.tracks, sc.config(given=True))
+    # without the trunk's perpendiculars: with them 14 segments are free, beyond
+    # EXHAUSTIVE_MAX, and the greedy flips run instead
+    limits = [dict(x) for x in sc.limits if x.get("type") != "perpendicular"]
+    sc_result = solve_fit(sc.tracks, sc.config(given=True, options={"limits": limits}))
     assert calls and max(calls) >= 8 and sc_result.poses.xyz.shape[0] == 150
 
 

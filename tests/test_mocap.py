@@ -15,6 +15,7 @@ from posefit.mocap import (
     BODY17,
     BODY17_DISTANCES,
     BODY17_HINGES,
+    BODY17_PERPENDICULARS,
     CMU_BODY17,
     clip_config,
     clip_from_bvh,
@@ -73,6 +74,8 @@ def test_body17_config_matches_the_code():
     assert hinges == list(BODY17_HINGES)
     distances = [x for x in config.options["limits"] if x.get("type") == "distance"]
     assert [tuple(x["between"]) for x in distances] == list(BODY17_DISTANCES)
+    perpendiculars = [x for x in config.options["limits"] if x.get("type") == "perpendicular"]
+    assert perpendiculars == list(BODY17_PERPENDICULARS)
 
 
 def test_hinge_limits_keep_only_what_the_markers_allow():
@@ -98,6 +101,30 @@ def test_cmu_walks_obey_the_hinges(name):
         bend_the_wrong_way = np.sqrt(hinge_cost(hinge, sk, d) / hinge.weight)  # sin of it
         assert (bend_the_wrong_way > 0.1).mean() < 0.05, hinge.name
         assert bend_the_wrong_way.max() < 0.3, hinge.name
+
+
+@pytest.mark.parametrize("name", ["131_01", "131_02"])
+def test_cmu_walks_obey_the_trunk_perpendiculars(name):
+    """configs/body17.toml's trunk perpendiculars hold on real motion, every frame: the lower
+    back within 11 deg of perpendicular to the hips' line, the upper back within 10 deg of
+    the shoulders' (the tolerance is 15)."""
+    from posefit.solvers.limits import Perpendicular, parse_limits
+
+    clip = load_clip(clip_path(name))
+    config = clip_config(clip)
+    sk = config.skeleton
+    d = _truth_directions(clip, sk)
+    limits = [x for x in parse_limits(config.options["limits"], sk) if isinstance(x, Perpendicular)]
+    assert len(limits) == 2
+    for limit in limits:
+        a, b = limit.axis_markers
+        axis = (
+            clip.world[:, clip.markers.index(sk.markers[b])]
+            - clip.world[:, clip.markers.index(sk.markers[a])]
+        )
+        axis /= np.linalg.norm(axis, axis=-1, keepdims=True)
+        off = np.degrees(np.arcsin(np.abs(np.einsum("fi,fi->f", d[:, limit.seg], axis))))
+        assert off.max() < 12.0, limit.name
 
 
 def _truth_directions(clip, sk):

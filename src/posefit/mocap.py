@@ -100,6 +100,20 @@ BODY17_HINGES: tuple[dict, ...] = (
 )  # fmt: skip
 
 
+# Trunk segments lie across the hips' and the shoulders' lines: on the whole CMU walks the
+# pelvis -> spine segment stays within 11° of perpendicular to the hips' line and spine ->
+# thorax within 10° of the shoulders' (tests/test_mocap.py). A reflection keeps angles, so
+# these tie the trunk's lean toward or away from the camera to the hips and shoulders, whose
+# signs the hinges decide (a walk seen from 60° without hints: the trunk was mirrored).
+# The neck and head lean farther (up to 21° from the shoulders' perpendicular) and have none.
+BODY17_PERPENDICULARS: tuple[dict, ...] = (
+    {"type": "perpendicular", "child": "spine", "axis": ["left_hip", "right_hip"],
+     "tolerance": 15},
+    {"type": "perpendicular", "child": "thorax", "axis": ["left_shoulder", "right_shoulder"],
+     "tolerance": 15},
+)  # fmt: skip
+
+
 # Marker pairs a body holds a fixed distance apart though the tree does not: the hip joints
 # (one bone, the pelvis) and the shoulders. On the CMU walks both distances are constant to
 # 0.1 % (tests/test_mocap.py; a real shoulder girdle shrugs a little). Their values are the
@@ -124,13 +138,27 @@ def distance_limits(world: np.ndarray, markers: Sequence[str]) -> list[dict]:
 
 
 def body_limits(
-    world: np.ndarray, markers: Sequence[str], *, hinges: bool = True, distances: bool = True
+    world: np.ndarray,
+    markers: Sequence[str],
+    *,
+    hinges: bool = True,
+    distances: bool = True,
+    perpendiculars: bool = True,
 ) -> list[dict]:
     """The ``[[limits]]`` tables a body of ``markers`` (M,) obeys: the hinges of
-    :func:`hinge_limits` and the distances of :func:`distance_limits`, measured in ``world``
-    (F, M, 3) m; either set may be left out."""
+    :func:`hinge_limits`, the trunk's perpendiculars of :func:`perpendicular_limits` and the
+    distances of :func:`distance_limits`, measured in ``world`` (F, M, 3) m; any set may be
+    left out."""
     tables = hinge_limits(markers) if hinges else []
+    tables += perpendicular_limits(markers) if perpendiculars else []
     return tables + (distance_limits(world, markers) if distances else [])
+
+
+def perpendicular_limits(markers: Sequence[str]) -> list[dict]:
+    """The ``[[limits]]`` tables of :data:`BODY17_PERPENDICULARS` whose markers are all in
+    ``markers``."""
+    have = set(markers)
+    return [dict(x) for x in BODY17_PERPENDICULARS if {x["child"], *x["axis"]} <= have]
 
 
 def hinge_limits(markers: Sequence[str]) -> list[dict]:
@@ -266,8 +294,9 @@ def clip_config(
     """A Config whose segment lengths are the clip's mean lengths (what a user measuring the
     subject once would write). ``scale`` defaults to ``given`` when the camera carries a
     scale or root depth, else ``min_feasible``. ``limits``: add the knee and elbow hinges
-    (:data:`BODY17_HINGES`, as configs/body17.toml has them) unless ``options`` has some;
-    ``distances``: add the fixed distances of :func:`distance_limits` too."""
+    (:data:`BODY17_HINGES`) and the trunk's perpendiculars (:data:`BODY17_PERPENDICULARS`),
+    as configs/body17.toml has them, unless ``options`` has some; ``distances``: add the
+    fixed distances of :func:`distance_limits` too."""
     camera = Camera() if camera is None else camera
     if scale is None:
         given = camera.scale is not None or camera.root_depth is not None
@@ -275,7 +304,9 @@ def clip_config(
     means = [s.mean for s in length_stats(clip)]
     skeleton = skeleton_with_lengths(clip.pairs, means)
     options = dict(options or {})
-    tables = body_limits(clip.world, clip.markers, hinges=limits, distances=distances)
+    tables = body_limits(
+        clip.world, clip.markers, hinges=limits, perpendiculars=limits, distances=distances
+    )
     if tables and "limits" not in options:
         options["limits"] = tables
     return Config(skeleton, camera, scale, tuple(hints), options, clip.name)

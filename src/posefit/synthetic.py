@@ -322,9 +322,10 @@ def mocap_scene(
     ``marker_set`` (e.g. ``"arm"``) keeps only those markers of the clip, seen by the camera
     placed for the whole clip. The skeleton's lengths are the clip's means over all its frames
     (so non-rigid segments are slightly off in most frames, as on a real body). ``limits``:
-    its configs carry the knee and elbow hinges (:data:`posefit.mocap.BODY17_HINGES`) whose
-    markers the set has, as configs/body17.toml does; ``distances``: and the fixed hip and
-    shoulder distances (:func:`posefit.mocap.distance_limits`, the clip's means).
+    its configs carry the knee and elbow hinges (:data:`posefit.mocap.BODY17_HINGES`) and
+    the trunk's perpendiculars (:data:`posefit.mocap.BODY17_PERPENDICULARS`) whose markers
+    the set has, as configs/body17.toml does; ``distances``: and the fixed hip and shoulder
+    distances (:func:`posefit.mocap.distance_limits`, the clip's means).
     """
     world = subsample(clip.world, clip.fps, to_fps=fps, start=start, n=n_frames)
     if view == "side":
@@ -345,7 +346,9 @@ def mocap_scene(
         world, full = world[:, idx], full[:, idx]
     skeleton = skeleton_with_lengths(pairs, segment_lengths(full, pairs).mean(axis=0))
     scene = observe(world, skeleton, v, fps=fps, sigma=sigma, rng=np.random.default_rng(seed))
-    tables = body_limits(full, skeleton.markers, hinges=limits, distances=distances)
+    tables = body_limits(
+        full, skeleton.markers, hinges=limits, perpendiculars=limits, distances=distances
+    )
     return replace(scene, view=f"{clip.name} {v.name}", limits=tuple(tables))
 
 

@@ -32,6 +32,22 @@ of the hips' line (98 % of frames within 37); an elbow's turns with the upper ar
     cone = 45                        # optional, degrees: the bend axis within 45 deg of axis
     weight = 10.0                    # optional: cost of a violation, relative to smoothness
 
+A limit of ``type = "perpendicular"`` keeps a segment within ``tolerance`` degrees of
+perpendicular to an axis (two markers, or a camera-frame direction), as a trunk segment is to
+the hips' or the shoulders' line: ``|d . a_hat| <= sin(tolerance)``, cost per frame
+``weight * max(0, |d . a_hat| - sin(tolerance))^2``. A mirror image of the segment alone,
+tilted toward the camera where the axis is tilted too, breaks it; a mirror image of both
+does not (a reflection keeps angles), so it ties the trunk's lean to the hips and the
+shoulders, which the hinges decide. On the CMU walks the segment from the pelvis to the
+lower back stays within 11 deg of perpendicular to the hips' line and the one from there to
+the base of the neck within 10 deg of the shoulders' (``configs/body17.toml``: 15 each)::
+
+    [[limits]]
+    type = "perpendicular"
+    child = "thorax"                 # the segment ending at this marker
+    axis = ["left_shoulder", "right_shoulder"]
+    tolerance = 15                   # degrees from perpendicular
+
 A limit of ``type = "distance"`` holds two markers a fixed distance apart, a rigid part of
 the body that the tree does not make rigid: the two hip joints (the pelvis is one bone), the
 two shoulders. Reflecting one of two sibling segments in depth changes the distance between
@@ -57,6 +73,7 @@ from ..model import Skeleton
 
 _KEYS = {"type", "joint", "child", "axis", "sign", "cone", "weight"}
 _DISTANCE_KEYS = {"type", "between", "distance", "weight"}
+_PERPENDICULAR_KEYS = {"type", "child", "axis", "tolerance", "weight"}
 DEFAULT_WEIGHT = 10.0
 
 
@@ -87,12 +104,26 @@ class Distance:
     weight: float
 
 
-Limit = Hinge | Distance
+@dataclass(frozen=True)
+class Perpendicular:
+    """A parsed perpendicular limit: segment index ``seg`` within ``tolerance`` degrees of
+    perpendicular to ``axis_markers`` (a, b) or ``axis_vector`` (3,)."""
+
+    name: str
+    seg: int
+    tolerance: float
+    weight: float
+    axis_markers: tuple[int, int] | None = None
+    axis_vector: tuple[float, float, float] | None = None
+
+
+Limit = Hinge | Distance | Perpendicular
+_KINDS = {"hinge": _KEYS, "distance": _DISTANCE_KEYS, "perpendicular": _PERPENDICULAR_KEYS}
 
 
 def parse_limits(items: Any, skeleton: Skeleton, *, source: str | None = None) -> list[Limit]:
-    """``[[limits]]`` (a list of dicts, or None) -> hinges and distances; errors name
-    ``limits[k].key``."""
+    """``[[limits]]`` (a list of dicts, or None) -> hinges, distances and perpendiculars;
+    errors name ``limits[k].key``."""
     if items is None:
         return []
     if not isinstance(items, list):
@@ -108,14 +139,17 @@ def parse_limits(items: Any, skeleton: Skeleton, *, source: str | None = None) -
         if not isinstance(item, dict):
             raise fail("", "must be a table with joint, axis, sign")
         kind = item.get("type", "hinge")
-        if kind not in ("hinge", "distance"):
-            raise fail("type", f'must be "hinge" or "distance", got {kind!r}')
-        keys = _KEYS if kind == "hinge" else _DISTANCE_KEYS
+        if kind not in _KINDS:
+            raise fail("type", f'must be "hinge", "distance" or "perpendicular", got {kind!r}')
+        keys = _KINDS[kind]
         unknown = sorted(set(item) - keys)
         if unknown:
             raise fail(unknown[0], f"unknown key; expected {', '.join(sorted(keys))}")
         if kind == "distance":
             out.append(_parse_distance(item, skeleton, fail))
+            continue
+        if kind == "perpendicular":
+            out.append(_parse_perpendicular(item, skeleton, fail))
             continue
         joint = item.get("joint")
         if joint not in markers or joint == skeleton.root:
@@ -134,27 +168,7 @@ def parse_limits(items: Any, skeleton: Skeleton, *, source: str | None = None) -
         if child not in children:
             raise fail("child", f"{child!r} is not a child of {joint!r}")
         seg_out = skeleton.segment_of(child)
-        axis = item.get("axis")
-        axis_markers = axis_vector = None
-        if isinstance(axis, list) and len(axis) == 2 and all(isinstance(a, str) for a in axis):
-            for a in axis:
-                if a not in markers:
-                    raise fail("axis", f"marker {a!r} is not in the skeleton")
-            if axis[0] == axis[1]:
-                raise fail("axis", "the two axis markers coincide")
-            axis_markers = (markers.index(axis[0]), markers.index(axis[1]))
-        elif (
-            isinstance(axis, list)
-            and len(axis) == 3
-            and all(isinstance(a, int | float) and not isinstance(a, bool) for a in axis)
-        ):
-            v = np.asarray(axis, dtype=float)
-            if not np.isfinite(v).all() or np.linalg.norm(v) == 0:
-                raise fail("axis", "a direction must be finite and non-zero")
-            v = v / np.linalg.norm(v)
-            axis_vector = (float(v[0]), float(v[1]), float(v[2]))
-        else:
-            raise fail("axis", 'must be two markers ["from", "to"] or a direction [x, y, z]')
+        axis_markers, axis_vector = _parse_axis(item.get("axis"), skeleton, fail)
         sign = item.get("sign")
         if sign not in ("positive", "negative"):
             raise fail("sign", 'must be "positive" or "negative"')
@@ -175,6 +189,59 @@ def parse_limits(items: Any, skeleton: Skeleton, *, source: str | None = None) -
             )
         )
     return out
+
+
+def _parse_axis(
+    axis: Any, skeleton: Skeleton, fail
+) -> tuple[tuple[int, int] | None, tuple[float, float, float] | None]:
+    """A limit's ``axis``: two markers (their indices) or a camera-frame direction (unit)."""
+    markers = skeleton.markers
+    if isinstance(axis, list) and len(axis) == 2 and all(isinstance(a, str) for a in axis):
+        for a in axis:
+            if a not in markers:
+                raise fail("axis", f"marker {a!r} is not in the skeleton")
+        if axis[0] == axis[1]:
+            raise fail("axis", "the two axis markers coincide")
+        return (markers.index(axis[0]), markers.index(axis[1])), None
+    if (
+        isinstance(axis, list)
+        and len(axis) == 3
+        and all(isinstance(a, int | float) and not isinstance(a, bool) for a in axis)
+    ):
+        v = np.asarray(axis, dtype=float)
+        if not np.isfinite(v).all() or np.linalg.norm(v) == 0:
+            raise fail("axis", "a direction must be finite and non-zero")
+        v = v / np.linalg.norm(v)
+        return None, (float(v[0]), float(v[1]), float(v[2]))
+    raise fail("axis", 'must be two markers ["from", "to"] or a direction [x, y, z]')
+
+
+def _parse_perpendicular(item: dict, skeleton: Skeleton, fail) -> Perpendicular:
+    child = item.get("child")
+    if child not in skeleton.markers or child == skeleton.root:
+        raise fail("child", f"{child!r} is not a marker with a parent segment")
+    seg = skeleton.segment_of(child)
+    axis_markers, axis_vector = _parse_axis(item.get("axis"), skeleton, fail)
+    if axis_markers is not None and seg in path_segments(skeleton, *axis_markers):
+        raise fail("axis", f"the segment to {child!r} lies between the axis markers")
+    tolerance = item.get("tolerance")
+    if (
+        isinstance(tolerance, bool)
+        or not isinstance(tolerance, int | float)
+        or not 0 < tolerance < 90
+    ):
+        raise fail(
+            "tolerance", f"must be a number of degrees above 0 and below 90, got {tolerance!r}"
+        )
+    parent = skeleton.segments[seg].parent
+    return Perpendicular(
+        f"{parent}-{child} perpendicular",
+        seg,
+        float(tolerance),
+        _weight(item, fail),
+        axis_markers,
+        axis_vector,
+    )
 
 
 def _weight(item: dict, fail) -> float:
@@ -234,17 +301,21 @@ def involved_segments(hinge: Limit, skeleton: Skeleton) -> list[int]:
     """Every segment whose depth sign changes the limit's cost."""
     if isinstance(hinge, Distance):
         return path_segments(skeleton, hinge.a, hinge.b)
-    segs = {hinge.seg_in, hinge.seg_out}
+    segs = {hinge.seg} if isinstance(hinge, Perpendicular) else {hinge.seg_in, hinge.seg_out}
     if hinge.axis_markers is not None:
         segs |= set(path_segments(skeleton, *hinge.axis_markers))
     return sorted(segs)
 
 
 def limit_cost(limit: Limit, skeleton: Skeleton, directions: np.ndarray) -> np.ndarray:
-    """Cost per frame (..., F) of a hinge or a distance on poses with unit ``directions``
-    (..., F, M-1, 3); 0 where it holds."""
+    """Cost per frame (..., F) of a hinge, a distance or a perpendicular on poses with unit
+    ``directions`` (..., F, M-1, 3); 0 where it holds."""
     if isinstance(limit, Hinge):
         return hinge_cost(limit, skeleton, directions)
+    if isinstance(limit, Perpendicular):
+        d = directions[..., limit.seg, :]
+        off = np.abs(np.einsum("...i,...i->...", d, _axis_of(limit, skeleton, directions)))
+        return limit.weight * np.maximum(0.0, off - np.sin(np.radians(limit.tolerance))) ** 2
     lengths = skeleton.lengths
     gap = _marker(skeleton, directions, lengths, limit.b) - _marker(
         skeleton, directions, lengths, limit.a
@@ -261,20 +332,26 @@ def hinge_cost(hinge: Hinge, skeleton: Skeleton, directions: np.ndarray) -> np.n
     """
     d_in = directions[..., hinge.seg_in, :]
     d_out = directions[..., hinge.seg_out, :]
-    if hinge.axis_vector is not None:
-        axis = np.broadcast_to(np.asarray(hinge.axis_vector), d_in.shape)
-    else:
-        lengths = skeleton.lengths
-        a, b = hinge.axis_markers
-        axis = _marker(skeleton, directions, lengths, b) - _marker(skeleton, directions, lengths, a)
-        norm = np.linalg.norm(axis, axis=-1, keepdims=True)
-        axis = axis / np.where(norm > 0, norm, 1.0)
+    axis = _axis_of(hinge, skeleton, directions)
     bend = np.cross(d_in, d_out)
     triple = np.einsum("...i,...i->...", bend, axis)
     floor = 0.0
     if hinge.cone < 90.0:
         floor = np.linalg.norm(bend, axis=-1) * np.cos(np.radians(hinge.cone))
     return hinge.weight * np.maximum(0.0, floor - hinge.sign * triple) ** 2
+
+
+def _axis_of(
+    limit: Hinge | Perpendicular, skeleton: Skeleton, directions: np.ndarray
+) -> np.ndarray:
+    """(..., F, 3) unit axis of a hinge or a perpendicular on poses with ``directions``."""
+    if limit.axis_vector is not None:
+        return np.broadcast_to(np.asarray(limit.axis_vector), (*directions.shape[:-2], 3))
+    lengths = skeleton.lengths
+    a, b = limit.axis_markers
+    axis = _marker(skeleton, directions, lengths, b) - _marker(skeleton, directions, lengths, a)
+    norm = np.linalg.norm(axis, axis=-1, keepdims=True)
+    return axis / np.where(norm > 0, norm, 1.0)
 
 
 def _marker(skeleton: Skeleton, directions: np.ndarray, lengths: np.ndarray, m: int) -> np.ndarray:
