@@ -7,8 +7,8 @@ millimetres with the noise draw or the window. Here every row is 18 solves: 150-
 two noise draws each; body17 (thorax-shoulder non-rigid), scale or root depth given (``--scale
 est``: estimated, the smallest feasible scale or the apparent-size depth curve). Rows: the
 view, first-frame hints or none, and the limits: ``all`` (the knee and elbow hinges, the trunk's
-perpendiculars and the hip and shoulder distances of configs/body17.toml), ``hinges`` (the
-hinges and perpendiculars) or ``none``.
+perpendiculars and parallel and the hip and shoulder distances of configs/body17.toml),
+``hinges`` (the hinges and the trunk's limits) or ``none``.
 Table: median and mean MPJPE (mm), mean wrong depth signs (%), share of windows ≤ 50 mm.
 ``--hints "most tilted"``: each segment's truth hint at the frame where it is most tilted out
 of the image plane instead of frame 0. ``--hints "frame 0 + asked"`` (or ``"none + asked"``):
@@ -19,7 +19,7 @@ gets.
 
 ``--yaws 30 60``: the side views turned by those degrees toward the direction of travel
 (90: the subject walks toward the camera). ``--limits noperp``: all without the trunk's
-perpendiculars; ``plain``: also without the knees' cones (session 11's limits).
+perpendiculars and parallel; ``plain``: also without the knees' cones (session 11's limits).
 
     PYTHONPATH=src python bench/windows.py [--jobs 2] [--views side_ortho top side]
         [--limits all noperp plain hinges none] [--yaws 0 30 60]
@@ -77,7 +77,7 @@ def _solve(args: tuple) -> tuple[float, float, int, int]:
     )
     tables = [dict(x) for x in sc.limits]
     if limits in ("noperp", "plain"):
-        tables = [x for x in tables if x.get("type") != "perpendicular"]
+        tables = [x for x in tables if x.get("type") not in ("perpendicular", "parallel")]
     if limits == "plain":
         tables = [{k: v for k, v in x.items() if k != "cone"} for x in tables]
     first, asked = hints.split(" + ") if " + " in hints else (hints, None)

@@ -274,6 +274,65 @@ def test_the_trunk_perpendicular_decides_the_lower_back_on_a_walk_seen_at_60_deg
     assert wrong[True] < 0.3 * tilted.sum() and decided[True] == "perpendicular_limit"
 
 
+def test_parallel_limits_parse_cost_and_errors_name_the_key():
+    from posefit.solvers.limits import Parallel, limit_cost
+
+    sk = skeleton_of(BODY17)
+    item = {
+        "type": "parallel",
+        "axes": [["hip_l", "hip_r"], ["shoulder_l", "shoulder_r"]],
+        "tolerance": 45,
+    }
+    (ok,) = parse_limits([item], sk)
+    assert isinstance(ok, Parallel) and ok.tolerance == 45.0 and ok.weight == 10.0
+    ix = sk.markers.index
+    assert ok.a == (ix("hip_l"), ix("hip_r")) and ok.b == (ix("shoulder_l"), ix("shoulder_r"))
+    bad = [
+        ({**item, "axes": [["hip_l", "hip_r"]]}, "axes"),
+        ({**item, "axes": [["hip_l", "hip_r"], [1, 0, 0]]}, "axes"),
+        ({**item, "axes": [["hip_l", "hip_r"], ["shoulder_l", "nose"]]}, "axes"),
+        ({**item, "tolerance": 90}, "tolerance"),
+        ({**item, "tolerance": None}, "tolerance"),
+        ({**item, "child": "shoulder_l"}, "child"),
+    ]
+    for table, key in bad:
+        with pytest.raises(ConfigError, match=re.escape(f"skel.toml:limits[1].{key}")):
+            parse_limits([table], sk, source="skel.toml")
+    # the shoulders' line 30 deg from the hips' costs nothing, 60 deg off and turned against
+    # them cost weight * (cos 45 - cos angle)^2
+    d = np.zeros((3, sk.n_markers - 1, 3))
+    d[:, :] = [0.0, 1.0, 0.0]
+    for f, angle in enumerate((30.0, 60.0, 180.0)):
+        r = np.radians(angle)
+        for m, side in (("hip_l", -1), ("hip_r", 1)):
+            d[f, ix(m) - 1] = [side, 0.0, 0.0]
+        for m, side in (("shoulder_l", -1), ("shoulder_r", 1)):
+            d[f, ix(m) - 1] = side * np.array([np.cos(r), 0.0, np.sin(r)])
+    got = limit_cost(ok, sk, d)
+    c45 = np.cos(np.radians(45))
+    assert got[0] == 0.0
+    assert got[1] == pytest.approx(10.0 * (c45 - 0.5) ** 2)
+    assert got[2] == pytest.approx(10.0 * (c45 + 1.0) ** 2)
+
+
+def test_the_trunk_twist_limit_ties_the_shoulders_to_the_hips_on_a_walk_seen_at_60_degrees():
+    """No hints, the CMU walk from 60 deg: with the shoulders' line held within 45 deg of
+    the hips' (configs/body17.toml) the shoulders' segments are wrong in 24 frames, without
+    it in 53 (131_01 from BVH frame 395, orthographic, 1 px)."""
+    from posefit.synthetic import mocap_scene
+
+    sc = mocap_scene(_cmu_clip("131_01"), "side_ortho", sigma=1.0, start=395, seed=0, yaw=60)
+    assert any(x.get("type") == "parallel" for x in sc.limits)
+    ks = [sc.skeleton.markers.index(m) - 1 for m in ("left_shoulder", "right_shoulder")]
+    wrong = {}
+    for parallel in (True, False):
+        limits = [dict(x) for x in sc.limits if parallel or x.get("type") != "parallel"]
+        result = solve_fit(sc.tracks, sc.config(given=True, options={"limits": limits}))
+        wrong[parallel] = int((result.signs[:, ks] != sc.true_signs()[:, ks]).sum())
+    assert wrong[False] > 40
+    assert wrong[True] < 0.6 * wrong[False]
+
+
 def test_a_hinge_cone_refuses_a_sideways_bend_the_plain_hinge_allows():
     """Thigh straight down, the shank bent by 40 deg: about the hinge's axis (x), about an
     axis 30 deg from it, and sideways (about the line of sight, z). The plain hinge only

@@ -15,6 +15,7 @@ from posefit.mocap import (
     BODY17,
     BODY17_DISTANCES,
     BODY17_HINGES,
+    BODY17_PARALLELS,
     BODY17_PERPENDICULARS,
     CMU_BODY17,
     clip_config,
@@ -76,6 +77,8 @@ def test_body17_config_matches_the_code():
     assert [tuple(x["between"]) for x in distances] == list(BODY17_DISTANCES)
     perpendiculars = [x for x in config.options["limits"] if x.get("type") == "perpendicular"]
     assert perpendiculars == list(BODY17_PERPENDICULARS)
+    parallels = [x for x in config.options["limits"] if x.get("type") == "parallel"]
+    assert parallels == list(BODY17_PARALLELS)
 
 
 def test_hinge_limits_keep_only_what_the_markers_allow():
@@ -125,6 +128,32 @@ def test_cmu_walks_obey_the_trunk_perpendiculars(name):
         axis /= np.linalg.norm(axis, axis=-1, keepdims=True)
         off = np.degrees(np.arcsin(np.abs(np.einsum("fi,fi->f", d[:, limit.seg], axis))))
         assert off.max() < 12.0, limit.name
+
+
+@pytest.mark.parametrize("name", ["131_01", "131_02"])
+def test_cmu_walks_keep_the_shoulders_near_parallel_to_the_hips(name):
+    """configs/body17.toml's trunk twist limit holds on real motion, every frame (the two lines
+    within 33 deg, the tolerance is 45), and the shoulders turned against the hips break it."""
+    from posefit.solvers.limits import Parallel, limit_cost, parse_limits
+
+    clip = load_clip(clip_path(name))
+    config = clip_config(clip)
+    sk = config.skeleton
+    d = _truth_directions(clip, sk)
+    (limit,) = [x for x in parse_limits(config.options["limits"], sk) if isinstance(x, Parallel)]
+    assert (limit_cost(limit, sk, d) == 0).all()
+    # the shoulders' segments reflected across the hips' line's own plane of symmetry...
+    hips = (
+        clip.world[:, clip.markers.index("right_hip")]
+        - clip.world[:, clip.markers.index("left_hip")]
+    )
+    hips /= np.linalg.norm(hips, axis=-1, keepdims=True)
+    mirrored = d.copy()
+    for m in ("left_shoulder", "right_shoulder"):
+        k = sk.markers.index(m) - 1
+        along = np.einsum("fi,fi->f", d[:, k], hips)[:, None] * hips
+        mirrored[:, k] = d[:, k] - 2 * along  # ...turn the shoulders' line against the hips'
+    assert (limit_cost(limit, sk, mirrored) > 0).mean() > 0.9
 
 
 def _truth_directions(clip, sk):

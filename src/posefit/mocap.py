@@ -113,6 +113,14 @@ BODY17_PERPENDICULARS: tuple[dict, ...] = (
      "tolerance": 15},
 )  # fmt: skip
 
+# The shoulders' line stays near the hips' (the trunk's twist): within 33° on the whole CMU
+# walks (tests/test_mocap.py). Seen side-on both lie along the line of sight, so the
+# shoulders' signs follow the hips', which the knees decide; 45° leaves room for a twist.
+BODY17_PARALLELS: tuple[dict, ...] = (
+    {"type": "parallel", "axes": [["left_hip", "right_hip"], ["left_shoulder", "right_shoulder"]],
+     "tolerance": 45},
+)  # fmt: skip
+
 
 # Marker pairs a body holds a fixed distance apart though the tree does not: the hip joints
 # (one bone, the pelvis) and the shoulders. On the CMU walks both distances are constant to
@@ -143,22 +151,28 @@ def body_limits(
     *,
     hinges: bool = True,
     distances: bool = True,
-    perpendiculars: bool = True,
+    trunk: bool = True,
 ) -> list[dict]:
     """The ``[[limits]]`` tables a body of ``markers`` (M,) obeys: the hinges of
-    :func:`hinge_limits`, the trunk's perpendiculars of :func:`perpendicular_limits` and the
+    :func:`hinge_limits`, the trunk's perpendiculars and parallel of :func:`trunk_limits` and the
     distances of :func:`distance_limits`, measured in ``world`` (F, M, 3) m; any set may be
     left out."""
     tables = hinge_limits(markers) if hinges else []
-    tables += perpendicular_limits(markers) if perpendiculars else []
+    tables += trunk_limits(markers) if trunk else []
     return tables + (distance_limits(world, markers) if distances else [])
 
 
-def perpendicular_limits(markers: Sequence[str]) -> list[dict]:
-    """The ``[[limits]]`` tables of :data:`BODY17_PERPENDICULARS` whose markers are all in
+def trunk_limits(markers: Sequence[str]) -> list[dict]:
+    """The ``[[limits]]`` tables of :data:`BODY17_PERPENDICULARS` and
+    :data:`BODY17_PARALLELS` (the trunk's: its lean and twist) whose markers are all in
     ``markers``."""
     have = set(markers)
-    return [dict(x) for x in BODY17_PERPENDICULARS if {x["child"], *x["axis"]} <= have]
+    out = [dict(x) for x in BODY17_PERPENDICULARS if {x["child"], *x["axis"]} <= have]
+    return out + [
+        {**x, "axes": [list(a) for a in x["axes"]]}
+        for x in BODY17_PARALLELS
+        if {m for a in x["axes"] for m in a} <= have
+    ]
 
 
 def hinge_limits(markers: Sequence[str]) -> list[dict]:
@@ -304,9 +318,7 @@ def clip_config(
     means = [s.mean for s in length_stats(clip)]
     skeleton = skeleton_with_lengths(clip.pairs, means)
     options = dict(options or {})
-    tables = body_limits(
-        clip.world, clip.markers, hinges=limits, perpendiculars=limits, distances=distances
-    )
+    tables = body_limits(clip.world, clip.markers, hinges=limits, trunk=limits, distances=distances)
     if tables and "limits" not in options:
         options["limits"] = tables
     return Config(skeleton, camera, scale, tuple(hints), options, clip.name)

@@ -346,9 +346,7 @@ def mocap_scene(
         world, full = world[:, idx], full[:, idx]
     skeleton = skeleton_with_lengths(pairs, segment_lengths(full, pairs).mean(axis=0))
     scene = observe(world, skeleton, v, fps=fps, sigma=sigma, rng=np.random.default_rng(seed))
-    tables = body_limits(
-        full, skeleton.markers, hinges=limits, perpendiculars=limits, distances=distances
-    )
+    tables = body_limits(full, skeleton.markers, hinges=limits, trunk=limits, distances=distances)
     return replace(scene, view=f"{clip.name} {v.name}", limits=tuple(tables))
 
 

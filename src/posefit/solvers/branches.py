@@ -21,7 +21,8 @@ Per segment it is blind to a global reflection, which is decided by, in order: `
 distances in ``[[limits]]``: all global flips of the limited segments are tried, then a few
 sweeps of the chain programme with the limits' costs as unary terms, so a limit can also
 overturn a weak event; reported ``perpendicular_limit`` where no hinge but a perpendicular
-would be broken by flipping the segment, ``distance_limit`` where only a distance), or
+would be broken by flipping the segment, ``parallel_limit`` where a parallel and neither of
+those, ``distance_limit`` where only a distance), or
 ``unresolved`` (a convention: the most tilted frame keeps the child
 farther away).
 """
@@ -35,7 +36,7 @@ import numpy as np
 from ..model import Skeleton
 from .event_splines import event_costs, hinted_splines
 from .init import TAU_MIN
-from .limits import Hinge, Limit, Perpendicular, involved_segments, limit_cost
+from .limits import Hinge, Limit, Parallel, Perpendicular, involved_segments, limit_cost
 
 MIN_RUN = 3
 FLIP_COST = 3.0  # prior cost of a sign change, in the events' χ² units
@@ -501,16 +502,18 @@ def choose_branches(
             g = _greedy_flips(g, free, lambda gs: limits_cost(signs_of(gs)))
         g = _sweeps(g, runs, base_unary, touched, signs_of, limits_cost)
         base = limits_cost(signs_of(g))
-        by_kind = {kind: limits_cost(signs_of(g), kind=kind) for kind in (Hinge, Perpendicular)}
+        named = ((Parallel, "parallel_limit"), (Perpendicular, "perpendicular_limit"),
+                 (Hinge, "joint_limit"))  # fmt: skip
+        by_kind = {kind: limits_cost(signs_of(g), kind=kind) for kind, _ in named}
         for k in free:
             trial = list(g)
             trial[k] = -trial[k]
             flipped = signs_of(trial)
             if limits_cost(flipped) > base + 1e-9:
                 # where several hold a segment, the hinge is named first: it alone says
-                # which way; then a perpendicular, then a distance
+                # which way; then a perpendicular, a parallel, a distance
                 decided[k] = "distance_limit"
-                for kind, label in ((Perpendicular, "perpendicular_limit"), (Hinge, "joint_limit")):
+                for kind, label in named:
                     if limits_cost(flipped, kind=kind) > by_kind[kind] + 1e-9:
                         decided[k] = label
         cost["limits"] = base

@@ -48,6 +48,19 @@ the base of the neck within 10 deg of the shoulders' (``configs/body17.toml``: 1
     axis = ["left_shoulder", "right_shoulder"]
     tolerance = 15                   # degrees from perpendicular
 
+A limit of ``type = "parallel"`` keeps a second axis within ``tolerance`` degrees of a first,
+as the shoulders' line is to the hips' (the trunk's twist): cost per frame ``weight *
+max(0, cos(tolerance) - a_hat . b_hat)^2``. Mirroring one line in depth where both lie out
+of the image plane (a side view: both along the line of sight) turns it against the other,
+so the shoulders' signs follow the hips', which the knees decide more often than the elbows
+decide the shoulders (on the CMU walks the two lines stay within 33 deg;
+``configs/body17.toml``: 45)::
+
+    [[limits]]
+    type = "parallel"
+    axes = [["left_hip", "right_hip"], ["left_shoulder", "right_shoulder"]]
+    tolerance = 45                   # degrees
+
 A limit of ``type = "distance"`` holds two markers a fixed distance apart, a rigid part of
 the body that the tree does not make rigid: the two hip joints (the pelvis is one bone), the
 two shoulders. Reflecting one of two sibling segments in depth changes the distance between
@@ -74,6 +87,7 @@ from ..model import Skeleton
 _KEYS = {"type", "joint", "child", "axis", "sign", "cone", "weight"}
 _DISTANCE_KEYS = {"type", "between", "distance", "weight"}
 _PERPENDICULAR_KEYS = {"type", "child", "axis", "tolerance", "weight"}
+_PARALLEL_KEYS = {"type", "axes", "tolerance", "weight"}
 DEFAULT_WEIGHT = 10.0
 
 
@@ -117,13 +131,30 @@ class Perpendicular:
     axis_vector: tuple[float, float, float] | None = None
 
 
-Limit = Hinge | Distance | Perpendicular
-_KINDS = {"hinge": _KEYS, "distance": _DISTANCE_KEYS, "perpendicular": _PERPENDICULAR_KEYS}
+@dataclass(frozen=True)
+class Parallel:
+    """A parsed parallel limit: the axis between markers ``b`` (from, to) within
+    ``tolerance`` degrees of the axis between markers ``a``."""
+
+    name: str
+    a: tuple[int, int]
+    b: tuple[int, int]
+    tolerance: float
+    weight: float
+
+
+Limit = Hinge | Distance | Perpendicular | Parallel
+_KINDS = {
+    "hinge": _KEYS,
+    "distance": _DISTANCE_KEYS,
+    "perpendicular": _PERPENDICULAR_KEYS,
+    "parallel": _PARALLEL_KEYS,
+}
 
 
 def parse_limits(items: Any, skeleton: Skeleton, *, source: str | None = None) -> list[Limit]:
-    """``[[limits]]`` (a list of dicts, or None) -> hinges, distances and perpendiculars;
-    errors name ``limits[k].key``."""
+    """``[[limits]]`` (a list of dicts, or None) -> hinges, distances, perpendiculars and
+    parallels; errors name ``limits[k].key``."""
     if items is None:
         return []
     if not isinstance(items, list):
@@ -140,7 +171,7 @@ def parse_limits(items: Any, skeleton: Skeleton, *, source: str | None = None) -
             raise fail("", "must be a table with joint, axis, sign")
         kind = item.get("type", "hinge")
         if kind not in _KINDS:
-            raise fail("type", f'must be "hinge", "distance" or "perpendicular", got {kind!r}')
+            raise fail("type", f"must be one of {', '.join(map(repr, _KINDS))}, got {kind!r}")
         keys = _KINDS[kind]
         unknown = sorted(set(item) - keys)
         if unknown:
@@ -150,6 +181,9 @@ def parse_limits(items: Any, skeleton: Skeleton, *, source: str | None = None) -
             continue
         if kind == "perpendicular":
             out.append(_parse_perpendicular(item, skeleton, fail))
+            continue
+        if kind == "parallel":
+            out.append(_parse_parallel(item, skeleton, fail))
             continue
         joint = item.get("joint")
         if joint not in markers or joint == skeleton.root:
@@ -244,6 +278,31 @@ def _parse_perpendicular(item: dict, skeleton: Skeleton, fail) -> Perpendicular:
     )
 
 
+def _parse_parallel(item: dict, skeleton: Skeleton, fail) -> Parallel:
+    axes = item.get("axes")
+    if not (isinstance(axes, list) and len(axes) == 2):
+        raise fail("axes", 'must be two marker pairs [["a", "b"], ["c", "d"]]')
+    pairs = []
+    for axis in axes:
+        markers, _ = _parse_axis(axis, skeleton, lambda key, message: fail("axes", message))
+        if markers is None:
+            raise fail("axes", 'must be two marker pairs [["a", "b"], ["c", "d"]]')
+        pairs.append(markers)
+    tolerance = item.get("tolerance")
+    if (
+        isinstance(tolerance, bool)
+        or not isinstance(tolerance, int | float)
+        or not 0 < tolerance < 90
+    ):
+        raise fail(
+            "tolerance", f"must be a number of degrees above 0 and below 90, got {tolerance!r}"
+        )
+    names = skeleton.markers
+    (a0, a1), (b0, b1) = pairs
+    name = f"{names[b0]}-{names[b1]} parallel to {names[a0]}-{names[a1]}"
+    return Parallel(name, pairs[0], pairs[1], float(tolerance), _weight(item, fail))
+
+
 def _weight(item: dict, fail) -> float:
     weight = item.get("weight", DEFAULT_WEIGHT)
     if isinstance(weight, bool) or not isinstance(weight, int | float) or weight <= 0:
@@ -301,6 +360,10 @@ def involved_segments(hinge: Limit, skeleton: Skeleton) -> list[int]:
     """Every segment whose depth sign changes the limit's cost."""
     if isinstance(hinge, Distance):
         return path_segments(skeleton, hinge.a, hinge.b)
+    if isinstance(hinge, Parallel):
+        return sorted(
+            set(path_segments(skeleton, *hinge.a)) | set(path_segments(skeleton, *hinge.b))
+        )
     segs = {hinge.seg} if isinstance(hinge, Perpendicular) else {hinge.seg_in, hinge.seg_out}
     if hinge.axis_markers is not None:
         segs |= set(path_segments(skeleton, *hinge.axis_markers))
@@ -312,6 +375,11 @@ def limit_cost(limit: Limit, skeleton: Skeleton, directions: np.ndarray) -> np.n
     ``directions`` (..., F, M-1, 3); 0 where it holds."""
     if isinstance(limit, Hinge):
         return hinge_cost(limit, skeleton, directions)
+    if isinstance(limit, Parallel):
+        a = _between(skeleton, directions, limit.a)
+        b = _between(skeleton, directions, limit.b)
+        cos = np.einsum("...i,...i->...", a, b)
+        return limit.weight * np.maximum(0.0, np.cos(np.radians(limit.tolerance)) - cos) ** 2
     if isinstance(limit, Perpendicular):
         d = directions[..., limit.seg, :]
         off = np.abs(np.einsum("...i,...i->...", d, _axis_of(limit, skeleton, directions)))
@@ -347,8 +415,13 @@ def _axis_of(
     """(..., F, 3) unit axis of a hinge or a perpendicular on poses with ``directions``."""
     if limit.axis_vector is not None:
         return np.broadcast_to(np.asarray(limit.axis_vector), (*directions.shape[:-2], 3))
+    return _between(skeleton, directions, limit.axis_markers)
+
+
+def _between(skeleton: Skeleton, directions: np.ndarray, pair: tuple[int, int]) -> np.ndarray:
+    """(..., F, 3) unit direction from marker ``pair[0]`` to ``pair[1]``."""
     lengths = skeleton.lengths
-    a, b = limit.axis_markers
+    a, b = pair
     axis = _marker(skeleton, directions, lengths, b) - _marker(skeleton, directions, lengths, a)
     norm = np.linalg.norm(axis, axis=-1, keepdims=True)
     return axis / np.where(norm > 0, norm, 1.0)
