@@ -92,13 +92,9 @@ def test_cmu_walks_obey_the_hinges(name):
     """The hinge signs of configs/body17.toml hold on real motion: where a limb bends the
     other way at all it is held straight (131_01's left knee standing still at the end,
     |triple| < 1e-3; its right elbow up to sin 13°, beyond sin 6° in 2 % of frames)."""
-    from posefit.solvers.limits import Hinge, hinge_cost, parse_limits
+    from posefit.solvers.limits import Hinge, hinge_cost
 
-    clip = load_clip(clip_path(name))
-    config = clip_config(clip)
-    sk = config.skeleton
-    d = _truth_directions(clip, sk)
-    hinges = [h for h in parse_limits(config.options["limits"], sk) if isinstance(h, Hinge)]
+    _, sk, d, hinges = _clip_limits(name, Hinge)
     assert len(hinges) == 4
     for hinge in hinges:
         bend_the_wrong_way = np.sqrt(hinge_cost(hinge, sk, d) / hinge.weight)  # sin of it
@@ -111,13 +107,9 @@ def test_cmu_walks_obey_the_trunk_perpendiculars(name):
     """configs/body17.toml's trunk perpendiculars hold on real motion, every frame: the lower
     back within 11 deg of perpendicular to the hips' line, the upper back within 10 deg of
     the shoulders' (the tolerance is 15)."""
-    from posefit.solvers.limits import Perpendicular, parse_limits
+    from posefit.solvers.limits import Perpendicular
 
-    clip = load_clip(clip_path(name))
-    config = clip_config(clip)
-    sk = config.skeleton
-    d = _truth_directions(clip, sk)
-    limits = [x for x in parse_limits(config.options["limits"], sk) if isinstance(x, Perpendicular)]
+    clip, sk, d, limits = _clip_limits(name, Perpendicular)
     assert len(limits) == 2
     for limit in limits:
         a, b = limit.axis_markers
@@ -134,13 +126,9 @@ def test_cmu_walks_obey_the_trunk_perpendiculars(name):
 def test_cmu_walks_keep_the_shoulders_near_parallel_to_the_hips(name):
     """configs/body17.toml's trunk twist limit holds on real motion, every frame (the two lines
     within 33 deg, the tolerance is 45), and the shoulders turned against the hips break it."""
-    from posefit.solvers.limits import Parallel, limit_cost, parse_limits
+    from posefit.solvers.limits import Parallel, limit_cost
 
-    clip = load_clip(clip_path(name))
-    config = clip_config(clip)
-    sk = config.skeleton
-    d = _truth_directions(clip, sk)
-    (limit,) = [x for x in parse_limits(config.options["limits"], sk) if isinstance(x, Parallel)]
+    clip, sk, d, (limit,) = _clip_limits(name, Parallel)
     assert (limit_cost(limit, sk, d) == 0).all()
     # the shoulders' segments reflected across the hips' line's own plane of symmetry...
     hips = (
@@ -154,6 +142,18 @@ def test_cmu_walks_keep_the_shoulders_near_parallel_to_the_hips(name):
         along = np.einsum("fi,fi->f", d[:, k], hips)[:, None] * hips
         mirrored[:, k] = d[:, k] - 2 * along  # ...turn the shoulders' line against the hips'
     assert (limit_cost(limit, sk, mirrored) > 0).mean() > 0.9
+
+
+def _clip_limits(name, kind):
+    """A CMU clip, its config's skeleton, the truth's unit segment directions and the
+    config's limits of ``kind``."""
+    from posefit.solvers.limits import parse_limits
+
+    clip = load_clip(clip_path(name))
+    config = clip_config(clip)
+    sk = config.skeleton
+    limits = [x for x in parse_limits(config.options["limits"], sk) if isinstance(x, kind)]
+    return clip, sk, _truth_directions(clip, sk), limits
 
 
 def _truth_directions(clip, sk):

@@ -258,20 +258,12 @@ def _parse_perpendicular(item: dict, skeleton: Skeleton, fail) -> Perpendicular:
     axis_markers, axis_vector = _parse_axis(item.get("axis"), skeleton, fail)
     if axis_markers is not None and seg in path_segments(skeleton, *axis_markers):
         raise fail("axis", f"the segment to {child!r} lies between the axis markers")
-    tolerance = item.get("tolerance")
-    if (
-        isinstance(tolerance, bool)
-        or not isinstance(tolerance, int | float)
-        or not 0 < tolerance < 90
-    ):
-        raise fail(
-            "tolerance", f"must be a number of degrees above 0 and below 90, got {tolerance!r}"
-        )
+    tolerance = _tolerance(item, fail)
     parent = skeleton.segments[seg].parent
     return Perpendicular(
         f"{parent}-{child} perpendicular",
         seg,
-        float(tolerance),
+        tolerance,
         _weight(item, fail),
         axis_markers,
         axis_vector,
@@ -288,6 +280,16 @@ def _parse_parallel(item: dict, skeleton: Skeleton, fail) -> Parallel:
         if markers is None:
             raise fail("axes", 'must be two marker pairs [["a", "b"], ["c", "d"]]')
         pairs.append(markers)
+    tolerance = _tolerance(item, fail)
+    names = skeleton.markers
+    (a0, a1), (b0, b1) = pairs
+    name = f"{names[b0]}-{names[b1]} parallel to {names[a0]}-{names[a1]}"
+    return Parallel(name, pairs[0], pairs[1], tolerance, _weight(item, fail))
+
+
+def _tolerance(item: dict, fail) -> float:
+    """A perpendicular's or a parallel's ``tolerance``, degrees; no default: how far a body
+    leans or twists is the user's to say."""
     tolerance = item.get("tolerance")
     if (
         isinstance(tolerance, bool)
@@ -297,10 +299,7 @@ def _parse_parallel(item: dict, skeleton: Skeleton, fail) -> Parallel:
         raise fail(
             "tolerance", f"must be a number of degrees above 0 and below 90, got {tolerance!r}"
         )
-    names = skeleton.markers
-    (a0, a1), (b0, b1) = pairs
-    name = f"{names[b0]}-{names[b1]} parallel to {names[a0]}-{names[a1]}"
-    return Parallel(name, pairs[0], pairs[1], float(tolerance), _weight(item, fail))
+    return float(tolerance)
 
 
 def _weight(item: dict, fail) -> float:
