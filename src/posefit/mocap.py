@@ -308,7 +308,7 @@ def clip_config(
     """A Config whose segment lengths are the clip's mean lengths (what a user measuring the
     subject once would write). ``scale`` defaults to ``given`` when the camera carries a
     scale or root depth, else ``min_feasible``. ``limits``: add the knee and elbow hinges
-    (:data:`BODY17_HINGES`) and the trunk's perpendiculars (:data:`BODY17_PERPENDICULARS`),
+    (:data:`BODY17_HINGES`) and the trunk's perpendiculars and twist (:func:`trunk_limits`),
     as configs/body17.toml has them, unless ``options`` has some; ``distances``: add the
     fixed distances of :func:`distance_limits` too."""
     camera = Camera() if camera is None else camera

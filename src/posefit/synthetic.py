@@ -323,7 +323,7 @@ def mocap_scene(
     placed for the whole clip. The skeleton's lengths are the clip's means over all its frames
     (so non-rigid segments are slightly off in most frames, as on a real body). ``limits``:
     its configs carry the knee and elbow hinges (:data:`posefit.mocap.BODY17_HINGES`) and
-    the trunk's perpendiculars (:data:`posefit.mocap.BODY17_PERPENDICULARS`) whose markers
+    the trunk's perpendiculars and twist (:func:`posefit.mocap.trunk_limits`) whose markers
     the set has, as configs/body17.toml does; ``distances``: and the fixed hip and shoulder
     distances (:func:`posefit.mocap.distance_limits`, the clip's means).
     """

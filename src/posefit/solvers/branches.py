@@ -17,14 +17,14 @@ genuine touch a parabola, a false hypothesis a V or a step that a quadratic cann
 
 The choice of run signs per segment is then an exact chain programme (2 states per run).
 Per segment it is blind to a global reflection, which is decided by, in order: ``hint``
-(``[[hints]]`` fix the sign of the run holding the hinted frame), ``joint_limit`` (hinges and
-distances in ``[[limits]]``: all global flips of the limited segments are tried, then a few
+(``[[hints]]`` fix the sign of the run holding the hinted frame), ``joint_limit`` (hinges,
+perpendiculars, parallels and distances in ``[[limits]]``: all global flips of the limited
+segments are tried (up to ``EXHAUSTIVE_MAX`` free ones; greedy flips beyond), then a few
 sweeps of the chain programme with the limits' costs as unary terms, so a limit can also
 overturn a weak event; reported ``perpendicular_limit`` where no hinge but a perpendicular
 would be broken by flipping the segment, ``parallel_limit`` where a parallel and neither of
-those, ``distance_limit`` where only a distance), or
-``unresolved`` (a convention: the most tilted frame keeps the child
-farther away).
+those, ``distance_limit`` where only a distance), or ``unresolved`` (a convention: the most
+tilted frame keeps the child farther away).
 """
 
 from __future__ import annotations
