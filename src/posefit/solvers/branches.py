@@ -501,20 +501,29 @@ def choose_branches(
         else:
             g = _greedy_flips(g, free, lambda gs: limits_cost(signs_of(gs)))
         g = _sweeps(g, runs, base_unary, touched, signs_of, limits_cost)
-        base = limits_cost(signs_of(g))
         named = ((Parallel, "parallel_limit"), (Perpendicular, "perpendicular_limit"),
                  (Hinge, "joint_limit"))  # fmt: skip
-        by_kind = {kind: limits_cost(signs_of(g), kind=kind) for kind, _ in named}
+
+        def by_kind(s: np.ndarray) -> dict[type, float]:
+            # each limit evaluated once per pose; its cost filed under its kind
+            d = np.where((s > 0)[:, :, None], D[:, :, 0], D[:, :, 1])
+            out: dict[type, float] = {}
+            for h in limits:
+                out[type(h)] = out.get(type(h), 0.0) + float(limit_cost(h, skeleton, d).sum())
+            return out
+
+        now = by_kind(signs_of(g))
+        base = sum(now.values())
         for k in free:
             trial = list(g)
             trial[k] = -trial[k]
-            flipped = signs_of(trial)
-            if limits_cost(flipped) > base + 1e-9:
+            flipped = by_kind(signs_of(trial))
+            if sum(flipped.values()) > base + 1e-9:
                 # where several hold a segment, the hinge is named first: it alone says
                 # which way; then a perpendicular, a parallel, a distance
                 decided[k] = "distance_limit"
                 for kind, label in named:
-                    if limits_cost(flipped, kind=kind) > by_kind[kind] + 1e-9:
+                    if flipped.get(kind, 0.0) > now.get(kind, 0.0) + 1e-9:
                         decided[k] = label
         cost["limits"] = base
     cost["events"] = float(sum(_chain_cost(runs[k], g[k]) for k in range(K)))
