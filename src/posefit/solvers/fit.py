@@ -62,6 +62,7 @@ from .init import (
 from .limits import parse_limits
 from .outliers import gross_outliers
 from .refine import refine_windows
+from .sign_repair import Flip, Solution, repair_signs
 
 # Pinhole sign passes at most. A parent's depth comes from the signs of the segments above
 # it, read at their parents' depths in the pass before: body17 at 3 m (tests/scenes.py, 1 px,
@@ -112,6 +113,9 @@ class FitOptions:
     - ``flip_cost``: prior cost of a depth-sign change at a plane passing (χ² units of the
       event test): a crossing must be shown by the data, not merely allowed.
     - ``refine``: False returns the branch solution unrefined (for comparisons).
+    - ``sign_repair``: pinhole: after the refinement, flip a segment's depth sign over a
+      stretch where the fit misses its markers by far more than the noise and the flip
+      removes the miss (:mod:`posefit.solvers.sign_repair`); False: never.
     """
 
     smoothness: float = 0.05
@@ -128,6 +132,7 @@ class FitOptions:
     event_context: int = 15
     flip_cost: float = 3.0
     refine: bool = True
+    sign_repair: bool = True
 
     def check(self, source: str | None) -> None:
         def fail(key: str, msg: str) -> ConfigError:
@@ -367,10 +372,23 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
     warnings += weak_hint_warnings(hints, mag, tau, sub.frames, skeleton)
     windows_info: list[dict] = []
     status = np.array(["ok"] * n, dtype=object)
+    flips: list[Flip] = []
     if opts.refine:
         root, d, status, windows_info = refine_windows(
             sub, seen, root0, d0, est.scale, lengths, parents, camera, opts, zp, wp
         )
+        if pinhole and opts.sign_repair:
+            fixed = np.zeros(branches.signs.shape, dtype=bool)  # a hint's own frame stays
+            for i, k, _ in hints:
+                fixed[i, k] = True
+            done = Solution(root, d, status, windows_info, branches.signs)
+            done, flips = repair_signs(
+                sub, seen, uv_f, root0, D, mag, fixed, done, skeleton, camera, lengths,
+                est.scale, sigma_px, opts, zp, wp,
+            )  # fmt: skip
+            root, d, status, windows_info = done.root, done.d, done.status, done.windows
+            if flips:
+                _relabel_runs(branches, done.signs, flips)
     else:
         root, d = root0, d0
     bad = [w for w in windows_info if w["attempt"] != "first"]
@@ -455,6 +473,15 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
         "limits": [h.name for h in limits],
         "smoothness_weight": opts.smoothness,
         "gross_outliers": dropped,
+        "sign_repair": [
+            {
+                "segment": segment_name(skeleton.segments[f.k]),
+                "first": int(sub.frames[f.first]),
+                "last": int(sub.frames[f.last]),
+                "gain_px2": round(f.gain_px2, 1),
+            }
+            for f in flips
+        ],
     }
     if pinhole:
         info["scale"]["initial_root_depth_m"] = float(zp[0])
@@ -586,6 +613,27 @@ def _sign_report(branches, skeleton, frames: np.ndarray) -> dict:
             ],
         }
     return out
+
+
+def _relabel_runs(branches, signs: np.ndarray, flips: list[Flip]) -> None:
+    """The sign report's runs after the repair: ``branches.signs`` becomes ``signs`` (n, K),
+    and in each flipped segment a run overlapping a flip is decided by ``"reprojection"``
+    (its evidence the flip's gain, px²); the others keep what decided them."""
+    branches.signs = signs
+    for k in sorted({f.k for f in flips}):
+        old = branches.runs[k]
+        change = np.flatnonzero(np.diff(signs[:, k]) != 0) + 1
+        starts = np.concatenate([[0], change])
+        ends = np.concatenate([change - 1, [len(signs) - 1]])
+        items = []
+        for a, b in zip(starts, ends, strict=True):
+            mine = [f for f in flips if f.k == k and f.first <= b and f.last >= a]
+            if mine:
+                items.append((int(a), int(b), int(signs[a, k]), "reprojection", mine[-1].gain_px2))
+                continue
+            by, ev = next(((r[3], r[4]) for r in old if r[0] <= a <= r[1]), ("continuity", 0.0))
+            items.append((int(a), int(b), int(signs[a, k]), by, ev))
+        branches.runs[k] = items
 
 
 def _descendants(parents: np.ndarray, m: int) -> np.ndarray:

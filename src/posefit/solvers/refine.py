@@ -119,7 +119,12 @@ def refine_windows(
             attempts.append(facts)
             attempt = "retry" if x is not None else "fallback"
         frames = (int(sub.frames[a]), int(sub.frames[b - 1]))
-        info.append({"frames": frames, "attempt": attempt, "attempts": attempts})
+        # the window's objective at its solution (reprojection + smoothness, px²): what
+        # posefit.solvers.sign_repair compares
+        value = None if x is None else float(prob.terms(x, p).full().sum())
+        info.append(
+            {"frames": frames, "attempt": attempt, "attempts": attempts, "objective_px2": value}
+        )
         log.debug("window %s: %s %s", frames, attempt, attempts)
         if x is None:
             status[keep_from:keep_to] = "fallback"
