@@ -10,19 +10,19 @@ the right thigh mirrored in frames 2-46, the knee and ankle 7 px off, 4,500 px²
 window's 11,000; from the truth's signs the same fit ends at 7,000).
 
 So after the refinement, each stretch of at least ``MIN_RUN`` frames where a marker misses
-by more than ``MISS`` noise variances starts a search, the stretches with the largest
-misses first: the sign of the marker's segment, and of the two above it, flipped between
-local minima of its depth (where it can pass the plane: the nearest one on either side, or
-the sequence's ends), the frames around refined again from the flipped branch solution,
-and the flip kept where the refined objective falls by at least ``MIN_GAIN`` px² (times
-σ̂² above 1 px of noise; of several within ``NEAR`` of the best gain, the one of fewest
-frames). Then again, while flips gain, within ``MAX_TRIALS`` refinements per 150 frames.
+by more than ``MISS`` noise variances starts a search, the largest misses first (those
+summing to less than ``SEARCHED`` of the gain needed are not searched): the sign of the
+marker's segment, and of the two above it, flipped between local minima of its depth
+(where it can pass the plane: the nearest one on either side, the sequence's end where
+there is none), the frames around refined again from the flipped branch solution, and the
+flip kept where the refined objective falls by at least ``MIN_GAIN`` px² (times σ̂² above
+1 px of noise; of several within ``NEAR`` of the best gain, the one of fewest frames).
+Then again, while flips gain, within ``MAX_TRIALS`` refinements per 150 frames.
 The threshold is high because smaller gains are not evidence: the acceleration prior alone
 moves the objective by tens to hundreds of px² between a segment's two signs, either way,
 and so do the non-rigid thorax-shoulder segments of a real body (on the CMU walks through
-the pinhole, flips gaining 50-255 px² were wrong in 9 of 14, those gaining 400-560 right in
-4 of 4, those gaining 1,250 or more right in 7 of 7; docs/findings.md, session 13). A
-hinted frame is never flipped.
+the pinhole, flips gaining 50-255 px² were wrong in 9 of 14, those gaining 400 or more right
+in every case seen; docs/findings.md, session 13). A hinted frame is never flipped.
 """
 
 from __future__ import annotations
@@ -44,12 +44,13 @@ log = logging.getLogger("posefit")
 MISS = 16.0  # a marker-frame misses where its squared residual exceeds this many σ̂²
 MIN_RUN = 3  # frames a miss must last (gaps of up to 2 frames joined)
 MIN_GAIN = 500.0  # px² (times σ̂² above 1 px) of refined objective a flip must gain
+SEARCHED = 0.1  # a stretch's summed misses (px²) below this share of MIN_GAIN: not searched
 NEAR = 0.9  # flips within this share of the best gain count as as good
 MAX_DEPTH = 0.5  # |z| / L at a local minimum where a segment may pass the plane
-BOUNDS = 1  # candidate minima on either side of a stretch
+BOUNDS = 1  # candidate passings on either side of a stretch
 UP = 3  # the segment and this many - 1 above it are tried
 PAD = 10  # frames refined either side of a flip
-MAX_TRIALS = 60  # refinements tried per 150 frames (the search's cost bound)
+MAX_TRIALS = 40  # refinements tried per 150 frames (the search's cost bound)
 
 
 @dataclass(frozen=True)
@@ -83,13 +84,12 @@ def objective(windows: list[dict]) -> float:
 
 def misses(
     sub: Tracks, seen: np.ndarray, root: np.ndarray, d: np.ndarray, skeleton: Skeleton,
-    camera: Camera, sigma_px: float,
+    camera: Camera,
 ) -> np.ndarray:  # fmt: skip
-    """(n, M) weighted squared reprojection residuals in units of ``sigma_px``² (0 where
-    unseen)."""
+    """(n, M) px², weighted squared reprojection residuals (0 where unseen)."""
     uv = project_pinhole(forward_kinematics(skeleton, d) + root[:, None, :], camera)
     r2 = np.sum((uv - np.where(seen[..., None], sub.uv, 0.0)) ** 2, axis=-1)
-    return np.where(seen, r2 * sub.weight, 0.0) / max(sigma_px, 0.3) ** 2
+    return np.where(seen, r2 * sub.weight, 0.0)
 
 
 def stretches(bad: np.ndarray, min_run: int = MIN_RUN) -> list[tuple[int, int]]:
@@ -170,16 +170,17 @@ def repair_signs(
             b = a + opts.window
         return a, b
 
+    need = MIN_GAIN * max(sigma_px, 1.0) ** 2  # px²
     while budget > 0:
-        r2 = misses(sub, seen, current.root, current.d, skeleton, camera, sigma_px)
+        r2 = misses(sub, seen, current.root, current.d, skeleton, camera)
         found = []
         for m in range(1, r2.shape[1]):
-            for a, b in stretches(r2[:, m] > MISS):
+            for a, b in stretches(r2[:, m] > MISS * max(sigma_px, 0.3) ** 2):
                 found.append((float(r2[a : b + 1, m].sum()), m, a, b))
         found.sort(reverse=True)
         chosen = None
         for excess, m, a, b in found:
-            if excess < MIN_GAIN / 2:
+            if excess < SEARCHED * need:
                 break  # the misses alone fall far short of a gain worth a flip
             good, bases = [], {}
             for lo, hi, k in _candidates(m, a, b, mag, parents, n):
@@ -193,7 +194,7 @@ def repair_signs(
                 trial[lo : hi + 1, k] *= -1
                 gain = bases[sp] - objective(refined(trial, *sp)[3])
                 budget -= 1
-                if gain >= MIN_GAIN * max(sigma_px, 1.0) ** 2:
+                if gain >= need:
                     good.append((gain, hi - lo + 1, k, lo, hi, trial))
             if good:
                 top = max(g[0] for g in good)
@@ -219,8 +220,8 @@ def _candidates(m: int, a: int, b: int, mag: np.ndarray, parents: np.ndarray, n:
     k = m - 1
     for _ in range(UP):
         at = passing_frames(mag[:, k])
-        lefts = sorted({*at[at <= a][-BOUNDS:].tolist(), 0})
-        rights = sorted({*at[at >= b][:BOUNDS].tolist(), n - 1})
+        lefts = at[at <= a][-BOUNDS:].tolist() or [0]
+        rights = at[at >= b][:BOUNDS].tolist() or [n - 1]
         for lo in lefts:
             for hi in rights:
                 yield lo, hi, k
