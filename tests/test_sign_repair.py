@@ -9,6 +9,7 @@ import numpy as np
 
 import posefit.solvers.fit as fit_module
 from posefit.model import Camera
+from posefit.report import build_report, format_summary
 from posefit.solvers.fit import solve_fit
 from posefit.solvers.sign_repair import passing_frames, stretches
 from scenes import TREE, first_frame_hints, mpjpe, scene, signs_of
@@ -64,6 +65,10 @@ def test_a_thigh_mirrored_over_a_stretch_is_flipped_back(monkeypatch):
     runs = fixed.info["signs"]["hip_r-knee_r"]["runs"]
     assert any(r["by"] == "reprojection" for r in runs)
     assert kept.info["sign_repair"] == []
+    summary = format_summary(build_report(tracks, config, fixed))
+    line = next(x for x in summary.splitlines() if x.startswith("signs flipped (the images)"))
+    assert line.endswith(f"1: hip_r-knee_r {flip['first']}..{flip['last']}")
+    assert "signs flipped" not in format_summary(build_report(tracks, config, kept))
 
 
 def test_nothing_is_flipped_where_the_fit_misses_nothing():

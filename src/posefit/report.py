@@ -127,6 +127,11 @@ def format_summary(report: dict[str, Any]) -> str:
         depth = fmt(report["root_depth_m_median"], ".3f")
         mode = (report.get("info") or {}).get("scale", {}).get("depth")
         rows.append(("root depth (m, median)", f"{depth}  [{mode}]" if mode else depth))
+    flips = (report.get("info") or {}).get("sign_repair") or []
+    if flips:
+        where = ", ".join(f"{f['segment']} {f['first']}..{f['last']}" for f in flips[:3])
+        more = f" and {len(flips) - 3} more" if len(flips) > 3 else ""
+        rows.append(("signs flipped (the images)", f"{len(flips)}: {where}{more}"))
     rows += [
         ("reprojection RMS (px)", fmt(report["reprojection_rms_px"], ".3f")),
         ("max length error (m)", fmt(report["segment_length_error_max_m"], ".2e")),
