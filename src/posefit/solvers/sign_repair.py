@@ -17,7 +17,8 @@ marker's segment, and of the two above it, flipped between local minima of its d
 there is none), the frames around refined again from the flipped branch solution, and the
 flip kept where the refined objective falls by at least ``MIN_GAIN`` px² (times σ̂² above
 1 px of noise; of several within ``NEAR`` of the best gain, the one of fewest frames).
-Then again, while flips gain, within ``MAX_TRIALS`` refinements per 150 frames.
+Then again, while flips gain, within ``MAX_TRIALS`` refinements per 150 frames and until
+the ``FRUITLESS`` largest stretches left are explained by no flip.
 The threshold is high because smaller gains are not evidence: the acceleration prior alone
 moves the objective by tens to hundreds of px² between a segment's two signs, either way,
 and so do the non-rigid thorax-shoulder segments of a real body (on the CMU walks through
@@ -51,6 +52,7 @@ BOUNDS = 1  # candidate passings on either side of a stretch
 UP = 3  # the segment and this many - 1 above it are tried
 PAD = 10  # frames refined either side of a flip
 MAX_TRIALS = 40  # refinements tried per 150 frames (the search's cost bound)
+FRUITLESS = 4  # stretches searched in vain, largest first, after which the search stops
 
 
 @dataclass(frozen=True)
@@ -179,9 +181,12 @@ def repair_signs(
                 found.append((float(r2[a : b + 1, m].sum()), m, a, b))
         found.sort(reverse=True)
         chosen = None
-        for excess, m, a, b in found:
-            if excess < SEARCHED * need:
-                break  # the misses alone fall far short of a gain worth a flip
+        for rank, (excess, m, a, b) in enumerate(found):
+            if excess < SEARCHED * need or rank >= FRUITLESS:
+                # the misses alone fall far short of a gain worth a flip; or the largest
+                # ones explained by no flip, and misses everywhere are the model's (the
+                # lengths, the camera), not a sign's
+                break
             good, bases = [], {}
             for lo, hi, k in _candidates(m, a, b, mag, parents, n):
                 if (k, lo, hi) in tried or fixed[lo : hi + 1, k].any() or budget <= 0:
