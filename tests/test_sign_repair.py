@@ -63,7 +63,10 @@ def test_a_thigh_mirrored_over_a_stretch_is_flipped_back(monkeypatch):
     assert flip["segment"] == "hip_r-knee_r" and flip["gain_px2"] > 1000
     assert abs(flip["first"] - lo) <= 1 and abs(flip["last"] - hi) <= 1
     runs = fixed.info["signs"]["hip_r-knee_r"]["runs"]
-    assert any(r["by"] == "reprojection" for r in runs)
+    assert [r["by"] for r in runs if r["first"] <= lo + 1 and r["last"] >= hi - 1] == [
+        "reprojection"
+    ]
+    assert all(r["by"] != "hint" or r["first"] == 0 for r in runs)  # the hint is at frame 0
     assert kept.info["sign_repair"] == []
     summary = format_summary(build_report(tracks, config, fixed))
     line = next(x for x in summary.splitlines() if x.startswith("signs flipped (the images)"))

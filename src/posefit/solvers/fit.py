@@ -388,7 +388,7 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
             )  # fmt: skip
             root, d, status, windows_info = done.root, done.d, done.status, done.windows
             if flips:
-                _relabel_runs(branches, done.signs, flips)
+                _relabel_runs(branches, done.signs, flips, hints)
     else:
         root, d = root0, d0
     bad = [w for w in windows_info if w["attempt"] != "first"]
@@ -615,10 +615,14 @@ def _sign_report(branches, skeleton, frames: np.ndarray) -> dict:
     return out
 
 
-def _relabel_runs(branches, signs: np.ndarray, flips: list[Flip]) -> None:
+def _relabel_runs(
+    branches, signs: np.ndarray, flips: list[Flip], hints: list[tuple[int, int, int]]
+) -> None:
     """The sign report's runs after the repair: ``branches.signs`` becomes ``signs`` (n, K),
     and in each flipped segment a run overlapping a flip is decided by ``"reprojection"``
-    (its evidence the flip's gain, px²); the others keep what decided them."""
+    (its evidence the flip's gain, px²); the others keep what decided them, but a run cut
+    off from its hinted frame by a flip is decided by ``"continuity"``. ``hints``: (frame
+    index, segment, sign)."""
     branches.signs = signs
     for k in sorted({f.k for f in flips}):
         old = branches.runs[k]
@@ -632,6 +636,8 @@ def _relabel_runs(branches, signs: np.ndarray, flips: list[Flip]) -> None:
                 items.append((int(a), int(b), int(signs[a, k]), "reprojection", mine[-1].gain_px2))
                 continue
             by, ev = next(((r[3], r[4]) for r in old if r[0] <= a <= r[1]), ("continuity", 0.0))
+            if by == "hint" and not any(kk == k and a <= i <= b for i, kk, _ in hints):
+                by = "continuity"
             items.append((int(a), int(b), int(signs[a, k]), by, ev))
         branches.runs[k] = items
 
