@@ -51,7 +51,7 @@ MAX_DEPTH = 0.5  # |z| / L at a local minimum where a segment may pass the plane
 BOUNDS = 1  # candidate passings on either side of a stretch
 UP = 3  # the segment and this many - 1 above it are tried
 PAD = 10  # frames refined either side of a flip
-MAX_TRIALS = 40  # refinements tried per 150 frames (the search's cost bound)
+MAX_TRIALS = 24  # refinements tried per 150 frames (the search's cost bound)
 FRUITLESS = 4  # stretches searched in vain, largest first, after which the search stops
 
 
