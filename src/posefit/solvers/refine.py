@@ -63,12 +63,14 @@ def refine_windows(
     opts: FitOptions,
     zp: np.ndarray | None,
     wp: np.ndarray | None,
+    quiet: bool = False,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[dict]]:
     """Refine the branch solution (root ``root0`` (n, R), directions ``d0`` (n, K, 3)) window
     by window; returns (root, directions, per-frame status, per-window solver facts).
     ``sub``: the frames with data; ``seen`` (n, M); ``scale`` px/m (orthographic, or the
     weak-perspective f / Z of the smoothness weights); ``zp``, ``wp`` (n,): the pinhole depth
-    prior and its weights (None for orthographic); ``opts``: FitOptions."""
+    prior and its weights (None for orthographic); ``opts``: FitOptions; ``quiet``: no
+    progress or summary lines (the sign repair's trials)."""
     n = d0.shape[0]
     pinhole = camera.model == "pinhole"
     root = root0.copy()
@@ -82,7 +84,7 @@ def refine_windows(
     windows = list(_windows(n, opts.window, opts.overlap))
     every = max(1, len(windows) // 10)  # progress about every tenth of the work
     for j, (a, b, keep_from, keep_to) in enumerate(windows):
-        if j % every == 0 and len(windows) > 1:
+        if j % every == 0 and len(windows) > 1 and not quiet:
             progress.info("fit: window %d of %d (frames %d..%d)", j + 1, len(windows), a, b - 1)
         W = b - a
         layout = nlp.Layout(W, tuple(int(p) for p in parents), pinhole, opts.loss == "huber")
@@ -135,5 +137,6 @@ def refine_windows(
         d[keep_from:keep_to] = v[keep_from - a : keep_to - a]
         if attempt == "retry":
             status[keep_from:keep_to] = "recovered"
-    log.info("fit: %d frames in %d window(s)", n, len(info))
+    if not quiet:
+        log.info("fit: %d frames in %d window(s)", n, len(info))
     return root, d, status, info

@@ -162,7 +162,7 @@ def repair_signs(
         )
         return refine_windows(
             part, seen[a:b], root0[a:b], start(signs, a, b), scale, lengths, parents, camera,
-            opts, zp[a:b], wp[a:b],
+            opts, zp[a:b], wp[a:b], quiet=True,
         )  # fmt: skip
 
     def span(lo: int, hi: int) -> tuple[int, int]:
@@ -195,6 +195,8 @@ def repair_signs(
                 if sp not in bases:
                     bases[sp] = objective(refined(current.signs, *sp)[3])
                     budget -= 1
+                if not np.isfinite(bases[sp]):
+                    continue  # a window the refinement failed on: nothing to compare with
                 trial = current.signs.copy()
                 trial[lo : hi + 1, k] *= -1
                 gain = bases[sp] - objective(refined(trial, *sp)[3])
