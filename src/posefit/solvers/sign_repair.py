@@ -41,6 +41,7 @@ from .init import perspective_chain
 from .refine import refine_windows
 
 log = logging.getLogger("posefit")
+progress = logging.getLogger("posefit.progress")
 
 MISS = 16.0  # a marker-frame misses where its squared residual exceeds this many σ̂²
 MIN_RUN = 3  # frames a miss must last (gaps of up to 2 frames joined)
@@ -180,6 +181,9 @@ def repair_signs(
             for a, b in stretches(r2[:, m] > MISS * max(sigma_px, 0.3) ** 2):
                 found.append((float(r2[a : b + 1, m].sum()), m, a, b))
         found.sort(reverse=True)
+        worth = sum(1 for f in found[:FRUITLESS] if f[0] >= SEARCHED * need)
+        if worth:
+            progress.info("fit: sign repair: %d stretch(es) where markers are missed", worth)
         chosen = None
         for rank, (excess, m, a, b) in enumerate(found):
             if excess < SEARCHED * need or rank >= FRUITLESS:
