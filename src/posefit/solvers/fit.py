@@ -16,7 +16,9 @@ Stages (each in its own module):
    ``overlap``, each an unconstrained sparse problem started on the chosen branch and solved
    by a banded Newton method (:mod:`posefit.solvers.newton`); a window it fails on is
    retried by Ipopt (monotone barrier, more iterations) and otherwise keeps its start, and
-   the frames say so in ``Result.status``.
+   the frames say so in ``Result.status``;
+5. pinhole only, the sign repair (:mod:`posefit.solvers.sign_repair`): a sign the refined fit's
+   misses contradict is flipped over the stretch and the frames refined again.
 
 Subjects that move in depth: use the pinhole model (the root depth varies per frame, held
 near the apparent-size curve, so the weak-perspective scale f / Z varies); the orthographic
