@@ -18,11 +18,14 @@ and the fit runs again with those hints added: what a user checking the frames p
 gets.
 
 ``--yaws 30 60``: the side views turned by those degrees toward the direction of travel
-(90: the subject walks toward the camera). ``--limits noperp``: all without the trunk's
-perpendiculars and parallel; ``plain``: also without the knees' cones (session 11's limits).
+(90: the subject walks toward the camera); ``--distance 2.5``: the side cameras that near
+(m); ``--no-sign-repair``: the pinhole fits without their sign repair (stage 5).
+``--limits noperp``: all without the trunk's perpendiculars and parallel; ``plain``: also
+without the knees' cones (session 11's limits).
 
     PYTHONPATH=src python bench/windows.py [--jobs 2] [--views side_ortho top side]
-        [--limits all noperp plain hinges none] [--yaws 0 30 60]
+        [--limits all noperp plain hinges none] [--yaws 0 30 60] [--distance 5]
+        [--no-sign-repair]
 """
 
 from __future__ import annotations
@@ -60,7 +63,7 @@ LIMITS = {
 def _solve(args: tuple) -> tuple[float, float, int, int]:
     """MPJPE mm, wrong signs %, and the hint requests made and answered (0, 0 unless
     asked)."""
-    folder, clip_name, start, view, yaw, sigma, seed, hints, limits, scale = args
+    folder, clip_name, start, view, yaw, sigma, seed, hints, limits, scale, distance, repair = args
     given_scale = scale == "given"
     logging.getLogger("posefit").setLevel(logging.ERROR)
     if clip_name not in _CLIPS:
@@ -74,6 +77,7 @@ def _solve(args: tuple) -> tuple[float, float, int, int]:
         limits=limits != "none",
         distances=limits in ("all", "noperp", "plain"),
         yaw=yaw,
+        distance=distance,
     )
     tables = [dict(x) for x in sc.limits]
     if limits in ("noperp", "plain"):
@@ -82,7 +86,7 @@ def _solve(args: tuple) -> tuple[float, float, int, int]:
         tables = [{k: v for k, v in x.items() if k != "cone"} for x in tables]
     first, asked = hints.split(" + ") if " + " in hints else (hints, None)
     given = {"frame 0": sc.truth_hints(0), "most tilted": sc.tilted_hints(), "none": ()}
-    options = {"limits": tables}
+    options = {"limits": tables, "fit": {"sign_repair": repair}}
     config = sc.config(given=given_scale, hints=given[first], options=options)
     result = posefit.solve(sc.tracks, config, method="optimize")
     made = answered = 0
@@ -149,6 +153,12 @@ def main(argv: list[str] | None = None) -> int:
         '"+ asked": then the truth answers the fit\'s hint requests (posefit solve '
         "--suggest-hints), and the fit runs again",
     )
+    p.add_argument("--distance", type=float, default=5.0, help="m, the side cameras' distance")
+    p.add_argument(
+        "--no-sign-repair",
+        action="store_true",
+        help="pinhole: without the fit's sign repair ([fit] sign_repair = false)",
+    )
     args = p.parse_args(argv)
     folder, names = mocap_clips()
     if not names:
@@ -158,8 +168,9 @@ def main(argv: list[str] | None = None) -> int:
     rows = [
         (view, hints, limits) for view in views for hints in args.hints for limits in args.limits
     ]
+    extra = (args.distance, not args.no_sign_repair)
     jobs = [
-        (row, (str(folder), n, st, *row[0], args.sigma, seed, row[1], row[2], args.scale))
+        (row, (str(folder), n, st, *row[0], args.sigma, seed, *row[1:], args.scale, *extra))
         for row in rows
         for n in names
         for st in STARTS[n]
@@ -170,8 +181,9 @@ def main(argv: list[str] | None = None) -> int:
         results = list(ex.map(_solve, [a for _, a in jobs], chunksize=4))
     print(
         f"\nbody17, σ {args.sigma:g} px, scale/root depth "
-        f"{'given' if args.scale == 'given' else 'estimated'}; {len(jobs) // len(rows)} "
-        f"windows x draws per row ({time.perf_counter() - t0:.0f} s)\n"
+        f"{'given' if args.scale == 'given' else 'estimated'}; side cameras at "
+        f"{args.distance:g} m{'' if not args.no_sign_repair else ', no sign repair'}; "
+        f"{len(jobs) // len(rows)} windows x draws per row ({time.perf_counter() - t0:.0f} s)\n"
     )
     print(
         "| view | hints | limits | MPJPE median mm | MPJPE mean mm | wrong signs % | ≤ 50 mm "
