@@ -531,11 +531,8 @@ def choose_branches(
     out_runs = []
     for k in range(K):
         hint_frames = [i for i, kk, _ in hints if kk == k]
-        change = np.flatnonzero(np.diff(signs[:, k]) != 0) + 1
-        starts = np.concatenate([[0], change])
-        ends = np.concatenate([change - 1, [F - 1]])
         items = []
-        for a, b in zip(starts, ends, strict=True):
+        for a, b in sign_stretches(signs[:, k]):
             by = decided[k]
             if by == "hint":
                 by = "hint" if any(a <= i <= b for i in hint_frames) else "continuity"
@@ -546,6 +543,14 @@ def choose_branches(
             items.append((int(a), int(b), int(signs[a, k]), by, margin))
         out_runs.append(items)
     return Branches(signs, decided, out_runs, cost)
+
+
+def sign_stretches(signs: np.ndarray) -> list[tuple[int, int]]:
+    """(first, last) index of each stretch of one sign in ``signs`` (F,), in order."""
+    change = np.flatnonzero(np.diff(signs) != 0) + 1
+    starts = np.concatenate([[0], change])
+    ends = np.concatenate([change - 1, [len(signs) - 1]])
+    return [(int(a), int(b)) for a, b in zip(starts, ends, strict=True)]
 
 
 def _all_global_flips(

@@ -39,7 +39,7 @@ from ..errors import ConfigError, SolveError
 from ..model import Config, Poses, Result, Skeleton, Tracks
 from ..scale import focal_px, stated_depth
 from ..skeleton import forward_kinematics, segment_name
-from .branches import choose_branches
+from .branches import choose_branches, sign_stretches
 from .depth import (
     beyond_reach,
     depth_curve,
@@ -54,6 +54,7 @@ from .hints import (
     weak_hint_warnings,
 )
 from .init import (
+    branch_directions,
     candidate_directions,
     depth_evidence,
     estimate_scale,
@@ -331,8 +332,7 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
         )
         settled = previous is not None and np.array_equal(branches.signs, previous)
         previous = branches.signs
-        branch_idx = np.where(branches.signs > 0, 0, 1)
-        d0 = np.take_along_axis(D, branch_idx[:, :, None, None], axis=2)[:, :, 0]
+        d0 = branch_directions(D, branches.signs)
         if pinhole:
             d0 = perspective_chain(uv_f, seen, root0, parents, lengths, camera, branches.signs, d0)
             pts = forward_kinematics(skeleton, d0) + root0[:, None, :]
@@ -628,11 +628,8 @@ def _relabel_runs(
     branches.signs = signs
     for k in sorted({f.k for f in flips}):
         old = branches.runs[k]
-        change = np.flatnonzero(np.diff(signs[:, k]) != 0) + 1
-        starts = np.concatenate([[0], change])
-        ends = np.concatenate([change - 1, [len(signs) - 1]])
         items = []
-        for a, b in zip(starts, ends, strict=True):
+        for a, b in sign_stretches(signs[:, k]):
             mine = [f for f in flips if f.k == k and f.first <= b and f.last >= a]
             if mine:
                 items.append((int(a), int(b), int(signs[a, k]), "reprojection", mine[-1].gain_px2))

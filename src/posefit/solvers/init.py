@@ -246,6 +246,13 @@ def candidate_directions(planar: np.ndarray, lengths: np.ndarray) -> np.ndarray:
     return out
 
 
+def branch_directions(D: np.ndarray, signs: np.ndarray) -> np.ndarray:
+    """(F, K, 3) the branch ``signs`` (F, K) choose (+1: branch 0) of the candidate
+    directions ``D`` (F, K, 2, 3) (:func:`candidate_directions`)."""
+    idx = np.where(signs > 0, 0, 1)
+    return np.take_along_axis(D, idx[:, :, None, None], axis=2)[:, :, 0]
+
+
 def ray_sphere(
     uv: np.ndarray, P: np.ndarray, length: np.ndarray | float, camera: Camera
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -37,7 +37,7 @@ import numpy as np
 from ..camera import project_pinhole
 from ..model import Camera, Skeleton, Tracks
 from ..skeleton import forward_kinematics
-from .init import perspective_chain
+from .init import branch_directions, perspective_chain
 from .refine import refine_windows
 
 log = logging.getLogger("posefit")
@@ -147,8 +147,7 @@ def repair_signs(
     tried: set[tuple[int, int, int]] = set()
 
     def start(signs: np.ndarray, a: int, b: int) -> np.ndarray:
-        idx = np.where(signs[a:b] > 0, 0, 1)
-        d0 = np.take_along_axis(D[a:b], idx[:, :, None, None], axis=2)[:, :, 0]
+        d0 = branch_directions(D[a:b], signs[a:b])
         return perspective_chain(
             uv_f[a:b], seen[a:b], root0[a:b], parents, lengths, camera, signs[a:b], d0
         )
