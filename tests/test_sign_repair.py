@@ -6,6 +6,7 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
+import pytest
 
 import posefit.solvers.fit as fit_module
 from posefit.model import Camera
@@ -112,3 +113,34 @@ def test_the_cmu_walk_through_a_pinhole_gets_its_mirrored_thigh_back(mocap_dir):
     (knee_before, wrong_before), (knee_after, wrong_after) = errors
     assert wrong_before > 60 and wrong_after < wrong_before - 35
     assert knee_after < 0.5 * knee_before
+
+
+def test_an_accepted_flip_solves_again_only_the_windows_it_changes(monkeypatch):
+    # splicing the earlier solution into the windows a flip leaves alone must give what
+    # solving every window again gives (the windows are independent problems)
+    from posefit.solvers import sign_repair
+
+    tracks, config, xyz, _ = scene(TREE, F=160, camera=PINHOLE, seed=0, noise=0.5)
+    sk = config.skeleton
+    config = dataclasses.replace(config, hints=first_frame_hints(xyz, sk))
+    _wrong_stretch(monkeypatch, [s.child for s in sk.segments].index("knee_r"))
+    refine = sign_repair.refine_windows
+    spliced = []
+
+    def checked(*args, previous=None, changed=None, **kwargs):
+        out = refine(*args, previous=previous, changed=changed, **kwargs)
+        if previous is not None:
+            full = refine(*args, **kwargs)
+            kept = [w for w, p in zip(out[3], previous[3], strict=True) if w is p]
+            spliced.append((changed.sum(), len(kept), len(out[3])))
+            np.testing.assert_allclose(out[1], full[1], atol=1e-9)
+            np.testing.assert_allclose(out[0], full[0], atol=1e-12)
+            assert [w["objective_px2"] for w in out[3]] == pytest.approx(
+                [w["objective_px2"] for w in full[3]], rel=1e-9
+            )
+        return out
+
+    monkeypatch.setattr(sign_repair, "refine_windows", checked)
+    fit = solve_fit(tracks, config)
+    assert fit.info["sign_repair"], "the mirrored knee was not flipped back"
+    assert spliced and all(0 < kept < total for _, kept, total in spliced)

@@ -64,13 +64,21 @@ def refine_windows(
     zp: np.ndarray | None,
     wp: np.ndarray | None,
     quiet: bool = False,
+    previous: tuple | None = None,
+    changed: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[dict]]:
     """Refine the branch solution (root ``root0`` (n, R), directions ``d0`` (n, K, 3)) window
     by window; returns (root, directions, per-frame status, per-window solver facts).
     ``sub``: the frames with data; ``seen`` (n, M); ``scale`` px/m (orthographic, or the
     weak-perspective f / Z of the smoothness weights); ``zp``, ``wp`` (n,): the pinhole depth
     prior and its weights (None for orthographic); ``opts``: FitOptions; ``quiet``: no
-    progress or summary lines (the sign repair's trials)."""
+    progress or summary lines (the sign repair's trials).
+
+    ``previous``: this function's result for the same frames and options from a start that
+    differs only in the frames ``changed`` (n,) bool; windows holding none of them keep their
+    part of it (windows are solved independently, so that is what solving them again would
+    give), and only the others are solved (the sign repair's accepted flips: its cost then
+    grows with the flip, not with the sequence)."""
     n = d0.shape[0]
     pinhole = camera.model == "pinhole"
     root = root0.copy()
@@ -83,7 +91,15 @@ def refine_windows(
     s_smooth = scale  # px per metre: orthographic scale, or weak-perspective f / Z
     windows = list(_windows(n, opts.window, opts.overlap))
     every = max(1, len(windows) // 10)  # progress about every tenth of the work
+    if previous is not None and len(previous[3]) != len(windows):
+        raise ValueError("previous: a result for other frames or window settings")
     for j, (a, b, keep_from, keep_to) in enumerate(windows):
+        if previous is not None and not changed[a:b].any():
+            root[keep_from:keep_to] = previous[0][keep_from:keep_to]
+            d[keep_from:keep_to] = previous[1][keep_from:keep_to]
+            status[keep_from:keep_to] = previous[2][keep_from:keep_to]
+            info.append(previous[3][j])
+            continue
         if j % every == 0 and len(windows) > 1 and not quiet:
             progress.info("fit: window %d of %d (frames %d..%d)", j + 1, len(windows), a, b - 1)
         W = b - a

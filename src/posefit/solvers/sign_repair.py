@@ -165,6 +165,15 @@ def repair_signs(
             opts, zp[a:b], wp[a:b], quiet=True,
         )  # fmt: skip
 
+    def again(signs: np.ndarray, before: Solution) -> tuple:
+        # every frame from ``signs``, solving only the windows where they differ from
+        # ``before``'s (a flip's cost then grows with the flip, not with the sequence)
+        return refine_windows(
+            sub, seen, root0, start(signs, 0, n), scale, lengths, parents, camera, opts, zp, wp,
+            quiet=True, previous=(before.root, before.d, before.status, before.windows),
+            changed=(signs != before.signs).any(axis=1),
+        )  # fmt: skip
+
     def span(lo: int, hi: int) -> tuple[int, int]:
         a, b = max(0, lo - PAD), min(n, hi + 1 + PAD)
         if b - a < opts.window <= n:  # windows of the usual length: one problem, built once
@@ -214,7 +223,7 @@ def repair_signs(
             break
         gain, _, k, lo, hi, trial = chosen
         tried.add((k, lo, hi))
-        root, d, status, windows = refined(trial, 0, n)
+        root, d, status, windows = again(trial, current)
         current = Solution(root, d, status, windows, trial)
         flips.append(Flip(k, lo, hi, float(gain)))
         log.info(
