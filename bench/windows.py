@@ -21,11 +21,15 @@ gets.
 (90: the subject walks toward the camera); ``--distance 2.5``: the side cameras that near
 (m); ``--no-sign-repair``: the pinhole fits without their sign repair (stage 5).
 ``--limits noperp``: all without the trunk's perpendiculars and parallel; ``plain``: also
-without the knees' cones (session 11's limits).
+without the knees' cones (session 11's limits). ``--occlusion none self``: also with the
+markers the body hides from the camera removed from the tracks
+(:func:`posefit.synthetic.self_occlusion`: behind the torso or another limb, as a video loses
+them), with the share of marker-frames hidden and left empty in the result; MPJPE is then over
+the markers the result places.
 
     PYTHONPATH=src python bench/windows.py [--jobs 2] [--views side_ortho top side]
         [--limits all noperp plain hinges none] [--yaws 0 30 60] [--distance 5]
-        [--no-sign-repair]
+        [--no-sign-repair] [--occlusion none self]
 """
 
 from __future__ import annotations
@@ -45,7 +49,7 @@ from posefit.hint_requests import result_hint_requests
 from posefit.metrics import mpjpe_mm, wrong_sign_fraction
 from posefit.mocap import load_clip
 from posefit.model import Hint
-from posefit.synthetic import mocap_scene
+from posefit.synthetic import mocap_scene, self_occlusion, without
 
 REPO = Path(__file__).resolve().parents[1]
 STARTS = {"131_01": (0, 130, 260, 395), "131_02": (0, 160, 320, 480, 648)}
@@ -60,10 +64,11 @@ LIMITS = {
 }
 
 
-def _solve(args: tuple) -> tuple[float, float, int, int]:
-    """MPJPE mm, wrong signs %, and the hint requests made and answered (0, 0 unless
-    asked)."""
-    folder, clip_name, start, view, yaw, sigma, seed, hints, limits, scale, distance, repair = args
+def _solve(args: tuple) -> tuple[float, float, int, int, float, float]:
+    """MPJPE mm, wrong signs %, the hint requests made and answered (0, 0 unless asked),
+    and the marker-frames hidden and left empty (%)."""
+    (folder, clip_name, start, view, yaw, sigma, seed, hints, limits, occlusion, scale, distance,
+     repair) = args  # fmt: skip
     given_scale = scale == "given"
     logging.getLogger("posefit").setLevel(logging.ERROR)
     if clip_name not in _CLIPS:
@@ -79,6 +84,10 @@ def _solve(args: tuple) -> tuple[float, float, int, int]:
         yaw=yaw,
         distance=distance,
     )
+    hidden = np.zeros(sc.tracks.uv.shape[:2], dtype=bool)
+    if occlusion == "self":
+        hidden = self_occlusion(sc)
+        sc = without(sc, hidden)
     tables = [dict(x) for x in sc.limits]
     if limits in ("noperp", "plain"):
         tables = [x for x in tables if x.get("type") not in ("perpendicular", "parallel")]
@@ -98,7 +107,8 @@ def _solve(args: tuple) -> tuple[float, float, int, int]:
         result = posefit.solve(sc.tracks, config, method="optimize")
     est = result.poses.xyz
     wrong = wrong_sign_fraction(sc.truth.xyz, est, sc.skeleton.parents).fraction
-    return mpjpe_mm(sc.truth.xyz, est), 100.0 * wrong, made, answered
+    empty = 100.0 * float(np.isnan(est[:, 1:, 2]).mean())
+    return mpjpe_mm(sc.truth.xyz, est), 100.0 * wrong, made, answered, 100 * hidden.mean(), empty
 
 
 def answer_requests(scene, requests, clear: float = CLEAR) -> tuple:
@@ -155,6 +165,13 @@ def main(argv: list[str] | None = None) -> int:
     )
     p.add_argument("--distance", type=float, default=5.0, help="m, the side cameras' distance")
     p.add_argument(
+        "--occlusion",
+        nargs="+",
+        choices=["none", "self"],
+        default=["none"],
+        help="self: the markers the body hides from the camera removed from the tracks",
+    )
+    p.add_argument(
         "--no-sign-repair",
         action="store_true",
         help="pinhole: without the fit's sign repair ([fit] sign_repair = false)",
@@ -166,8 +183,13 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     views = [(view, yaw) for view in args.views for yaw in (args.yaws if view != "top" else [0.0])]
     rows = [
-        (view, hints, limits) for view in views for hints in args.hints for limits in args.limits
+        (view, hints, limits, occlusion)
+        for view in views
+        for hints in args.hints
+        for limits in args.limits
+        for occlusion in args.occlusion
     ]
+    occluded = "self" in args.occlusion
     extra = (args.distance, not args.no_sign_repair)
     jobs = [
         (row, (str(folder), n, st, *row[0], args.sigma, seed, *row[1:], args.scale, *extra))
@@ -186,15 +208,19 @@ def main(argv: list[str] | None = None) -> int:
         f"{len(jobs) // len(rows)} windows x draws per row ({time.perf_counter() - t0:.0f} s)\n"
     )
     print(
-        "| view | hints | limits | MPJPE median mm | MPJPE mean mm | wrong signs % | ≤ 50 mm "
+        "| view | hints | limits | "
+        + ("occlusion | hidden / empty % | " if occluded else "")
+        + "MPJPE median mm | MPJPE mean mm | wrong signs % | ≤ 50 mm "
         "| requests per window, median (range), answered |"
     )
-    print("|---|---|---|---:|---:|---:|---:|---|")
+    print("|---|---|---|" + ("---|---:|" if occluded else "") + "---:|---:|---:|---:|---|")
     for row in rows:
         r = np.array([res for (rw, _), res in zip(jobs, results, strict=True) if rw == row])
         print(
             f"| {row[0][0]}{f' {row[0][1]:g}°' if row[0][1] else ''} | {row[1]} | "
-            f"{LIMITS[row[2]]} | {np.median(r[:, 0]):.1f} | "
+            f"{LIMITS[row[2]]} | "
+            + (f"{row[3]} | {r[:, 4].mean():.1f} / {r[:, 5].mean():.1f} | " if occluded else "")
+            + f"{np.median(r[:, 0]):.1f} | "
             f"{r[:, 0].mean():.1f} | {r[:, 1].mean():.1f} | {100 * (r[:, 0] <= 50).mean():.0f} % | "
             + (
                 f"{np.median(r[:, 2]):.0f} ({r[:, 2].min():.0f}-{r[:, 2].max():.0f}), "

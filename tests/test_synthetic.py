@@ -21,8 +21,10 @@ from posefit.synthetic import (
     observe,
     pendulum_motion,
     pendulum_scene,
+    self_occlusion,
     side_view,
     subsample,
+    without,
 )
 
 PAIR = skeleton_with_lengths((("a", "b"),), [0.5])
@@ -235,3 +237,31 @@ def test_ray_signs_follow_the_pinhole_readings_not_camera_z():
     assert scene.ray_signs().tolist() == [[-1]]  # the farther point of its ray
     ortho = observe(world, skeleton, View(np.eye(3), np.zeros(3), Camera(scale=300.0)), fps=30.0)
     assert (ortho.ray_signs() == ortho.true_signs()).all()
+
+
+def test_self_occlusion_hides_what_lies_behind_the_torso_or_a_limb():
+    # camera axes (Z away from the camera), metres: a vertical torso, a hip 8 cm behind the
+    # pelvis, then beside it, then in front; a hand behind the upper arm, then beside it
+    sk = skeleton_with_lengths(
+        (("pelvis", "spine"), ("pelvis", "hip"), ("spine", "elbow"), ("elbow", "hand")),
+        [0.5, 0.15, 0.3, 0.3],
+    )
+    world = np.zeros((3, 5, 3))
+    world[:, 1] = [0.0, -0.5, 0.0]  # spine
+    world[:, 2] = [[0.0, 0.0, 0.08], [0.15, 0.0, 0.0], [0.0, 0.0, -0.08]]  # hip
+    world[:, 3] = [0.3, -0.5, 0.0]  # elbow
+    world[:, 4] = [[0.3, -0.2, 0.3], [0.3, -0.5, -0.3], [0.6, -0.3, 0.1]]  # hand
+    world += [0.0, 0.0, 3.0]
+    scene = observe(world, sk, camera_frame_view(), fps=30.0)
+    hidden = self_occlusion(scene)
+    assert hidden[:, 2].tolist() == [True, False, False]  # behind, beside, in front
+    # frame 0: the hand behind the elbow-hand segment is its own, not hidden by it; frame 1:
+    # the hand 0.3 m nearer than the elbow; frame 2: beside everything
+    assert not hidden[:, 4].any()
+    world[1, 4] = [0.15, -0.5, 3.4]  # behind the spine-elbow segment (not its own)
+    hidden = self_occlusion(observe(world, sk, camera_frame_view(), fps=30.0))
+    assert hidden[:, 4].tolist() == [False, True, False]
+    assert not hidden[:, :2].any() and not hidden[:, 3].any()  # the trunk is never hidden
+    gone = without(scene, hidden)
+    assert np.isnan(gone.tracks.uv[hidden]).all() and (gone.tracks.weight[hidden] == 0).all()
+    assert np.array_equal(gone.tracks.uv[~hidden], scene.tracks.uv[~hidden])

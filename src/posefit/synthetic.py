@@ -459,3 +459,47 @@ def arm_motion(
 def camera_frame_view(model: Model = "orthographic", *, depth: float = 3.0) -> View:
     """The identity pose (points already in camera axes) with the standard intrinsics."""
     return _view(np.eye(3), np.zeros(3), model, FOCAL_PX, depth, "camera frame")
+
+
+TRUNK_MARKERS = ("pelvis", "spine", "thorax", "neck")
+
+
+def self_occlusion(
+    scene: Scene,
+    *,
+    trunk: tuple[str, ...] = TRUNK_MARKERS,
+    trunk_radius: float = 0.12,
+    limb_radius: float = 0.05,
+) -> np.ndarray:
+    """(F, M) bool: markers the body itself hides from the camera, as a video would lose
+    them. A marker not on the ``trunk`` is hidden where, in the image, it lies within
+    ``trunk_radius`` m (the torso's half-width) of a trunk segment or ``limb_radius`` m of
+    another segment not its own, and is more than 3 cm farther from the camera than that
+    segment at the point nearest it in the image (radii in metres, at the scene's px per
+    metre). Seen side-on, the
+    far hip and shoulder are then hidden most of the time, the far arm where it swings
+    behind the torso, a leg where the other passes in front."""
+    sk = scene.skeleton
+    uv, z = scene.tracks.uv, scene.truth.xyz[..., 2]
+    hidden = np.zeros(z.shape, dtype=bool)
+    on_trunk = np.array([m in trunk for m in sk.markers])
+    for k in range(len(sk.segments)):
+        a, b = int(sk.parents[k]), k + 1
+        r = (trunk_radius if on_trunk[a] and on_trunk[b] else limb_radius) * scene.true_scale
+        ab = uv[:, b] - uv[:, a]  # (F, 2) px
+        for m in np.flatnonzero(~on_trunk):
+            if m in (a, b):
+                continue
+            t = np.sum((uv[:, m] - uv[:, a]) * ab, axis=-1) / np.maximum(np.sum(ab * ab, -1), 1e-9)
+            t = np.clip(t, 0.0, 1.0)
+            near = np.linalg.norm(uv[:, m] - (uv[:, a] + t[:, None] * ab), axis=-1) < r
+            behind = z[:, m] > z[:, a] + t * (z[:, b] - z[:, a]) + 0.03
+            hidden[:, m] |= near & behind
+    return hidden
+
+
+def without(scene: Scene, hidden: np.ndarray) -> Scene:
+    """``scene`` with the observations ``hidden`` (F, M) bool removed from its tracks."""
+    uv = np.where(hidden[..., None], np.nan, scene.tracks.uv)
+    weight = np.where(hidden, 0.0, scene.tracks.weight)
+    return replace(scene, tracks=replace(scene.tracks, uv=uv, weight=weight))
