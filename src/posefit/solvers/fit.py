@@ -62,7 +62,7 @@ from .init import (
     perspective_chain,
     segment_vectors_of,
 )
-from .limits import parse_limits
+from .limits import Distance, parse_limits
 from .outliers import gross_outliers
 from .refine import refine_windows
 from .sign_repair import Flip, Solution, repair_signs
@@ -195,6 +195,7 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
     if F == 0:
         raise SolveError("the tracks hold no frame", path=tracks.source)
     limits = parse_limits(config.options.get("limits"), skeleton, source=config.source)
+    held = [h for h in limits if isinstance(h, Distance)]  # they hold the refinement too
     tracks, outlier_warn, dropped = _without_gross_outliers(tracks, skeleton)
     seen_all = tracks.observed
     alive = seen_all.any(axis=1)
@@ -234,8 +235,14 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
     n = sub.n_frames
     parents = skeleton.parents
     lengths = skeleton.lengths
-    uv_f = fill_tracks(sub, parents)
     seen = sub.observed
+    # where a distance pins an unseen marker to its seen sibling, the sign stage reads it at
+    # the sibling's mirror image through their parent (exact for two hips on one bone seen
+    # orthographically): else its segment, and every segment beyond it, would be read from
+    # a filled-in guess (the far hip side-on: its thigh mirrored, its knee 50-330 mm off)
+    pins = held_by_distance(seen, held, skeleton)
+    evidence = _mirrored(sub, pins, skeleton)
+    uv_f = fill_tracks(evidence, parents)
     hints, hint_warn = hint_indices(config, sub.frames, skeleton)
     warnings += hint_warn
     K = len(parents)
@@ -308,7 +315,7 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
             # bench/tracking.py's arm at 1.6 m and 0.005 px 0.2 -> 40 mm.)
             model = 0.0 if on_rays else MODEL_C * lengths / np.median(z_parent, axis=0)
         mag, tau, cos_obs, cos_w, sigma_px = depth_evidence(
-            sub,
+            evidence,
             uv_f,
             parents,
             lengths,
@@ -377,8 +384,9 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
     flips: list[Flip] = []
     if opts.refine:
         root, d, status, windows_info = refine_windows(
-            sub, seen, root0, d0, est.scale, lengths, parents, camera, opts, zp, wp
-        )
+            sub, seen, root0, d0, est.scale, lengths, parents, camera, opts, zp, wp,
+            distances=held,
+        )  # fmt: skip
         if pinhole and opts.sign_repair:
             fixed = np.zeros(branches.signs.shape, dtype=bool)  # a hint's own frame stays
             for i, k, _ in hints:
@@ -386,7 +394,7 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
             done = Solution(root, d, status, windows_info, branches.signs)
             done, flips = repair_signs(
                 sub, seen, uv_f, root0, D, mag, fixed, done, skeleton, camera, lengths,
-                est.scale, sigma_px, opts, zp, wp,
+                est.scale, sigma_px, opts, zp, wp, held,
             )  # fmt: skip
             root, d, status, windows_info = done.root, done.d, done.status, done.windows
             if flips:
@@ -403,12 +411,23 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
             )
 
     rel = forward_kinematics(skeleton, d)
+    # A marker the distance limits pin to a seen sibling is placed as if seen (the far hip
+    # of a walk seen side-on, always behind the body, from the near one).
+    for m, j in sorted({(m, j) for m, j, _, _ in pins}):
+        if not seen[:, m].any():
+            warnings.append(
+                f"marker never seen: {skeleton.markers[m]}: placed by its distance to "
+                f"{skeleton.markers[j]} ([[limits]])"
+            )
+    placed = seen.copy()
+    for m, _, frames, _ in pins:
+        placed[:, m] |= frames
     # A marker seen neither itself nor through a descendant in a frame is placed there by the
     # smoothness prior alone: the contract wants such a marker empty, not invented.
-    unsupported = ~_supported(seen, parents)
+    unsupported = ~_supported(placed, parents)
     # A marker never seen at all has no frame to carry it from, and the markers beyond it
     # are only seen through it: all of them are left empty in every frame.
-    never_seen = ~seen.any(axis=0)
+    never_seen = ~placed.any(axis=0)
     never_seen[0] = False  # the root: checked above
     below = np.zeros(M, dtype=bool)
     for m in np.flatnonzero(never_seen):
@@ -647,6 +666,57 @@ def _descendants(parents: np.ndarray, m: int) -> np.ndarray:
     for k, p in enumerate(parents):  # children come after their parents
         below[k + 1] = p == m or below[p]
     return below
+
+
+PINNED_RADIUS = 0.05  # m: a distance that leaves a marker on a circle this small pins it
+# (about the fit's own error on seen markers, bench/windows.py: 35-55 mm)
+# m: a pinned marker is read at its sibling's mirror image only if that is where it lies to
+# within this, a few pixels at a few metres: the CMU walks' shoulders (171 degrees at the
+# thorax, 2.7 cm) read so scored 1-3 mm worse on bench/windows.py's windows seen side-on
+MIRROR_RADIUS = 0.01
+
+
+def held_by_distance(
+    seen: np.ndarray, distances: list[Distance], skeleton: Skeleton
+) -> list[tuple[int, int, np.ndarray, float]]:
+    """(marker, sibling, frames (F,) bool, radius m) for each marker a distance limit pins
+    to a seen sibling: two children of one parent, their lengths and the distance between
+    them leaving the marker on a circle of ``radius`` at most ``PINNED_RADIUS`` m about the
+    line from the parent through the sibling (two hips of one bone: on that line, radius
+    0), in the frames where the sibling and the parent are seen. ``seen``: (F, M)."""
+    parents = skeleton.parents
+    lengths = np.asarray(skeleton.lengths)
+    out = []
+    for h in distances:
+        for m, j in ((h.a, h.b), (h.b, h.a)):
+            if m == 0 or j == 0 or parents[m - 1] != parents[j - 1]:
+                continue
+            lm, lj = lengths[m - 1], lengths[j - 1]
+            # the angle at the parent between the two, from the law of cosines
+            cos = np.clip((lm**2 + lj**2 - h.distance**2) / (2 * lm * lj), -1.0, 1.0)
+            radius = float(lm * np.sqrt(1.0 - cos**2))
+            if radius <= PINNED_RADIUS:
+                out.append((int(m), int(j), seen[:, j] & seen[:, parents[m - 1]], radius))
+    return out
+
+
+def _mirrored(tracks: Tracks, pins: list, skeleton: Skeleton) -> Tracks:
+    """``tracks`` with each pinned marker (:func:`held_by_distance`) observed, where it is not,
+    at its sibling's mirror image through their parent scaled by their lengths, if the pin
+    puts it there within ``MIRROR_RADIUS``; those observations weigh as the sibling's. The
+    sign stage's evidence, not the refinement's."""
+    pins = [pin for pin in pins if pin[3] <= MIRROR_RADIUS]
+    if not pins:
+        return tracks
+    uv, weight = tracks.uv.copy(), tracks.weight.copy()
+    lengths = np.asarray(skeleton.lengths)
+    for m, j, frames, _ in pins:
+        p = skeleton.parents[m - 1]
+        at = frames & ~tracks.observed[:, m]
+        ratio = lengths[m - 1] / lengths[j - 1]
+        uv[at, m] = tracks.uv[at, p] - ratio * (tracks.uv[at, j] - tracks.uv[at, p])
+        weight[at, m] = weight[at, j]
+    return dataclasses.replace(tracks, uv=uv, weight=weight)
 
 
 def _supported(seen: np.ndarray, parents: np.ndarray) -> np.ndarray:

@@ -35,29 +35,34 @@ SIGNS = np.array([1, -1])
 
 def fill_tracks(tracks: Tracks, parents: np.ndarray) -> np.ndarray:
     """(F, M, 2) px: ``tracks.uv`` (markers in skeleton order, ``parents`` (M-1,)) with
-    every gap filled by linear interpolation in frame number (constant beyond the ends).
-    A marker never seen takes its parent's track (the root: the mean of the seen markers),
-    so every candidate pose is finite; the fit then moves it."""
+    every gap filled: the root by linear interpolation in frame number (constant beyond the
+    ends), every other marker by interpolating its offset from its parent's (filled) track
+    the same way, so a marker lost for a while moves on with the body. A marker never seen
+    takes its parent's track (the root: the mean of the seen markers), so every candidate
+    pose is finite; the fit then moves it."""
+    # Offsets, not pixels: a marker hidden from some frame to the end (the far hip or
+    # shoulder of a subject walking across a side-on view, behind the torso) held at its last
+    # pixel was left behind by the body, and the segment to it read as stretched far beyond
+    # its length: a poor start for the refinement, where nothing else holds that marker.
     uv = tracks.uv.copy()
     seen = tracks.observed
     t = tracks.frames.astype(float)
-    M = uv.shape[1]
-    never = []
-    for m in range(M):
+    for m in range(uv.shape[1]):  # parents before their children (topological order)
         ok = seen[:, m]
         if ok.all():
             continue
         if not ok.any():
-            never.append(m)
+            if m:
+                uv[:, m] = uv[:, parents[m - 1]]
+            else:
+                with np.errstate(invalid="ignore"):
+                    mean = np.nanmean(np.where(seen[..., None], tracks.uv, np.nan), axis=1)
+                uv[:, 0] = _fill_rows(mean, t)
             continue
+        base = uv[:, parents[m - 1]] if m else np.zeros_like(uv[:, 0])
+        off = tracks.uv[ok, m] - base[ok]
         for c in range(2):
-            uv[:, m, c] = np.interp(t, t[ok], tracks.uv[ok, m, c])
-    if never:
-        with np.errstate(invalid="ignore"):
-            mean = np.nanmean(np.where(seen[..., None], tracks.uv, np.nan), axis=1)
-        mean = _fill_rows(mean, t)
-        for m in sorted(never):
-            uv[:, m] = mean if m == 0 else uv[:, parents[m - 1]]
+            uv[:, m, c] = base[:, c] + np.interp(t, t[ok], off[:, c])
     return uv
 
 

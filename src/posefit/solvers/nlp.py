@@ -74,6 +74,7 @@ class Layout:
     pinhole: bool
     robust: bool
     chart: bool = True
+    pairs: tuple[tuple[int, int], ...] = ()  # markers held at a distance (distance limits)
 
     @property
     def per_segment(self) -> int:
@@ -116,6 +117,8 @@ class Layout:
             "d0": 3 * K * W,
             "e1": 3 * K * W,
             "e2": 3 * K * W,
+            "dist": len(self.pairs),
+            "dw": len(self.pairs),
         }
 
 
@@ -159,9 +162,13 @@ def unpack_x(x: np.ndarray, layout: Layout) -> tuple[np.ndarray, np.ndarray]:
 def pack_p(layout: Layout, **values: np.ndarray) -> np.ndarray:
     """Parameters in the problem's order; arrays are flattened row-major except ``uv``
     (W, M, 2) and ``w`` (W, M), which are laid out like the unknowns (marker-major).
-    ``d0``, ``e1``, ``e2`` (W, K, 3): each segment's chart (:func:`chart_basis`)."""
+    ``d0``, ``e1``, ``e2`` (W, K, 3): each segment's chart (:func:`chart_basis`); ``dist``
+    (pairs,) m and ``dw`` (pairs,) the distances of ``layout.pairs`` and their weights
+    (omitted without pairs)."""
     parts = []
     for name, size in layout.param_sizes.items():
+        if size == 0 and name not in values:
+            continue
         a = np.asarray(values[name], dtype=float)
         if name == "uv":
             a = a.transpose(1, 2, 0)
@@ -227,6 +234,14 @@ def _objective(layout: Layout):
             r2 = 2 * delta**2 * (ca.sqrt(1 + r2 / delta**2) - 1)
         data += ca.dot(w[:, m], r2.T)
 
+    # distance limits, weighed like one marker's pixel error at the smoothness scale: they
+    # hold a marker never seen where nothing else does (the far hip seen side-on, always
+    # behind the body), and barely move seen ones
+    held = 0
+    for i, (a, b) in enumerate(layout.pairs):
+        gap = ca.sqrt(ca.sum1((pos[a] - pos[b]) ** 2) + 1e-12) - P["dist"][i]
+        held += P["dw"][i] * s**2 * ca.sumsqr(gap)
+
     smooth = 0
     if n:
 
@@ -246,8 +261,8 @@ def _objective(layout: Layout):
     prior = ca.dot(P["pw"], (x - P["xref"]) ** 2)
     if layout.pinhole:
         prior += s**2 * ca.dot(P["wp"], (root[2, :].T - P["zp"]) ** 2)
-    f = data + smooth + prior
-    return x, p, f, g, ca.vertcat(data, smooth)
+    f = data + smooth + held + prior
+    return x, p, f, g, ca.vertcat(data, smooth, held)
 
 
 class WindowProblem:

@@ -6,12 +6,14 @@ otherwise left at its start (the frames then say ``"fallback"``)."""
 from __future__ import annotations
 
 import logging
+from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..model import Camera, Tracks
 from . import nlp
+from .limits import Distance
 from .smoothing import accel_coefficients
 
 if TYPE_CHECKING:  # fit imports this module
@@ -21,6 +23,9 @@ log = logging.getLogger("posefit")
 progress = logging.getLogger("posefit.progress")
 
 PRIOR = 1e-6  # weight of the pull toward the start (keeps unobserved unknowns well posed)
+# px² per px² of a distance limit's error (its metres at the smoothness scale): the
+# windows of bench/windows.py scored within 1.4 mm of each other from 0.2 to 10
+DISTANCE = 1.0
 
 
 def _windows(n: int, W: int, overlap: int) -> list[tuple[int, int, int, int]]:
@@ -66,13 +71,15 @@ def refine_windows(
     quiet: bool = False,
     previous: tuple | None = None,
     changed: np.ndarray | None = None,
+    distances: Sequence[Distance] = (),
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[dict]]:
     """Refine the branch solution (root ``root0`` (n, R), directions ``d0`` (n, K, 3)) window
     by window; returns (root, directions, per-frame status, per-window solver facts).
     ``sub``: the frames with data; ``seen`` (n, M); ``scale`` px/m (orthographic, or the
     weak-perspective f / Z of the smoothness weights); ``zp``, ``wp`` (n,): the pinhole depth
     prior and its weights (None for orthographic); ``opts``: FitOptions; ``quiet``: no
-    progress or summary lines (the sign repair's trials).
+    progress or summary lines (the sign repair's trials); ``distances``: the distance limits,
+    which hold the refinement too (:mod:`posefit.solvers.nlp`).
 
     ``previous``: this function's result for the same frames and options from a start that
     differs only in the frames ``changed`` (n,) bool; windows holding none of them keep their
@@ -90,6 +97,8 @@ def refine_windows(
     cam = [camera.fx, camera.fy, camera.cx, camera.cy] if pinhole else [1.0, 1.0, 0.0, 0.0]
     s_smooth = scale  # px per metre: orthographic scale, or weak-perspective f / Z
     windows = list(_windows(n, opts.window, opts.overlap))
+    pairs = tuple((h.a, h.b) for h in distances)
+    held = {"dist": [h.distance for h in distances], "dw": np.full(len(pairs), DISTANCE)}
     every = max(1, len(windows) // 10)  # progress about every tenth of the work
     if previous is not None and len(previous[3]) != len(windows):
         raise ValueError("previous: a result for other frames or window settings")
@@ -103,7 +112,9 @@ def refine_windows(
         if j % every == 0 and len(windows) > 1 and not quiet:
             progress.info("fit: window %d of %d (frames %d..%d)", j + 1, len(windows), a, b - 1)
         W = b - a
-        layout = nlp.Layout(W, tuple(int(p) for p in parents), pinhole, opts.loss == "huber")
+        layout = nlp.Layout(
+            W, tuple(int(p) for p in parents), pinhole, opts.loss == "huber", pairs=pairs
+        )
         prob = nlp.get_problem(layout, opts.max_iter, opts.tol)
         x0 = nlp.pack_x(root0[a:b], np.zeros((W, len(parents), 2)))
         e1, e2 = nlp.chart_basis(d0[a:b])
@@ -127,6 +138,7 @@ def refine_windows(
             d0=d0[a:b],
             e1=e1,
             e2=e2,
+            **held,
         )
         attempts = []
         x, facts = prob.newton(x0, p)

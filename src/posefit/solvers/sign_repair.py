@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -38,6 +39,7 @@ from ..camera import project_pinhole
 from ..model import Camera, Skeleton, Tracks
 from ..skeleton import forward_kinematics
 from .init import branch_directions, perspective_chain
+from .limits import Distance
 from .refine import refine_windows
 
 log = logging.getLogger("posefit")
@@ -132,13 +134,15 @@ def repair_signs(
     opts,
     zp: np.ndarray,
     wp: np.ndarray,
+    distances: Sequence[Distance] = (),
 ) -> tuple[Solution, list[Flip]]:
     """Flip the depth signs the refined fit's misses contradict (module doc).
 
     ``uv_f`` (n, M, 2) px gaps filled; ``root0`` (n, 3) m the branch solution's root; ``D``
     (n, K, 2, 3) the two candidate directions per segment (branch 0: sign +1); ``mag`` (n, K)
     their depth magnitudes; ``fixed`` (n, K) bool, frames whose sign a hint holds;
-    ``current``: the refinement of ``current.signs``. Returns the (possibly) improved
+    ``current``: the refinement of ``current.signs``; ``distances``: the refinement's
+    distance limits. Returns the (possibly) improved
     solution and the flips made."""
     n = mag.shape[0]
     parents = skeleton.parents
@@ -162,7 +166,7 @@ def repair_signs(
         )
         return refine_windows(
             part, seen[a:b], root0[a:b], start(signs, a, b), scale, lengths, parents, camera,
-            opts, zp[a:b], wp[a:b], quiet=True,
+            opts, zp[a:b], wp[a:b], quiet=True, distances=distances,
         )  # fmt: skip
 
     def again(signs: np.ndarray, before: Solution) -> tuple:
@@ -171,7 +175,7 @@ def repair_signs(
         return refine_windows(
             sub, seen, root0, start(signs, 0, n), scale, lengths, parents, camera, opts, zp, wp,
             quiet=True, previous=(before.root, before.d, before.status, before.windows),
-            changed=(signs != before.signs).any(axis=1),
+            changed=(signs != before.signs).any(axis=1), distances=distances,
         )  # fmt: skip
 
     def span(lo: int, hi: int) -> tuple[int, int]:
