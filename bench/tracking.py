@@ -1,5 +1,6 @@
 """Video front end benchmark: tracking speed, centroid accuracy, identity keeping on the CMU
-walk, calibration accuracy, and video -> 3D against tracks from the truth.
+walk, calibration accuracy, and video -> 3D against tracks from the truth (the arm; the
+walk with every marker drawn and with the markers the body hides left undrawn).
 
 Run: PYTHONPATH=src /work/venv/bin/python bench/tracking.py [--quick] [--window N]
 [--no-repair] (``--window 0``: identities settled frame by frame only, as before parting
@@ -448,6 +449,87 @@ def bench_video_to_3d(tmp: Path, quick: bool) -> None:
     )  # fmt: skip
 
 
+def walk_config(skeleton, pts: np.ndarray) -> object:
+    """body17 through :data:`CAMERA` (its distortion), the walk's median root depth given,
+    frame-0 hints from the truth, and ``configs/body17.toml``'s kinds of limits (the
+    hinges, the trunk's, the hip and shoulder distances: the walk's own)."""
+    from posefit.mocap import body_limits
+
+    data = {
+        "root": skeleton.root,
+        "segments": [
+            {"parent": s.parent, "child": s.child, "length": float(s.length)}
+            for s in skeleton.segments
+        ],
+        "camera": {
+            "model": "pinhole", "fx": CAMERA.fx, "fy": CAMERA.fy, "cx": CAMERA.cx,
+            "cy": CAMERA.cy, "distortion": list(CAMERA.distortion),
+            "root_depth": float(np.median(pts[:, 0, 2])),
+        },
+        "hints": [
+            {"frame": 0, "child": s.child,
+             "depth": "toward" if pts[0, k + 1, 2] < pts[0, skeleton.parents[k], 2] else "away"}
+            for k, s in enumerate(skeleton.segments)
+        ],
+        "limits": body_limits(pts, skeleton.markers, hinges=True, trunk=True, distances=True),
+    }  # fmt: skip
+    return parse_config(data)
+
+
+def bench_walk_to_3d(tmp: Path, quick: bool, options: TrackOptions) -> None:
+    """The colour-coded walk tracked from a video file and solved, against the true centres
+    of the markers the video shows with the tracker's own centroid noise (of the
+    marker-frames it tracks on their own marker's spot); with every marker drawn, and with
+    the markers the body hides left undrawn (:func:`posefit.synthetic.body_occlusion`)."""
+    from posefit.synthetic import body_occlusion
+
+    rows = []
+    rng = np.random.default_rng(0)
+    for yaw in (0, 45):
+        skeleton, pts, fps = walk_scene(yaw_deg=yaw)
+        if quick:
+            pts = pts[:80]
+        M = pts.shape[1]
+        uv0, _ = marker_truth(pts, CAMERA, SIZE, RADIUS)
+        labels = Tracks(skeleton.markers, np.array([0]), uv0[:1], np.ones((1, M)))
+        colors = marker_colors(skeleton.markers)
+        config = walk_config(skeleton, pts)
+        truth = pts - pts[:, :1]
+        body = body_occlusion(uv0, pts[..., 2], skeleton, CAMERA.fx / pts[:, 0, 2])
+        for label, hidden in (("none", None), ("the body's", body)):
+            uv, vis = marker_truth(pts, CAMERA, SIZE, RADIUS, hidden=hidden)
+            video = tmp / f"walk_hidden_{yaw}_{label[:4]}.mp4"
+            frames = render_markers(
+                pts, CAMERA, SIZE, RADIUS, noise=2.0, seed=1, colors=colors, hidden=hidden
+            )
+            write_video(video, frames, fps)
+            opts = replace(options, colors=tuple(map(tuple, colors)))
+            tracks, _ = track_video(str(video), skeleton, opts, labels)
+            found = np.isfinite(tracks.uv[..., 0]) & vis
+            own = found & (np.linalg.norm(np.nan_to_num(tracks.uv - uv), axis=-1) < 3.0)
+            sigma = centroid_rms(tracks.uv, uv, own) / np.sqrt(2)  # per axis
+            noisy = np.where(vis[..., None], uv + rng.normal(0, sigma, uv.shape), np.nan)
+            from_truth = Tracks(skeleton.markers, np.arange(len(pts)), noisy, vis.astype(float))
+            e_video = solve(tracks, config).poses.xyz
+            e_truth = solve(from_truth, config).poses.xyz
+            both = np.isfinite(e_video[..., 0]) & np.isfinite(e_truth[..., 0])
+            m_video = mpjpe_mm(np.where(both[..., None], truth, np.nan), e_video)
+            m_truth = mpjpe_mm(np.where(both[..., None], truth, np.nan), e_truth)
+            swaps, episodes = count_swaps(tracks.uv, uv, vis)
+            rows.append([
+                yaw, label, 100 * float((~vis).mean()), f"{swaps} ({episodes})",
+                np.sqrt(2) * sigma, 100 * float(np.isfinite(e_video[:, 1:, 0]).mean()),
+                m_video, m_truth, 100 * (m_video / m_truth - 1),
+            ])  # fmt: skip
+    table(
+        "Video -> 3D on the walk (body17, colour-coded 3 cm markers, 2 px noise, .mp4; root "
+        "depth given, frame-0 hints, the limits): MPJPE over the marker-frames both place",
+        ["yaw", "hidden", "not visible %", "swaps", "centroid RMS px", "placed %",
+         "MPJPE video mm", "MPJPE true+noise mm", "diff %"],
+        rows,
+    )  # fmt: skip
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer frames and seeds")
@@ -463,6 +545,7 @@ def main() -> int:
         if MOCAP.exists():
             bench_speed_and_accuracy(Path(tmp), args.quick, options)
             bench_colors(Path(tmp), args.quick, options)
+            bench_walk_to_3d(Path(tmp), args.quick, options)
         else:
             print(f"(CMU clip not found at {MOCAP}: walk benchmarks skipped)", file=sys.stderr)
         bench_calibration(args.quick)

@@ -471,21 +471,40 @@ def self_occlusion(
     trunk_radius: float = 0.12,
     limb_radius: float = 0.05,
 ) -> np.ndarray:
-    """(F, M) bool: markers the body itself hides from the camera, as a video would lose
-    them. A marker not on the ``trunk`` is hidden where, in the image, it lies within
+    """(F, M) bool: markers the body itself hides from the camera in ``scene``, as a video
+    would lose them (:func:`body_occlusion` at the scene's px per metre)."""
+    return body_occlusion(
+        scene.tracks.uv, scene.truth.xyz[..., 2], scene.skeleton, scene.true_scale,
+        trunk=trunk, trunk_radius=trunk_radius, limb_radius=limb_radius,
+    )  # fmt: skip
+
+
+def body_occlusion(
+    uv: np.ndarray,
+    z: np.ndarray,
+    skeleton: Skeleton,
+    px_per_m: float | np.ndarray,
+    *,
+    trunk: tuple[str, ...] = TRUNK_MARKERS,
+    trunk_radius: float = 0.12,
+    limb_radius: float = 0.05,
+) -> np.ndarray:
+    """(F, M) bool: markers the body hides. ``uv`` (F, M, 2) px; ``z`` (F, M) m, depth along
+    the optical axis (any origin); ``px_per_m``: scalar or (F,), the image scale at the body.
+
+    A marker not on the ``trunk`` is hidden where, in the image, it lies within
     ``trunk_radius`` m (the torso's half-width) of a trunk segment or ``limb_radius`` m of
     another segment not its own, and is more than 3 cm farther from the camera than that
-    segment at the point nearest it in the image (radii in metres, at the scene's px per
-    metre). Seen side-on, the
-    far hip and shoulder are then hidden most of the time, the far arm where it swings
-    behind the torso, a leg where the other passes in front."""
-    sk = scene.skeleton
-    uv, z = scene.tracks.uv, scene.truth.xyz[..., 2]
+    segment at the point nearest it in the image. Seen side-on, the far hip and shoulder
+    are then hidden most of the time, the far arm where it swings behind the torso, a leg
+    where the other passes in front."""
+    sk = skeleton
+    scale = np.broadcast_to(np.asarray(px_per_m, dtype=float), z.shape[:1])
     hidden = np.zeros(z.shape, dtype=bool)
     on_trunk = np.array([m in trunk for m in sk.markers])
     for k in range(len(sk.segments)):
         a, b = int(sk.parents[k]), k + 1
-        r = (trunk_radius if on_trunk[a] and on_trunk[b] else limb_radius) * scene.true_scale
+        r = (trunk_radius if on_trunk[a] and on_trunk[b] else limb_radius) * scale
         ab = uv[:, b] - uv[:, a]  # (F, 2) px
         for m in np.flatnonzero(~on_trunk):
             if m in (a, b):
