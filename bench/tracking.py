@@ -486,13 +486,7 @@ def bench_walk_to_3d(tmp: Path, quick: bool, options: TrackOptions) -> None:
     rows = []
     rng = np.random.default_rng(0)
     for yaw in (0, 45):
-        skeleton, pts, fps = walk_scene(yaw_deg=yaw)
-        if quick:
-            pts = pts[:80]
-        M = pts.shape[1]
-        uv0, _ = marker_truth(pts, CAMERA, SIZE, RADIUS)
-        labels = Tracks(skeleton.markers, np.array([0]), uv0[:1], np.ones((1, M)))
-        colors = marker_colors(skeleton.markers)
+        skeleton, pts, fps, uv0, _, labels, colors = _colour_walk(yaw, quick)
         config = walk_config(skeleton, pts)
         truth = pts - pts[:, :1]
         body = body_occlusion(uv0, pts[..., 2], skeleton, CAMERA.fx / pts[:, 0, 2])

@@ -668,8 +668,9 @@ def _descendants(parents: np.ndarray, m: int) -> np.ndarray:
     return below
 
 
-PINNED_RADIUS = 0.05  # m: a distance that leaves a marker on a circle this small pins it
-# (about the fit's own error on seen markers, bench/windows.py: 35-55 mm)
+# m: a distance that leaves a marker on a circle this small pins it (about the fit's own
+# error on seen markers, bench/windows.py: 35-55 mm)
+PINNED_RADIUS = 0.05
 # m: a pinned marker is read at its sibling's mirror image only if that is where it lies to
 # within this, a few pixels at a few metres: the CMU walks' shoulders (171 degrees at the
 # thorax, 2.7 cm) read so scored 1-3 mm worse on bench/windows.py's windows seen side-on

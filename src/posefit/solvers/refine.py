@@ -149,7 +149,7 @@ def refine_windows(
             attempts.append(facts)
             attempt = "retry" if x is not None else "fallback"
         frames = (int(sub.frames[a]), int(sub.frames[b - 1]))
-        # the window's objective at its solution (reprojection + smoothness, px²): what
+        # the window's objective at its solution (reprojection + smoothness + distances, px²): what
         # posefit.solvers.sign_repair compares
         value = None if x is None else float(prob.terms(x, p).full().sum())
         info.append(
