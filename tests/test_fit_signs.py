@@ -659,3 +659,29 @@ def test_a_segment_that_never_leaves_the_band_floor_keeps_its_crossings():
     result = solve_fit(tracks, config)
     assert mpjpe(result.poses.xyz, xyz) < 0.001
     assert (result.signs == signs_of(xyz, config.skeleton)).all()
+
+
+def test_runs_the_limits_turn_are_reported_by_the_limit_not_by_continuity():
+    """131_02 side-on from frame 0, frame-0 hints on every segment: the knee hinge turns
+    runs of the right leg against the chain of plane passings. Those runs used to be
+    reported as carried from the hint by "continuity"; they say "joint_limit", and the
+    limits did change most of their frames' signs (the same fit without limits)."""
+    from posefit.synthetic import mocap_scene
+
+    sc = mocap_scene(_cmu_clip("131_02"), "side_ortho", sigma=1.0, start=0, seed=0)
+    limits = [dict(x) for x in sc.limits]
+    fit = solve_fit(sc.tracks, sc.config(given=True, hints=sc.truth_hints(0),
+                                         options={"limits": limits}), refine=False)  # fmt: skip
+    bare = solve_fit(sc.tracks, sc.config(given=True, hints=sc.truth_hints(0),
+                                          options={"limits": []}), refine=False)  # fmt: skip
+    changed = total = 0
+    for k, seg in enumerate(sc.skeleton.segments):
+        info = fit.info["signs"][f"{seg.parent}-{seg.child}"]
+        assert info["decided_by"] == "hint"
+        for run in info["runs"]:
+            if run["by"] == "joint_limit":
+                a, b = run["first"], run["last"] + 1
+                changed += int((fit.signs[a:b, k] != bare.signs[a:b, k]).sum())
+                total += b - a
+    assert total > 100  # right knee and ankle: 138 and 139 frames
+    assert changed > 0.6 * total

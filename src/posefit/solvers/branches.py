@@ -492,6 +492,7 @@ def choose_branches(
         return c if per_frame else float(c.sum())
 
     decided = ["hint" if hinted[k] else "unresolved" for k in range(K)]
+    swept: list[dict[int, str]] = [{} for _ in range(K)]  # run -> the limit that set it
     cost: dict = {}
     if limits:
         touched = sorted({k for h in limits for k in involved_segments(h, skeleton)})
@@ -500,6 +501,7 @@ def choose_branches(
             g = _all_global_flips(g, free, runs, limits, skeleton, D)
         else:
             g = _greedy_flips(g, free, lambda gs: limits_cost(signs_of(gs)))
+        before_sweeps = list(g)
         g = _sweeps(g, runs, base_unary, touched, signs_of, limits_cost)
         named = ((Parallel, "parallel_limit"), (Perpendicular, "perpendicular_limit"),
                  (Hinge, "joint_limit"))  # fmt: skip
@@ -525,6 +527,21 @@ def choose_branches(
                 for kind, label in named:
                     if flipped.get(kind, 0.0) > now.get(kind, 0.0) + 1e-9:
                         decided[k] = label
+        # a run the sweeps turned against the chain's own choice was decided by the limits,
+        # not carried by continuity from the run before: named, as above, by the kinds whose
+        # cost turning it back would raise
+        for k in touched:
+            for r in np.flatnonzero(g[k] != before_sweeps[k]):
+                trial = list(g)
+                trial[k] = g[k].copy()
+                trial[k][r] = -trial[k][r]
+                back = by_kind(signs_of(trial))
+                if sum(back.values()) <= base + 1e-9:
+                    continue  # no limit holds it alone: the events did, with the others'
+                swept[k][int(r)] = "distance_limit"
+                for kind, label in named:
+                    if back.get(kind, 0.0) > now.get(kind, 0.0) + 1e-9:
+                        swept[k][int(r)] = label
         cost["limits"] = base
     cost["events"] = float(sum(_chain_cost(runs[k], g[k]) for k in range(K)))
     signs = signs_of(g)
@@ -536,6 +553,9 @@ def choose_branches(
             by = decided[k]
             if by == "hint":
                 by = "hint" if any(a <= i <= b for i in hint_frames) else "continuity"
+            set_by = [swept[k][r] for r in np.unique(runs[k].owner[a : b + 1]) if r in swept[k]]
+            if set_by and by != "hint":
+                by = set_by[0]
             e = runs[k].in_band[a] if a > 0 else -1
             if e < 0 and a > 0:
                 e = runs[k].owner[a] - 1
