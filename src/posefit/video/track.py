@@ -357,7 +357,9 @@ def _init_from_labels(
     if nowhere:
         raise InputError(
             f"the labels place marker(s) {', '.join(nowhere)} in no frame: give each marker's "
-            "position in at least one labelled frame",
+            "position in at least one labelled frame (one the camera does not see there, "
+            "such as the far hip of a walk filmed side-on, where it would be: it is then "
+            "missing until it is found near where it is expected)",
             path=labels.source,
         )
     anchors = []
