@@ -506,9 +506,12 @@ def choose_branches(
         named = ((Parallel, "parallel_limit"), (Perpendicular, "perpendicular_limit"),
                  (Hinge, "joint_limit"))  # fmt: skip
 
-        def by_kind(s: np.ndarray) -> dict[type, float]:
-            # each limit evaluated once per pose; its cost filed under its kind
+        def by_kind(s: np.ndarray, rows: np.ndarray | None = None) -> dict[type, float]:
+            # each limit evaluated once per pose (in frames ``rows`` only, if given: the
+            # costs are per frame); its cost filed under its kind
             d = np.where((s > 0)[:, :, None], D[:, :, 0], D[:, :, 1])
+            if rows is not None:
+                d = d[rows]
             out: dict[type, float] = {}
             for h in limits:
                 out[type(h)] = out.get(type(h), 0.0) + float(limit_cost(h, skeleton, d).sum())
@@ -530,17 +533,21 @@ def choose_branches(
         # a run the sweeps turned against the chain's own choice was decided by the limits,
         # not carried by continuity from the run before: named, as above, by the kinds whose
         # cost turning it back would raise
+        # (compared over the frames turning it back changes: a run's, not the sequence's)
+        signs_now = signs_of(g)
         for k in touched:
             for r in np.flatnonzero(g[k] != before_sweeps[k]):
                 trial = list(g)
                 trial[k] = g[k].copy()
                 trial[k][r] = -trial[k][r]
-                back = by_kind(signs_of(trial))
-                if sum(back.values()) <= base + 1e-9:
+                s_back = signs_of(trial)
+                rows = np.flatnonzero((s_back != signs_now).any(axis=1))
+                here, back = by_kind(signs_now, rows), by_kind(s_back, rows)
+                if sum(back.values()) <= sum(here.values()) + 1e-9:
                     continue  # no limit holds it alone: the events did, with the others'
                 swept[k][int(r)] = "distance_limit"
                 for kind, label in named:
-                    if back.get(kind, 0.0) > now.get(kind, 0.0) + 1e-9:
+                    if back.get(kind, 0.0) > here.get(kind, 0.0) + 1e-9:
                         swept[k][int(r)] = label
         cost["limits"] = base
     cost["events"] = float(sum(_chain_cost(runs[k], g[k]) for k in range(K)))
