@@ -69,12 +69,17 @@ def main(argv=None) -> int:
             row = {"skeleton": name, "frames": F}
             if naive:
                 row["naive"] = F / timed(lambda t=tracks, c=config: solve_naive(t, c), reps)
-            row["optimize"] = F / timed(lambda t=tracks, c=config: solve_fit(t, c), reps)
+            last = []  # the timed fits' results: the flips are read off the last one
+
+            def fit(t=tracks, c=config, out=last):
+                out[:] = [solve_fit(t, c)]
+
+            row["optimize"] = F / timed(fit, reps)
             if args.pinhole:
                 row["no sign repair"] = F / timed(
                     lambda t=tracks, c=config: solve_fit(t, c, sign_repair=False), reps
                 )
-                row["flips"] = len(solve_fit(tracks, config).info.get("sign_repair", []))
+                row["flips"] = len(last[0].info.get("sign_repair", []))
             if F <= 1000:
                 row["per-frame"] = F / timed(lambda t=tracks, c=config: per_frame_fit(t, c), reps)
             rows.append(row)
