@@ -480,7 +480,9 @@ def bench_walk_to_3d(tmp: Path, quick: bool, options: TrackOptions) -> None:
     """The colour-coded walk tracked from a video file and solved, against the true centres
     of the markers the video shows with the tracker's own centroid noise (of the
     marker-frames it tracks on their own marker's spot); with every marker drawn, and with
-    the markers the body hides left undrawn (:func:`posefit.synthetic.body_occlusion`)."""
+    the markers the body hides left undrawn (:func:`posefit.synthetic.body_occlusion`),
+    labelled at frame 0 where they truly are (``all``, hidden ones too) or only where frame
+    0 shows them (``seen``: what a user can click; the others are looked for by colour)."""
     from posefit.synthetic import body_occlusion
 
     rows = []
@@ -490,15 +492,24 @@ def bench_walk_to_3d(tmp: Path, quick: bool, options: TrackOptions) -> None:
         config = walk_config(skeleton, pts)
         truth = pts - pts[:, :1]
         body = body_occlusion(uv0, pts[..., 2], skeleton, CAMERA.fx / pts[:, 0, 2])
-        for label, hidden in (("none", None), ("the body's", body)):
+        for label, hidden, placing in (
+            ("none", None, "all"),
+            ("the body's", body, "all"),
+            ("the body's", body, "seen"),
+        ):
             uv, vis = marker_truth(pts, CAMERA, SIZE, RADIUS, hidden=hidden)
             video = tmp / f"walk_hidden_{yaw}_{label[:4]}.mp4"
-            frames = render_markers(
-                pts, CAMERA, SIZE, RADIUS, noise=2.0, seed=1, colors=colors, hidden=hidden
-            )
-            write_video(video, frames, fps)
+            if not video.exists():
+                frames = render_markers(
+                    pts, CAMERA, SIZE, RADIUS, noise=2.0, seed=1, colors=colors, hidden=hidden
+                )
+                write_video(video, frames, fps)
             opts = replace(options, colors=tuple(map(tuple, colors)))
-            tracks, _ = track_video(str(video), skeleton, opts, labels)
+            given = labels
+            if placing == "seen":  # what a user can click: the markers frame 0 shows
+                shown = np.where(vis[:1, :, None], uv[:1], np.nan)
+                given = Tracks(skeleton.markers, np.array([0]), shown, np.ones(vis[:1].shape))
+            tracks, _ = track_video(str(video), skeleton, opts, given)
             found = np.isfinite(tracks.uv[..., 0]) & vis
             own = found & (np.linalg.norm(np.nan_to_num(tracks.uv - uv), axis=-1) < 3.0)
             sigma = centroid_rms(tracks.uv, uv, own) / np.sqrt(2)  # per axis
@@ -511,14 +522,15 @@ def bench_walk_to_3d(tmp: Path, quick: bool, options: TrackOptions) -> None:
             m_truth = mpjpe_mm(np.where(both[..., None], truth, np.nan), e_truth)
             swaps, episodes = count_swaps(tracks.uv, uv, vis)
             rows.append([
-                yaw, label, 100 * float((~vis).mean()), f"{swaps} ({episodes})",
+                yaw, label, placing, 100 * float((~vis).mean()), f"{swaps} ({episodes})",
                 np.sqrt(2) * sigma, 100 * float(np.isfinite(e_video[:, 1:, 0]).mean()),
                 m_video, m_truth, 100 * (m_video / m_truth - 1),
             ])  # fmt: skip
     table(
         "Video -> 3D on the walk (body17, colour-coded 3 cm markers, 2 px noise, .mp4; root "
         "depth given, frame-0 hints, the limits): MPJPE over the marker-frames both place",
-        ["yaw", "hidden", "not visible %", "swaps", "centroid RMS px", "placed %",
+        ["yaw", "hidden", "frame-0 labels", "not visible %", "swaps", "centroid RMS px",
+         "placed %",
          "MPJPE video mm", "MPJPE true+noise mm", "diff %"],
         rows,
     )  # fmt: skip

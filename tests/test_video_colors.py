@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from posefit.config import parse_config
-from posefit.errors import ConfigError
+from posefit.errors import ConfigError, InputError
 from posefit.model import Camera, Segment, Tracks
 from posefit.skeleton import make_skeleton
 from posefit.video.colors import blob_classes, marker_classes, parse_colors
@@ -247,3 +247,62 @@ def test_a_coloured_marker_lost_long_is_looked_for_at_its_place_beside_its_paren
         assert np.isfinite(back[:, 0]).all() == found
         if found:
             assert np.abs(back - (a[30:] + offset)).max() < 1e-6
+
+
+def test_a_coloured_marker_no_labelled_frame_places_is_found_beside_its_parent(caplog):
+    # Only the root is labelled; the red b, hidden until frame 5, is then taken up on the
+    # one red blob within its segment's reach of a. A marker without a colour is refused.
+    t = np.arange(20.0)
+    a = np.stack([100 + 4 * t, 200 + 0 * t], 1)
+    c = a + np.array([30.0, 0.0])  # black: gives the image's px per metre (100)
+    b = a + np.array([10.0, -40.0])
+    dets = [
+        _seen(np.stack([a[f], c[f], b[f]]) if f >= 5 else np.stack([a[f], c[f]]),
+              [BLACK, BLUE, RED] if f >= 5 else [BLACK, BLUE])
+        for f in range(20)
+    ]  # fmt: skip
+    skeleton = make_skeleton("a", [Segment("a", "c", 0.3), Segment("a", "b", 0.45)])
+    labels = Tracks(
+        skeleton.markers, np.array([0]), np.stack([a[:1], c[:1], a[:1] * np.nan], 1),
+        np.ones((1, 3)),
+    )  # fmt: skip
+    opts = TrackOptions(colors=(BLACK, BLUE, RED))
+    with caplog.at_level("WARNING", logger="posefit"):
+        tracks, _ = associate(dets, skeleton, opts, labels)
+    assert "marker b is in no labelled frame" in caplog.text
+    assert np.isnan(tracks.uv[:5, 2]).all()
+    assert np.abs(tracks.uv[5:, 2] - b[5:]).max() < 1e-6
+    with pytest.raises(InputError, match=r"place marker\(s\) b in no frame"):
+        associate(dets, skeleton, TrackOptions(colors=(BLACK, BLUE, (-1, -1, -1))), labels)
+
+
+def test_a_blob_another_lost_marker_of_its_colour_could_be_is_left_unnamed():
+    # a (black) carries a short red h and an arm e -> w (e black, w red). h and w are hidden
+    # from frame 10; at frame 20 a red blob appears nearer h's expected spot than w's, and
+    # within reach of both: it is w, swinging down (it keeps its distance to e, not to a).
+    # Given to h, h would follow w for good; it stays unnamed until it is beyond h's reach.
+    t = np.arange(40.0)
+    a = np.stack([300 + 1 * t, 300 + 0 * t], 1)
+    h = a + np.array([0.0, 20.0])
+    e = a + np.array([40.0, 0.0])
+    w = e + np.array([0.0, 45.0])
+    turn = np.clip((t - 20) / 14, 0, 1)[:, None] * np.pi / 4
+    w[20:] = e[20:] + 44 * np.hstack([-np.sin(np.pi / 4 - turn), np.cos(np.pi / 4 - turn)])[20:]
+    seen = [(a, BLACK), (h, RED), (e, BLACK), (w, RED)]
+    dets = []
+    for f in range(40):
+        keep = [(p[f], col) for i, (p, col) in enumerate(seen) if i in (0, 2) or f < 10
+                or (i == 3 and f >= 20)]  # fmt: skip
+        dets.append(_seen(np.array([p for p, _ in keep]), [col for _, col in keep]))
+    skeleton = make_skeleton(
+        "a", [Segment("a", "h", 0.15), Segment("a", "e", 0.3), Segment("e", "w", 0.3)]
+    )
+    labels = Tracks(skeleton.markers, np.array([0]), np.stack([a[:1], h[:1], e[:1], w[:1]], 1),
+                    np.ones((1, 4)))  # fmt: skip
+    hi, wi = skeleton.index("h"), skeleton.index("w")
+    assert np.linalg.norm(w[20] - h[20]) < np.linalg.norm(w[20] - w[9])  # nearer h's spot
+    tracks, _ = associate(dets, skeleton, TrackOptions(colors=(BLACK, RED, BLACK, RED)), labels)
+    assert np.isnan(tracks.uv[10:, hi]).all()  # never on w's blob
+    named = np.isfinite(tracks.uv[20:, wi, 0])
+    assert named[-5:].all() and not named[0]
+    assert np.abs(tracks.uv[20:, wi][named] - w[20:][named]).max() < 1e-6

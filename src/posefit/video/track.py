@@ -265,7 +265,7 @@ def associate(
     M, F = len(markers), len(dets)
     marker_cls, blob_cls = _color_classes(dets, opts, M)
     if labels is not None:
-        anchors, how = _init_from_labels(dets, markers, labels, opts)
+        anchors, how = _init_from_labels(dets, skeleton, labels, opts, marker_cls)
     else:
         f0, start, how = _init_auto(dets, skeleton, marker_cls, blob_cls)
         anchors = [(f0, start)]
@@ -338,9 +338,17 @@ def _color_classes(
 
 
 def _init_from_labels(
-    dets: Sequence[Detections], markers: tuple[str, ...], labels: Tracks, opts: TrackOptions
+    dets: Sequence[Detections],
+    skeleton: Skeleton,
+    labels: Tracks,
+    opts: TrackOptions,
+    marker_cls: np.ndarray,
 ) -> tuple[list[tuple[int, np.ndarray]], str]:
-    """(frame, start (M, 2) px) for every frame of the labels, in frame order; how."""
+    """(frame, start (M, 2) px) for every frame of the labels, in frame order; how.
+    ``marker_cls`` (M,): the markers' colour classes (-1: none); a coloured marker other
+    than the root may be placed in no frame (it is looked for by its colour near its
+    parent: :meth:`Tracker._acquire`)."""
+    markers = skeleton.markers
     absent = [m for m in markers if m not in labels.markers]
     if absent:
         raise InputError(
@@ -353,14 +361,25 @@ def _init_from_labels(
     rows = np.flatnonzero(seen.any(axis=1))
     if len(rows) == 0:
         raise InputError("the labels file has no positions", path=labels.source)
-    nowhere = [m for m, ok in zip(markers, seen.any(axis=0), strict=True) if not ok]
+    unplaced = [m for m, ok in zip(markers, seen.any(axis=0), strict=True) if not ok]
+    sought = [m for m in unplaced if m != markers[0] and marker_cls[markers.index(m)] >= 0]
+    nowhere = [m for m in unplaced if m not in sought]
     if nowhere:
         raise InputError(
             f"the labels place marker(s) {', '.join(nowhere)} in no frame: give each marker's "
-            "position in at least one labelled frame (one the camera does not see there, "
-            "such as the far hip of a walk filmed side-on, where it would be: it is then "
-            "missing until it is found near where it is expected)",
+            "position in at least one labelled frame, or give it a colour of its own side "
+            "([track.colors]) and it is looked for near its parent (one the camera does not "
+            "see there, such as the far hip of a walk filmed side-on, may be placed where it "
+            "would be: it is then missing until it is found near where it is expected)",
             path=labels.source,
+        )
+    for m in sought:
+        parent = skeleton.segments[skeleton.segment_of(m)].parent
+        log.warning(
+            "marker %s is in no labelled frame: it is looked for by its colour within its "
+            "segment's reach of %s",
+            m,
+            parent,
         )
     anchors = []
     for row in rows[np.argsort(sel.frames[rows])]:

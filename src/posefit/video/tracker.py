@@ -3,7 +3,11 @@
 Per frame: predict every marker at constant velocity, assign detections by the Hungarian
 method in two rounds (markers seen in the previous frame, then lost ones with a widening
 gate, never farther from their parent than their segment can reach in the image, and a
-coloured one lost long looked for beside its parent), then update. The cost of giving
+coloured one lost long looked for beside its parent), let coloured markers no label placed
+take a blob of their colour within reach of their parent, then update. A coloured marker
+found again far from its prediction, or placed for the first time, leaves the blob unnamed
+where another marker of its colour not found this frame could be there too: a far hip
+hidden behind the body does not take the wrist of its side swinging past. The cost of giving
 detection k to marker m is its distance to m's prediction plus ``length_weight`` times the
 change it would make to m's distance from its parent in the image (segments turn about
 their parent far more than they change length).
@@ -35,6 +39,14 @@ PART_AHEAD = 3
 # A lost marker's reach from its parent, as a multiple of its length times the px per metre
 # seen so far (:meth:`Tracker._beyond_reach`).
 REACH_MARGIN = 1.3
+# A coloured marker found again (or for the first time) where another marker of its colour,
+# not found this frame, could be leaves the blob unnamed (:meth:`Tracker._rivalled`). Not a
+# rival: a marker of its own chain below it (the marker nearer the root is taken first, as
+# a shoulder before its elbow; without that, side-on the far arm was never taken up and
+# the walk with the body hiding markers had 211 swapped marker-frames instead of 2), nor a
+# marker more than this many segments from an ancestor found this frame (its reach then
+# covers half the body: a never-seen far arm would keep the far knee unnamed too).
+MAX_CHAIN = 2
 
 
 @dataclass
@@ -217,7 +229,93 @@ class Tracker:
                 if cost[r, c] < BIG:
                     matched[group[r]] = free[c]
                     taken[free[c]] = True
+            if group is lost:
+                near = np.linalg.norm(d.xy[np.maximum(matched, 0)] - pred, axis=-1) <= own
+                self._doubtful(st, group, d.xy, matched, taken, fixed, near, pred, gates)
+        self._acquire(st, d.xy, blob_cls, matched, taken, fixed, pred, gates)
         return pred, cost_fn, matched
+
+    def _doubtful(self, st, group, found, matched, taken, fixed, near, pred, gates) -> None:
+        """A coloured marker found again farther from its prediction than a seen marker
+        may be (``near`` (M,) bool: within that), or lost past its coasting, gives back the
+        blob if another marker of its colour not found this frame could be there as well (in
+        place: ``matched``, ``taken``): its prediction says little then."""
+        for m in group:
+            k = matched[m]
+            if k < 0 or self.marker_cls[m] < 0:
+                continue
+            if st.missed[m] <= self.opts.max_coast and near[m]:
+                continue
+            if self._rivalled(st, m, found[k], found, matched, fixed, pred, gates):
+                matched[m], taken[k] = -1, False
+
+    def _acquire(self, st, found, blob_cls, matched, taken, fixed, pred, gates) -> None:
+        """Coloured markers not placed yet (no labelled frame places them: the far hip of a
+        walk filmed side-on) take a free blob of their colour within their segment's reach
+        of their parent, where it was found this frame, nearest the parent first; markers
+        alike cannot be told from the blobs around them, so they wait for a label
+        (in place: ``matched``, ``taken``). ``found``: (N, 2) px, this frame's detections."""
+        if not np.isfinite(st.reach):
+            return
+        M = len(self.parent)
+        for m in range(M):  # parents come before their children
+            p = self.parent[m]
+            if fixed[m] or np.isfinite(st.pos[m, 0]) or self.marker_cls[m] < 0:
+                continue
+            if p < 0 or matched[p] < 0 or not np.isfinite(self.length[m]):
+                continue
+            free = np.flatnonzero(~taken & (blob_cls == self.marker_cls[m]))
+            if not len(free):
+                continue
+            dist = np.linalg.norm(found[free] - found[matched[p]], axis=-1)
+            far = REACH_MARGIN * st.reach * self.length[m] + self.opts.min_gate
+            k = int(np.argmin(dist))
+            if dist[k] > far:
+                continue
+            # A blob another marker of the colour, not found this frame, could be is not
+            # taken: a far hip would take its own side's wrist swinging past.
+            if self._rivalled(st, m, found[free[k]], found, matched, fixed, pred, gates):
+                continue
+            matched[m], taken[free[k]] = free[k], True
+
+    def _rivalled(self, st, m, xy, found, matched, fixed, pred, gates) -> bool:
+        """Whether another marker of m's colour not found this frame could be at ``xy`` px:
+        one lost lately within its gate of its prediction (``pred``, ``gates`` (M,)), one
+        lost longer or never placed within its chain's reach of a found ancestor."""
+        for n in np.flatnonzero((matched < 0) & (self.marker_cls == self.marker_cls[m]) & ~fixed):
+            if n == m or self._descends(int(n), m):
+                continue
+            if np.isfinite(st.pos[n, 0]) and st.missed[n] <= self.opts.max_coast:
+                if np.linalg.norm(pred[n] - xy) <= gates[n]:
+                    return True
+            elif self._within_reach(st, int(n), xy, found, matched):
+                return True
+        return False
+
+    def _descends(self, n: int, m: int) -> bool:
+        """Whether marker n lies below marker m in the skeleton."""
+        while n >= 0:
+            n = int(self.parent[n])
+            if n == m:
+                return True
+        return False
+
+    def _within_reach(self, st, m: int, xy: np.ndarray, found, matched) -> bool:
+        """Whether marker m could be at ``xy`` px: within the chain's reach of its nearest
+        ancestor found this frame (``found`` (N, 2) px indexed by ``matched``); False where
+        that is more than ``MAX_CHAIN`` segments up, True where none is found within that or
+        a length is unknown."""
+        total, a, links = 0.0, m, 0
+        while a >= 0 and matched[a] < 0:
+            total += self.length[a] if a > 0 else np.nan
+            a = int(self.parent[a])
+            links += 1
+        if links > MAX_CHAIN:
+            return False
+        if a < 0 or not np.isfinite(total):
+            return True
+        far = REACH_MARGIN * st.reach * total + self.opts.min_gate
+        return bool(np.linalg.norm(xy - found[matched[a]]) <= far)
 
     def _follow_parent(self, st, group, pred, gates, matched, found) -> None:
         """A coloured marker lost past its coasting is looked for at its offset from its
