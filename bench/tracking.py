@@ -51,6 +51,9 @@ CAMERA = Camera(
     cy=357.5,
     distortion=(-0.12, 0.05, 0.001, -0.0008, 0.0),
 )
+# Noise draws of the tracks from the truth per row of the walk's video -> 3D table: one
+# draw's MPJPE varies by 20 % (its sign decisions), more than the target's 10 %.
+TRUTH_DRAWS = 3
 MOCAP = Path(__file__).resolve().parents[1].parent / "shared" / "mocap" / "scaled_131_01.bvh"
 
 
@@ -486,7 +489,6 @@ def bench_walk_to_3d(tmp: Path, quick: bool, options: TrackOptions) -> None:
     from posefit.synthetic import body_occlusion
 
     rows = []
-    rng = np.random.default_rng(0)
     for yaw in (0, 45):
         skeleton, pts, fps, uv0, _, labels, colors = _colour_walk(yaw, quick)
         config = walk_config(skeleton, pts)
@@ -513,25 +515,31 @@ def bench_walk_to_3d(tmp: Path, quick: bool, options: TrackOptions) -> None:
             found = np.isfinite(tracks.uv[..., 0]) & vis
             own = found & (np.linalg.norm(np.nan_to_num(tracks.uv - uv), axis=-1) < 3.0)
             sigma = centroid_rms(tracks.uv, uv, own) / np.sqrt(2)  # per axis
-            noisy = np.where(vis[..., None], uv + rng.normal(0, sigma, uv.shape), np.nan)
-            from_truth = Tracks(skeleton.markers, np.arange(len(pts)), noisy, vis.astype(float))
             e_video = solve(tracks, config).poses.xyz
-            e_truth = solve(from_truth, config).poses.xyz
-            both = np.isfinite(e_video[..., 0]) & np.isfinite(e_truth[..., 0])
-            m_video = mpjpe_mm(np.where(both[..., None], truth, np.nan), e_video)
-            m_truth = mpjpe_mm(np.where(both[..., None], truth, np.nan), e_truth)
+            m_video, m_truth = [], []
+            for draw in range(1 if quick else TRUTH_DRAWS):
+                rng = np.random.default_rng(draw)
+                noisy = np.where(vis[..., None], uv + rng.normal(0, sigma, uv.shape), np.nan)
+                from_truth = Tracks(skeleton.markers, np.arange(len(pts)), noisy, vis.astype(float))
+                e_truth = solve(from_truth, config).poses.xyz
+                both = np.isfinite(e_video[..., 0]) & np.isfinite(e_truth[..., 0])
+                m_video.append(mpjpe_mm(np.where(both[..., None], truth, np.nan), e_video))
+                m_truth.append(mpjpe_mm(np.where(both[..., None], truth, np.nan), e_truth))
+            mv, mt = float(np.median(m_video)), float(np.median(m_truth))
             swaps, episodes = count_swaps(tracks.uv, uv, vis)
             rows.append([
                 yaw, label, placing, 100 * float((~vis).mean()), f"{swaps} ({episodes})",
                 np.sqrt(2) * sigma, 100 * float(np.isfinite(e_video[:, 1:, 0]).mean()),
-                m_video, m_truth, 100 * (m_video / m_truth - 1),
+                mv, f"{mt:.1f} ({min(m_truth):.1f}-{max(m_truth):.1f})", 100 * (mv / mt - 1),
             ])  # fmt: skip
     table(
         "Video -> 3D on the walk (body17, colour-coded 3 cm markers, 2 px noise, .mp4; root "
-        "depth given, frame-0 hints, the limits): MPJPE over the marker-frames both place",
+        "depth given, frame-0 hints, the limits): MPJPE over the marker-frames both place; "
+        f"true + noise: median (range) of {TRUTH_DRAWS} noise draws, the video's over the "
+        "same sets",
         ["yaw", "hidden", "frame-0 labels", "not visible %", "swaps", "centroid RMS px",
          "placed %",
-         "MPJPE video mm", "MPJPE true+noise mm", "diff %"],
+         "MPJPE video mm", "MPJPE true+noise mm", "diff % (medians)"],
         rows,
     )  # fmt: skip
 

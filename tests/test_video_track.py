@@ -230,3 +230,31 @@ def test_a_marker_placed_in_no_labelled_frame_is_refused():
     dets = [_dets([(1, 1), (5, 5)])] * 8
     with pytest.raises(InputError, match=r"place marker\(s\) b in no frame"):
         associate(dets, _chain("a", "b"), labels=labels)
+
+
+def test_one_segment_seen_too_long_does_not_let_a_lost_marker_jump_across_the_body():
+    # b, c and d hang off a (30, 30 and 10 px: 100 px per metre). From frame 4 b's track
+    # runs out to 80 px from a (a wrong match: another marker's blob); later d
+    # is lost and a stray blob appears 40 px from a, by d's last motion. Read off the
+    # longest segment image, every segment could reach 1.3 x 267 px per metre: d would
+    # take it; read off the third longest, the stray is out of d's reach.
+    t = np.arange(30.0)
+    a = np.stack([200 + 0 * t, 200 + 0 * t], 1)
+    b = a + np.array([0.0, -30.0])
+    b[4:7, 1] -= np.array([15.0, 30.0, 50.0])
+    b[7:, 1] -= 50.0
+    c = a + np.array([30.0, 0.0])
+    d = a + np.array([0.0, 10.0])
+    d[12:16, 1] += np.arange(1, 5) * 6.0  # d swings down before it vanishes
+    stray = a[0] + np.array([0.0, 40.0])
+    dets = [_dets([a[f], b[f], c[f], *([d[f]] if f < 16 else [stray] if f >= 18 else [])])
+            for f in range(30)]  # fmt: skip
+    skeleton = make_skeleton(
+        "a", [Segment("a", "b", 0.3), Segment("a", "c", 0.3), Segment("a", "d", 0.1)]
+    )
+    labels = Tracks(skeleton.markers, np.array([0]), np.stack([a[:1], b[:1], c[:1], d[:1]], 1),
+                    np.ones((1, 4)))  # fmt: skip
+    tracks, _ = associate(dets, skeleton, labels=labels)
+    assert np.allclose(tracks.uv[:, 1], b)  # b's excursion was followed
+    assert np.allclose(tracks.uv[:16, 3], d[:16])
+    assert np.isnan(tracks.uv[16:, 3]).all()  # a gap, not a jump to the stray blob

@@ -39,13 +39,17 @@ PART_AHEAD = 3
 # A lost marker's reach from its parent, as a multiple of its length times the px per metre
 # seen so far (:meth:`Tracker._beyond_reach`).
 REACH_MARGIN = 1.3
+# The image's px per metre is read off the segments' longest images: the third longest, as
+# a wrong match now and then makes one segment look far too long (:class:`State`).
+REACH_RANK = 3
 # A coloured marker found again (or for the first time) where another marker of its colour,
 # not found this frame, could be leaves the blob unnamed (:meth:`Tracker._rivalled`). Not a
-# rival: a marker of its own chain below it (the marker nearer the root is taken first, as
-# a shoulder before its elbow; without that, side-on the far arm was never taken up and
-# the walk with the body hiding markers had 211 swapped marker-frames instead of 2), nor a
-# marker more than this many segments from an ancestor found this frame (its reach then
-# covers half the body: a never-seen far arm would keep the far knee unnamed too).
+# rival: a marker more than this many segments from an ancestor found this frame (its reach
+# then covers half the body: the far arm never seen side-on kept the far knee unnamed; the
+# walk with the body hiding markers, side-on: 1 segment 19 swapped marker-frames, 2 none, 3
+# none but 2,790 marker-frames tracked against 2,872), nor, for a marker taken up for the
+# first time, one of its own chain below it (a shoulder is taken before its elbow: else,
+# labelled only where frame 0 shows them, 279 swapped marker-frames side-on instead of 0).
 MAX_CHAIN = 2
 
 
@@ -56,8 +60,10 @@ class State:
     ``seg`` (M,) px image distance to the parent when last seen; ``innov`` (M,) px², the
     running mean square distance between prediction and detection; ``rel`` (M, 2) px, the
     offset from the parent at the marker's last sighting (NaN: the parent was not seen
-    then); ``reach`` px per metre, the largest image length per metre of length any segment
-    has had (NaN: none seen)."""
+    then); ``longest`` (M,) px per metre, the largest image length per metre of length each
+    marker's segment has had; ``reach`` px per metre, the ``REACH_RANK``-th largest of those
+    (NaN: none seen), so that a wrong match or two (a hip's track on its knee for two frames,
+    102 px from the pelvis) cannot make every segment reach across the body."""
 
     pos: np.ndarray
     vel: np.ndarray
@@ -67,6 +73,7 @@ class State:
     seg: np.ndarray
     innov: np.ndarray
     rel: np.ndarray
+    longest: np.ndarray
     reach: float = np.nan
 
     @staticmethod
@@ -77,7 +84,7 @@ class State:
         innov = np.full(M, (gate / GATE_SIGMAS) ** 2)
         return State(
             xy.copy(), np.zeros((M, 2)), missed, nan.copy(), np.zeros(M, int), nan, innov,
-            np.full((M, 2), np.nan),
+            np.full((M, 2), np.nan), np.full(M, np.nan),
         )  # fmt: skip
 
     def copy(self) -> State:
@@ -274,16 +281,16 @@ class Tracker:
                 continue
             # A blob another marker of the colour, not found this frame, could be is not
             # taken: a far hip would take its own side's wrist swinging past.
-            if self._rivalled(st, m, found[free[k]], found, matched, fixed, pred, gates):
+            if self._rivalled(st, m, found[free[k]], found, matched, fixed, pred, gates, False):
                 continue
             matched[m], taken[free[k]] = free[k], True
 
-    def _rivalled(self, st, m, xy, found, matched, fixed, pred, gates) -> bool:
+    def _rivalled(self, st, m, xy, found, matched, fixed, pred, gates, below=True) -> bool:
         """Whether another marker of m's colour not found this frame could be at ``xy`` px:
         one lost lately within its gate of its prediction (``pred``, ``gates`` (M,)), one
         lost longer or never placed within its chain's reach of a found ancestor."""
         for n in np.flatnonzero((matched < 0) & (self.marker_cls == self.marker_cls[m]) & ~fixed):
-            if n == m or self._descends(int(n), m):
+            if n == m or (not below and self._descends(int(n), m)):
                 continue
             if np.isfinite(st.pos[n, 0]) and st.missed[n] <= self.opts.max_coast:
                 if np.linalg.norm(pred[n] - xy) <= gates[n]:
@@ -566,8 +573,10 @@ class Tracker:
         st.rel[np.isfinite(seen[:, 0])] = np.nan
         st.rel[ok] = seen[ok] - seen[parent[ok]]
         per_m = st.seg[ok] / self.length[ok]
-        if np.isfinite(per_m).any():
-            st.reach = float(np.nanmax([np.nanmax(per_m), st.reach]))
+        st.longest[ok] = np.fmax(st.longest[ok], per_m)
+        ranked = np.sort(st.longest[np.isfinite(st.longest)])[::-1]
+        if len(ranked):
+            st.reach = float(ranked[min(REACH_RANK, len(ranked)) - 1])
 
     def _observe(self, st: State, m: int, xy: np.ndarray) -> None:
         gap = st.missed[m] + 1
