@@ -274,6 +274,10 @@ def test_a_coloured_marker_no_labelled_frame_places_is_found_beside_its_parent(c
     assert np.abs(tracks.uv[5:, 2] - b[5:]).max() < 1e-6
     with pytest.raises(InputError, match=r"place marker\(s\) b in no frame"):
         associate(dets, skeleton, TrackOptions(colors=(BLACK, BLUE, (-1, -1, -1))), labels)
+    # seen in the labelled frame itself, it is taken up there
+    dets = [_seen(np.stack([a[f], c[f], b[f]]), [BLACK, BLUE, RED]) for f in range(20)]
+    tracks, _ = associate(dets, skeleton, opts, labels)
+    assert np.abs(tracks.uv[:, 2] - b).max() < 1e-6
 
 
 def test_a_blob_another_lost_marker_of_its_colour_could_be_is_left_unnamed():

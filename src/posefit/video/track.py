@@ -367,10 +367,10 @@ def _init_from_labels(
     if nowhere:
         raise InputError(
             f"the labels place marker(s) {', '.join(nowhere)} in no frame: give each marker's "
-            "position in at least one labelled frame, or give it a colour of its own side "
-            "([track.colors]) and it is looked for near its parent (one the camera does not "
-            "see there, such as the far hip of a walk filmed side-on, may be placed where it "
-            "would be: it is then missing until it is found near where it is expected)",
+            "position in at least one labelled frame (one the camera does not see there may "
+            "be placed where it would be: it is then missing until it is found near where it "
+            "is expected), or give it a colour ([track.colors]) and it is looked for by its "
+            "colour near its parent",
             path=labels.source,
         )
     for m in sought:

@@ -262,7 +262,8 @@ class Tracker:
         of their parent, where it was found this frame, nearest the parent first; markers
         alike cannot be told from the blobs around them, so they wait for a label
         (in place: ``matched``, ``taken``). ``found``: (N, 2) px, this frame's detections."""
-        if not np.isfinite(st.reach):
+        reach = st.reach if np.isfinite(st.reach) else self._reach_now(found, matched)
+        if not np.isfinite(reach):
             return
         M = len(self.parent)
         for m in range(M):  # parents come before their children
@@ -275,7 +276,7 @@ class Tracker:
             if not len(free):
                 continue
             dist = np.linalg.norm(found[free] - found[matched[p]], axis=-1)
-            far = REACH_MARGIN * st.reach * self.length[m] + self.opts.min_gate
+            far = REACH_MARGIN * reach * self.length[m] + self.opts.min_gate
             k = int(np.argmin(dist))
             if dist[k] > far:
                 continue
@@ -284,6 +285,17 @@ class Tracker:
             if self._rivalled(st, m, found[free[k]], found, matched, fixed, pred, gates, False):
                 continue
             matched[m], taken[free[k]] = free[k], True
+
+    def _reach_now(self, found: np.ndarray, matched: np.ndarray) -> float:
+        """px per metre as :class:`State` reads it, from this frame's matches alone (the
+        first frame of a pass; NaN where no segment has both ends matched)."""
+        p = np.maximum(self.parent, 0)
+        ok = (self.parent >= 0) & (matched >= 0) & (matched[p] >= 0) & np.isfinite(self.length)
+        if not ok.any():
+            return np.nan
+        seg = np.linalg.norm(found[matched[ok]] - found[matched[p[ok]]], axis=-1)
+        ranked = np.sort(seg / self.length[ok])[::-1]
+        return float(ranked[min(REACH_RANK, len(ranked)) - 1])
 
     def _rivalled(self, st, m, xy, found, matched, fixed, pred, gates, below=True) -> bool:
         """Whether another marker of m's colour not found this frame could be at ``xy`` px:
@@ -311,7 +323,7 @@ class Tracker:
         """Whether marker m could be at ``xy`` px: within the chain's reach of its nearest
         ancestor found this frame (``found`` (N, 2) px indexed by ``matched``); False where
         that is more than ``MAX_CHAIN`` segments up, True where none is found within that or
-        a length is unknown."""
+        a length or the px per metre is unknown."""
         total, a, links = 0.0, m, 0
         while a >= 0 and matched[a] < 0:
             total += self.length[a] if a > 0 else np.nan
@@ -319,7 +331,7 @@ class Tracker:
             links += 1
         if links > MAX_CHAIN:
             return False
-        if a < 0 or not np.isfinite(total):
+        if a < 0 or not np.isfinite(total * st.reach):
             return True
         far = REACH_MARGIN * st.reach * total + self.opts.min_gate
         return bool(np.linalg.norm(xy - found[matched[a]]) <= far)
