@@ -310,3 +310,36 @@ def test_a_blob_another_lost_marker_of_its_colour_could_be_is_left_unnamed():
     named = np.isfinite(tracks.uv[20:, wi, 0])
     assert named[-5:].all() and not named[0]
     assert np.abs(tracks.uv[20:, wi][named] - w[20:][named]).max() < 1e-6
+
+
+def test_a_coloured_marker_never_found_among_blobs_of_its_colour_is_a_warning(
+    tmp_path, capsys, caplog
+):
+    # c (red) is in no labelled frame, and the only red blob besides b's is beyond c's reach
+    # of a: c stays empty, with a warning; the colour itself is not wrong, so no error.
+    from posefit.io import read_tracks
+    from posefit.video.commands import main
+    from posefit.video.render import write_video
+
+    cam = Camera("pinhole", fx=500.0, fy=500.0, cx=320.0, cy=240.0)
+    uv = np.array([[(300.0, 100.0), (300.0, 250.0), (600.0, 420.0)]] * 4)
+    pts = np.concatenate([(uv - [cam.cx, cam.cy]) * 2.0 / cam.fx, np.full((4, 3, 1), 2.0)], -1)
+    video = tmp_path / "far.avi"
+    write_video(video, render_markers(pts, cam, (640, 480), 0.012,
+                                      colors=np.array([BLACK, RED, RED])), 30.0)  # fmt: skip
+    labels = tmp_path / "labels.csv"
+    labels.write_text("frame,marker,x,y\n0,a,300,100\n0,b,300,250\n0,c,,\n")
+    cfg = tmp_path / "cfg.toml"
+    cfg.write_text(
+        'root = "a"\n[[segments]]\nparent = "a"\nchild = "b"\nlength = 0.6\n'
+        '[[segments]]\nparent = "a"\nchild = "c"\nlength = 0.3\n'
+        '[track.colors]\na = "black"\nb = "red"\nc = "red"\n'
+    )
+    out = tmp_path / "t.csv"
+    with caplog.at_level("WARNING", logger="posefit"):
+        assert main(["track", str(video), "-c", str(cfg), "-o", str(out), "--labels",
+                     str(labels)]) == 0  # fmt: skip
+    assert "c was never found" in caplog.text
+    assert "matched no blob" not in capsys.readouterr().err
+    tracks = read_tracks(out)  # a marker never found has no rows (the solve leaves it empty)
+    assert tracks.markers == ("a", "b") and np.isfinite(tracks.uv).all()

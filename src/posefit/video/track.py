@@ -147,6 +147,7 @@ class TrackSummary:
     colors: int = 0  # distinct colours of [track.colors] (0: markers alike)
     blobs_without_color: float = 0.0  # share of the blobs of none of them
     colored: list[bool] = field(default_factory=list)  # per marker: has a colour
+    of_color: list[int] = field(default_factory=list)  # per marker: blobs of its colour
 
     def _colours_missed(self) -> bool:
         """Whether blobs of no colour may be markers missed: a coloured marker seen in under
@@ -239,6 +240,18 @@ def track_video(
     tracks, summary = associate(dets, skeleton, opts, labels)
     colored = summary.colored or [False] * len(summary.seen)
     unseen = [m for m, (n, c) in enumerate(zip(summary.seen, colored, strict=True)) if c and not n]
+    # A colour that no blob has is a wrong colour (or lighting); a marker never found among
+    # blobs of its colour is one the camera never showed apart from its likes.
+    never = [m for m in unseen if summary.of_color[m] > 0]
+    for m in never:
+        log.warning(
+            "%s was never found: no blob of its colour (%s) could be told from the other "
+            "markers of that colour, or it was hidden throughout; label it in a frame that "
+            "shows it",
+            skeleton.markers[m],
+            _color_name(opts.colors[m]),
+        )
+    unseen = [m for m in unseen if m not in never]
     if unseen:
         names = ", ".join(f"{skeleton.markers[m]} ({_color_name(opts.colors[m])})" for m in unseen)
         raise InputError(
@@ -305,6 +318,7 @@ def associate(
         every = np.concatenate(blob_cls) if blob_cls else np.zeros(0)
         summary.colors = int(marker_cls.max()) + 1
         summary.colored = [bool(c >= 0) for c in marker_cls]
+        summary.of_color = [int((every == c).sum()) if c >= 0 else 0 for c in marker_cls]
         summary.blobs_without_color = float((every < 0).mean()) if every.size else 0.0
     summary.repaired = [(markers[a], markers[b], lo, hi) for a, b, lo, hi in repaired]
     summary.meetings = [(markers[a], markers[b], lo, hi) for a, b, lo, hi in long_meetings(uv)]
