@@ -258,3 +258,21 @@ def test_one_segment_seen_too_long_does_not_let_a_lost_marker_jump_across_the_bo
     assert np.allclose(tracks.uv[:, 1], b)  # b's excursion was followed
     assert np.allclose(tracks.uv[:16, 3], d[:16])
     assert np.isnan(tracks.uv[16:, 3]).all()  # a gap, not a jump to the stray blob
+
+
+def test_a_blob_much_less_round_than_usual_is_not_an_observation():
+    # b's disc runs into a stray disc for frames 10-13 (one elongated blob, its centre 4 px
+    # off): the track keeps b moving through them but does not report them.
+    t = np.arange(25.0)
+    a = np.stack([100 + 2 * t, 100 + 0 * t], 1)
+    b = a + np.array([0.0, 30.0])
+    dets = []
+    for f in range(25):
+        pts = np.stack([a[f], b[f] + (4.0 if 10 <= f < 14 else 0.0)])
+        rnd = np.array([0.95, 0.5 if 10 <= f < 14 else 0.95])
+        dets.append(Detections(pts, np.full(2, 50.0), rnd, np.full(2, 100.0), rnd))
+    tracks, _ = associate(dets, _chain("a", "b"), labels=Tracks(
+        ("a", "b"), np.array([0]), np.stack([a[:1], b[:1]], 1), np.ones((1, 2))))  # fmt: skip
+    assert np.isnan(tracks.uv[10:14, 1]).all()
+    assert np.allclose(tracks.uv[:10, 1], b[:10]) and np.allclose(tracks.uv[14:, 1], b[14:])
+    assert np.allclose(tracks.uv[:, 0], a)

@@ -42,6 +42,8 @@ REACH_MARGIN = 1.3
 # The image's px per metre is read off the segments' longest images: the third longest, as
 # a wrong match now and then makes one segment look far too long (:class:`State`).
 REACH_RANK = 3
+# A blob less round than this share of the marker's usual roundness is not an observation.
+ROUND_DROP = 0.85
 # A coloured marker found again (or for the first time) where another marker of its colour,
 # not found this frame, could be leaves the blob unnamed (:meth:`Tracker._rivalled`). Not a
 # rival: a marker more than this many segments from an ancestor found this frame (its reach
@@ -60,8 +62,9 @@ class State:
     ``seg`` (M,) px image distance to the parent when last seen; ``innov`` (M,) px², the
     running mean square distance between prediction and detection; ``rel`` (M, 2) px, the
     offset from the parent at the marker's last sighting (NaN: the parent was not seen
-    then); ``longest`` (M,) px per metre, the largest image length per metre of length each
-    marker's segment has had; ``reach`` px per metre, the ``REACH_RANK``-th largest of those
+    then); ``round_ref`` (M,) the usual roundness of its blob; ``longest`` (M,) px per
+    metre, the largest image length per metre of length each marker's segment has had;
+    ``reach`` px per metre, the ``REACH_RANK``-th largest of those
     (NaN: none seen), so that a wrong match or two (a hip's track on its knee for two frames,
     102 px from the pelvis) cannot make every segment reach across the body."""
 
@@ -74,6 +77,7 @@ class State:
     innov: np.ndarray
     rel: np.ndarray
     longest: np.ndarray
+    round_ref: np.ndarray
     reach: float = np.nan
 
     @staticmethod
@@ -84,7 +88,7 @@ class State:
         innov = np.full(M, (gate / GATE_SIGMAS) ** 2)
         return State(
             xy.copy(), np.zeros((M, 2)), missed, nan.copy(), np.zeros(M, int), nan, innov,
-            np.full((M, 2), np.nan), np.full(M, np.nan),
+            np.full((M, 2), np.nan), np.full(M, np.nan), np.full(M, np.nan),
         )  # fmt: skip
 
     def copy(self) -> State:
@@ -116,6 +120,10 @@ class Tracker:
         self.marker_cls = np.full(M, -1) if marker_cls is None else np.asarray(marker_cls)
         self.blob_cls = [np.full(len(d), -1) for d in dets] if blob_cls is None else list(blob_cls)
         self.distinct = distinct(self.marker_cls)
+        # Most blobs are a marker's disc on its own: their median roundness is where every
+        # marker's usual roundness starts (one first seen run into another is not the norm).
+        every = [d.roundness for d in dets if len(d)]
+        self.round_typical = float(np.median(np.concatenate(every))) if every else np.nan
         # Each marker's skeleton neighbours, parent and children, as lists of indices.
         self.nbrs = [
             [int(q) for q in np.flatnonzero((parent == m) | (np.arange(len(parent)) == parent[m]))]
@@ -135,6 +143,7 @@ class Tracker:
         frame -> (M, 2) px, markers a user placed there (NaN for the others), which take
         those spots whatever the pass had them do; the others carry on."""
         st = State.start(start, self.opts.gate)
+        st.round_ref[:] = self.round_typical
         M = st.pos.shape[0]
         # What the pass has seen, by pass index: positions (detections and halves of merged
         # blobs), which other marker a position's blob was shared with, and when each pair
@@ -564,7 +573,14 @@ class Tracker:
                 st.vel[m] = (d.xy[k] - st.pos[m]) / gap if gap <= opts.max_coast + 1 else 0.0
             st.pos[m] = d.xy[k]
             st.missed[m] = 0
-            if partial:
+            # A blob much less round than the marker's own is its disc run into another's or
+            # cut by an edge: its centre is off by pixels (side-on, the far hip behind the
+            # near one), so it keeps the marker moving but is not an observation.
+            r = float(d.roundness[k])
+            squashed = r < ROUND_DROP * st.round_ref[m]
+            if not (squashed or off):
+                st.round_ref[m] = 0.8 * st.round_ref[m] + 0.2 * r
+            if partial or squashed:
                 continue
             seen[m] = d.xy[k]
             if uv is not None:
