@@ -304,6 +304,7 @@ def associate(
         tracker.run(list(range(anchors[i][0], end)), anchors[i][1], uv, weight, placed)
     f0, start = anchors[0]
     tracker.run(list(range(f0, -1, -1)), start, uv, weight)
+    squashed = tracker.squashed.copy()
     repaired: list[tuple[int, int, int, int]] = []
     if opts.repair:
         pinned = np.zeros((F, M), bool)
@@ -312,6 +313,10 @@ def associate(
         uv, repaired = repair_identities(uv, skeleton, pinned=pinned, classes=marker_cls)
         for a, b, lo, hi in repaired:
             weight[lo : hi + 1, [a, b]] = weight[lo : hi + 1, [b, a]]
+            squashed[lo : hi + 1, [a, b]] = squashed[lo : hi + 1, [b, a]]
+    # a blob much less round than the marker's usual is no observation (its centre is off)
+    uv[squashed] = np.nan
+    weight[squashed] = 0.0
     summary = _summarise(markers, uv, dets)
     summary.init_frame, summary.init_how = f0, how
     if opts.colors:
