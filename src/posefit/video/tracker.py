@@ -295,7 +295,9 @@ class Tracker:
                 continue
             # A blob another marker of the colour, not found this frame, could be is not
             # taken: a far hip would take its own side's wrist swinging past.
-            if self._rivalled(st, m, found[free[k]], found, matched, fixed, pred, gates, False):
+            if self._rivalled(
+                st, m, found[free[k]], found, matched, fixed, pred, gates, below=False
+            ):
                 continue
             matched[m], taken[free[k]] = free[k], True
 
@@ -307,13 +309,13 @@ class Tracker:
         if not ok.any():
             return np.nan
         seg = np.linalg.norm(found[matched[ok]] - found[matched[p[ok]]], axis=-1)
-        ranked = np.sort(seg / self.length[ok])[::-1]
-        return float(ranked[min(REACH_RANK, len(ranked)) - 1])
+        return _ranked(seg / self.length[ok])
 
     def _rivalled(self, st, m, xy, found, matched, fixed, pred, gates, below=True) -> bool:
         """Whether another marker of m's colour not found this frame could be at ``xy`` px:
         one lost lately within its gate of its prediction (``pred``, ``gates`` (M,)), one
-        lost longer or never placed within its chain's reach of a found ancestor."""
+        lost longer or never placed within its chain's reach of a found ancestor; markers
+        below m in the skeleton count only with ``below``."""
         for n in np.flatnonzero((matched < 0) & (self.marker_cls == self.marker_cls[m]) & ~fixed):
             if n == m or (not below and self._descends(int(n), m)):
                 continue
@@ -609,9 +611,7 @@ class Tracker:
         st.rel[ok] = seen[ok] - seen[parent[ok]]
         per_m = st.seg[ok] / self.length[ok]
         st.longest[ok] = np.fmax(st.longest[ok], per_m)
-        ranked = np.sort(st.longest[np.isfinite(st.longest)])[::-1]
-        if len(ranked):
-            st.reach = float(ranked[min(REACH_RANK, len(ranked)) - 1])
+        st.reach = _ranked(st.longest)
 
     def _observe(self, st: State, m: int, xy: np.ndarray) -> None:
         gap = st.missed[m] + 1
@@ -668,3 +668,10 @@ class Tracker:
             if out[k]:
                 self._sharing.append((int(m), int(unmatched[np.argmin(dist)])))
         return out
+
+
+def _ranked(per_m: np.ndarray) -> float:
+    """The ``REACH_RANK``-th largest finite value of ``per_m`` (px per metre; the smallest
+    where there are fewer), NaN where there is none."""
+    ranked = np.sort(per_m[np.isfinite(per_m)])[::-1]
+    return float(ranked[min(REACH_RANK, len(ranked)) - 1]) if len(ranked) else np.nan
