@@ -685,3 +685,39 @@ def test_runs_the_limits_turn_are_reported_by_the_limit_not_by_continuity():
                 total += b - a
     assert total > 100  # right knee and ankle: 138 and 139 frames
     assert changed > 0.6 * total
+
+
+def test_the_pinhole_passes_solve_again_only_the_segments_whose_evidence_changed(monkeypatch):
+    # Each pass reads the segments at their parents' depths from the signs of the pass
+    # before; a segment whose evidence did not change keeps its runs from the cache. The
+    # result is the one solving every segment in every pass gives, to the last bit.
+    from posefit.model import Camera
+    from posefit.solvers import branches
+
+    camera = Camera("pinhole", fx=1000.0, fy=1000.0, cx=640.0, cy=360.0, root_depth=3.0)
+    tracks, config, xyz, _ = scene(BODY17, F=150, noise=1.0, camera=camera)
+    config = dataclasses.replace(config, hints=first_frame_hints(xyz, config.skeleton))
+    solved, passes = [], []
+    all_runs, choose = branches.all_runs, branches.choose_branches
+
+    def counting(mag, *args, **kwargs):
+        solved.append(mag.shape[1])
+        return all_runs(mag, *args, **kwargs)
+
+    def no_cache(*args, **kwargs):
+        passes.append(1)
+        return choose(*args[:11], None)
+
+    monkeypatch.setattr(branches, "all_runs", counting)
+    cached = solve_fit(tracks, config)
+    K = len(config.skeleton.segments)
+    with_cache = sum(solved)
+    solved.clear()
+    from posefit.solvers import fit
+
+    monkeypatch.setattr(fit, "choose_branches", no_cache)
+    plain = solve_fit(tracks, config)
+    assert len(passes) >= 3 and sum(solved) == len(passes) * K
+    assert with_cache < 0.8 * sum(solved)
+    assert np.array_equal(cached.poses.xyz, plain.poses.xyz, equal_nan=True)
+    assert np.array_equal(cached.signs, plain.signs)

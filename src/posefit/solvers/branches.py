@@ -29,7 +29,7 @@ tilted frame keeps the child farther away).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -442,6 +442,42 @@ def _chain_cost(runs: Runs, g: np.ndarray) -> float:
     return cost
 
 
+def cached_runs(
+    mag: np.ndarray,
+    t: np.ndarray,
+    tau: np.ndarray,
+    cos_obs: np.ndarray,
+    w: np.ndarray,
+    n_context: int,
+    flip_cost: float,
+    cache: dict | None,
+) -> list[Runs]:
+    """:func:`all_runs`, solving only the segments whose columns differ from those ``cache``
+    (segment -> (its columns, its runs), updated in place) last saw; None: all of them. The
+    pinhole fit's passes read each segment at its parent's depth from the signs of the pass
+    before, so a segment all of whose ancestors kept their signs has the same evidence."""
+    if cache is None:
+        return all_runs(mag, t, tau, cos_obs, w, n_context, flip_cost)
+    K = mag.shape[1]
+
+    def columns(k: int) -> tuple:
+        return mag[:, k], tau[k : k + 1], cos_obs[:, k], w[:, k]
+
+    def same(k: int) -> bool:
+        return k in cache and all(
+            np.array_equal(a, b) for a, b in zip(cache[k][0], columns(k), strict=True)
+        )
+
+    todo = [k for k in range(K) if not same(k)]
+    if todo:
+        fresh = all_runs(mag[:, todo], t, tau[todo], cos_obs[:, todo], w[:, todo], n_context,
+                         flip_cost)  # fmt: skip
+        for k, runs in zip(todo, fresh, strict=True):
+            cache[k] = (tuple(np.array(c, copy=True) for c in columns(k)), runs)
+    # a copy each: the caller sets each one's ``hinted``
+    return [replace(cache[k][1]) for k in range(K)]
+
+
 def choose_branches(
     D: np.ndarray,
     mag: np.ndarray,
@@ -454,6 +490,7 @@ def choose_branches(
     cos_w: np.ndarray,
     n_context: int = 15,
     flip_cost: float = FLIP_COST,
+    cache: dict | None = None,
 ) -> Branches:
     """Pick every segment's sign in every frame.
 
@@ -461,10 +498,10 @@ def choose_branches(
     smoothed depth magnitude of the unit directions; ``frames``: (F,); ``hints``: (frame
     index, segment, sign ±1); ``limits``: parsed ``[[limits]]`` (hinges, distances);
     ``tau``: (K,) plane band; ``cos_obs``, ``cos_w``: (F, K) observed cosines and their
-    weights (:func:`find_runs`).
+    weights (:func:`find_runs`); ``cache``: see :func:`cached_runs`.
     """
     F, K = D.shape[:2]
-    runs = all_runs(mag, frames, tau, cos_obs, cos_w, n_context, flip_cost)
+    runs = cached_runs(mag, frames, tau, cos_obs, cos_w, n_context, flip_cost, cache)
     base_unary = []
     mine = [[(i, sign) for i, kk, sign in hints if kk == k] for k in range(K)]
     hinted = np.array([bool(m) for m in mine])

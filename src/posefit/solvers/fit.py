@@ -300,6 +300,7 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
         root0 = uv_f[:, 0].copy()
         passes = 1
     previous = None
+    runs_cache: dict = {}  # a segment's evidence unchanged from the pass before: its runs
     on_rays = False  # segments read on their children's rays (pinhole, after the first pass)
     for pass_no in range(passes):
         if pinhole:
@@ -336,6 +337,7 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
             cos_w,
             opts.event_context,
             opts.flip_cost,
+            runs_cache,
         )
         settled = previous is not None and np.array_equal(branches.signs, previous)
         previous = branches.signs
