@@ -289,7 +289,7 @@ class Tracker:
             if not len(free):
                 continue
             dist = np.linalg.norm(found[free] - found[matched[p]], axis=-1)
-            far = REACH_MARGIN * reach * self.length[m] + self.opts.min_gate
+            far = self._reach_px(reach, self.length[m])
             k = int(np.argmin(dist))
             if dist[k] > far:
                 continue
@@ -326,6 +326,11 @@ class Tracker:
                 return True
         return False
 
+    def _reach_px(self, per_m: float, metres: float) -> float:
+        """px: how far from its parent (or ancestor) a chain of ``metres`` can end in the
+        image at ``per_m`` px per metre, with the margin (``REACH_MARGIN``, ``min_gate``)."""
+        return REACH_MARGIN * per_m * metres + self.opts.min_gate
+
     def _descends(self, n: int, m: int) -> bool:
         """Whether marker n lies below marker m in the skeleton."""
         while n >= 0:
@@ -348,7 +353,7 @@ class Tracker:
             return False
         if a < 0 or not np.isfinite(total * st.reach):
             return True
-        far = REACH_MARGIN * st.reach * total + self.opts.min_gate
+        far = self._reach_px(st.reach, total)
         return bool(np.linalg.norm(xy - found[matched[a]]) <= far)
 
     def _follow_parent(self, st, group, pred, gates, matched, found) -> None:
@@ -387,7 +392,7 @@ class Tracker:
             if p < 0 or not np.isfinite(self.length[m]) or matched[p] < 0:
                 continue
             at = found[matched[p]]
-            far = REACH_MARGIN * st.reach * self.length[m] + self.opts.min_gate
+            far = self._reach_px(st.reach, self.length[m])
             out[r] = np.linalg.norm(xy - at, axis=-1) > far
         return out
 
