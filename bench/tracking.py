@@ -485,7 +485,9 @@ def bench_walk_to_3d(tmp: Path, quick: bool, options: TrackOptions) -> None:
     marker-frames it tracks on their own marker's spot); with every marker drawn, and with
     the markers the body hides left undrawn (:func:`posefit.synthetic.body_occlusion`),
     labelled at frame 0 where they truly are (``all``, hidden ones too) or only where frame
-    0 shows them (``seen``: what a user can click; the others are looked for by colour)."""
+    0 shows them (``seen``: what a user can click; the others are looked for by colour);
+    and the same discs all alike with the body hiding them (every marker placed at frame 0:
+    markers alike are not looked for)."""
     from posefit.synthetic import body_occlusion
 
     rows = []
@@ -494,19 +496,21 @@ def bench_walk_to_3d(tmp: Path, quick: bool, options: TrackOptions) -> None:
         config = walk_config(skeleton, pts)
         truth = pts - pts[:, :1]
         body = body_occlusion(uv0, pts[..., 2], skeleton, CAMERA.fx / pts[:, 0, 2])
-        for label, hidden, placing in (
-            ("none", None, "all"),
-            ("the body's", body, "all"),
-            ("the body's", body, "seen"),
+        for label, hidden, placing, coloured in (
+            ("none", None, "all", True),
+            ("the body's", body, "all", True),
+            ("the body's", body, "seen", True),
+            ("the body's", body, "all", False),  # markers alike: every one must be placed
         ):
             uv, vis = marker_truth(pts, CAMERA, SIZE, RADIUS, hidden=hidden)
-            video = tmp / f"walk_hidden_{yaw}_{label[:4]}.mp4"
+            video = tmp / f"walk_hidden_{yaw}_{label[:4]}_{'colour' if coloured else 'grey'}.mp4"
             if not video.exists():
                 frames = render_markers(
-                    pts, CAMERA, SIZE, RADIUS, noise=2.0, seed=1, colors=colors, hidden=hidden
-                )
+                    pts, CAMERA, SIZE, RADIUS, noise=2.0, seed=1,
+                    colors=colors if coloured else None, hidden=hidden,
+                )  # fmt: skip
                 write_video(video, frames, fps)
-            opts = replace(options, colors=tuple(map(tuple, colors)))
+            opts = replace(options, colors=tuple(map(tuple, colors))) if coloured else options
             given = labels
             if placing == "seen":  # what a user can click: the markers frame 0 shows
                 shown = np.where(vis[:1, :, None], uv[:1], np.nan)
@@ -528,16 +532,18 @@ def bench_walk_to_3d(tmp: Path, quick: bool, options: TrackOptions) -> None:
             mv, mt = float(np.median(m_video)), float(np.median(m_truth))
             swaps, episodes = count_swaps(tracks.uv, uv, vis)
             rows.append([
-                yaw, label, placing, 100 * float((~vis).mean()), f"{swaps} ({episodes})",
+                yaw, "colours" if coloured else "alike", label, placing,
+                100 * float((~vis).mean()), f"{swaps} ({episodes})",
                 np.sqrt(2) * sigma, 100 * float(np.isfinite(e_video[:, 1:, 0]).mean()),
                 mv, f"{mt:.1f} ({min(m_truth):.1f}-{max(m_truth):.1f})", 100 * (mv / mt - 1),
             ])  # fmt: skip
     table(
-        "Video -> 3D on the walk (body17, colour-coded 3 cm markers, 2 px noise, .mp4; root "
+        "Video -> 3D on the walk (body17, 3 cm markers colour-coded or all alike, 2 px noise, "
+        ".mp4; root "
         "depth given, frame-0 hints, the limits): MPJPE over the marker-frames both place; "
         f"true + noise: median (range) of {TRUTH_DRAWS} noise draws, the video's over the "
         "same sets",
-        ["yaw", "hidden", "frame-0 labels", "not visible %", "swaps", "centroid RMS px",
+        ["yaw", "markers", "hidden", "frame-0 labels", "not visible %", "swaps", "centroid RMS px",
          "placed %",
          "MPJPE video mm", "MPJPE true+noise mm", "diff % (medians)"],
         rows,

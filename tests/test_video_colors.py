@@ -229,6 +229,8 @@ def test_a_coloured_marker_lost_long_is_looked_for_at_its_place_beside_its_paren
     # The walk carries the red marker b, hidden from frame 3 to 29, some 250 px past the
     # spot where it was lost; it comes back beside its parent a as it was. Looked for
     # only where it was lost, it is never found again; at its last offset from a, it is.
+    # Markers alike are not looked for there, but the one blob within reach of a with no
+    # other marker missing is b's (test_video_track: a fast marker ... the one blob).
     t = np.arange(40.0)
     a = np.stack([100 + 10 * t, 200 + 0 * t], 1)
     offset = np.array([0.0, -45.0])
@@ -241,12 +243,10 @@ def test_a_coloured_marker_lost_long_is_looked_for_at_its_place_beside_its_paren
     labels = Tracks(
         skeleton.markers, np.array([0]), np.stack([a[:1], a[:1] + offset], 1), np.ones((1, 2))
     )
-    for colors, found in (((BLACK, RED), True), ((), False)):
+    for colors in ((BLACK, RED), ()):
         tracks, _ = associate(dets, skeleton, TrackOptions(colors=colors), labels)
         back = tracks.uv[30:, 1]
-        assert np.isfinite(back[:, 0]).all() == found
-        if found:
-            assert np.abs(back - (a[30:] + offset)).max() < 1e-6
+        assert np.abs(back - (a[30:] + offset)).max() < 1e-6
 
 
 def test_a_coloured_marker_no_labelled_frame_places_is_found_beside_its_parent(caplog):

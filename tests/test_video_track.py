@@ -235,17 +235,17 @@ def test_a_marker_placed_in_no_labelled_frame_is_refused():
 def test_one_segment_seen_too_long_does_not_let_a_lost_marker_jump_across_the_body():
     # b, c and d hang off a (30, 30 and 10 px: 100 px per metre). From frame 4 b's track
     # runs out to 80 px from a (a wrong match: another marker's blob); later d
-    # is lost and a stray blob appears 40 px from a, by d's last motion. Read off the
-    # longest segment image, every segment could reach 1.3 x 267 px per metre: d would
-    # take it; read off the third longest, the stray is out of d's reach.
+    # is lost and a stray blob appears 40 px from a, within d's gate. Read off the longest
+    # segment image, every segment could reach 1.3 x 267 px per metre: d would take it;
+    # read off the second longest (of three segments), the stray is out of d's reach.
     t = np.arange(30.0)
     a = np.stack([200 + 0 * t, 200 + 0 * t], 1)
     b = a + np.array([0.0, -30.0])
     b[4:7, 1] -= np.array([15.0, 30.0, 50.0])
     b[7:, 1] -= 50.0
     c = a + np.array([30.0, 0.0])
-    d = a + np.array([0.0, 10.0])
-    d[12:16, 1] += np.arange(1, 5) * 6.0  # d swings down before it vanishes
+    swing = np.concatenate([np.zeros(12), 0.3 * np.arange(1, 19)])  # d swings before it vanishes
+    d = a + 10.0 * np.stack([np.sin(swing), np.cos(swing)], 1)
     stray = a[0] + np.array([0.0, 40.0])
     dets = [_dets([a[f], b[f], c[f], *([d[f]] if f < 16 else [stray] if f >= 18 else [])])
             for f in range(30)]  # fmt: skip
@@ -276,3 +276,38 @@ def test_a_blob_much_less_round_than_usual_is_not_an_observation():
     assert np.isnan(tracks.uv[10:14, 1]).all()
     assert np.allclose(tracks.uv[:10, 1], b[:10]) and np.allclose(tracks.uv[14:, 1], b[14:])
     assert np.allclose(tracks.uv[:, 0], a)
+
+
+def _swinging_arm(frames: int = 30):
+    """Shoulder fixed, elbow 100 px below it, the wrist circling the elbow 80 px out at
+    0.5 rad a frame (40 px a frame, beyond the 30 px gate from the first frame on)."""
+    t = np.arange(float(frames))
+    shoulder = np.tile([300.0, 100.0], (frames, 1))
+    elbow = np.tile([300.0, 200.0], (frames, 1))
+    wrist = elbow + 80 * np.stack([np.cos(0.5 * t), np.sin(0.5 * t)], 1)
+    skeleton = _chain("shoulder", "elbow", "wrist", lengths=[0.3, 0.25])
+    return skeleton, np.stack([shoulder, elbow, wrist], 1)
+
+
+def test_a_fast_marker_lost_at_the_start_takes_the_one_blob_it_can_be():
+    skeleton, pts = _swinging_arm()
+    dets = [_dets(p) for p in pts]
+    labels = Tracks(skeleton.markers, np.array([0]), pts[:1], np.ones((1, 3)))
+    tracks, _ = associate(dets, skeleton, labels=labels)
+    seen = np.isfinite(tracks.uv[..., 0])
+    assert seen[:, :2].all() and seen[2:, 2].all()  # at most frame 1 missed
+    assert np.allclose(tracks.uv[seen[:, 2], 2], pts[seen[:, 2], 2])
+
+
+def test_a_blob_two_lost_markers_could_be_is_left_unnamed():
+    # elbow and wrist both vanish; one blob comes back within the elbow's reach of the
+    # shoulder (138 px) but beyond the widest gate from where the elbow was lost, and within
+    # the wrist's reach too: either could be it, so neither takes it
+    skeleton, pts = _swinging_arm()
+    pts[:, 2] = pts[:, 1] + (-60.0, 0.0)  # the wrist held still
+    dets = [_dets(p) for p in pts[:10]]
+    back = pts[0, 0] + (0.0, -130.0)  # 230 px from the elbow's last place, 238 from the wrist's
+    dets += [_dets([pts[f, 0], back]) for f in range(10, 20)]
+    labels = Tracks(skeleton.markers, np.array([0]), pts[:1], np.ones((1, 3)))
+    tracks, _ = associate(dets, skeleton, labels=labels)
+    assert np.isnan(tracks.uv[10:, 1:, 0]).all()

@@ -40,7 +40,10 @@ PART_AHEAD = 3
 # seen so far (:meth:`Tracker._beyond_reach`).
 REACH_MARGIN = 1.3
 # The image's px per metre is read off the segments' longest images: the third longest, as
-# a wrong match now and then makes one segment look far too long (:class:`State`).
+# a wrong match now and then makes one segment look far too long (:class:`State`); of a
+# skeleton with fewer than 6 segments, the one half of them down (an arm: the longer of
+# its two; the shorter, its forearm foreshortened at the start, kept a wrist swinging fast
+# at 15 fps beyond reach of its elbow for 41 frames).
 REACH_RANK = 3
 # A blob less round than this share of the marker's usual roundness is not an observation
 # (``Tracker.squashed``; among 3,400 tracked marker-frames of the walk side-on, those off by
@@ -226,6 +229,7 @@ class Tracker:
 
         matched = np.full(M, -1)
         taken = np.zeros(len(d), bool)
+        self._guessed = np.zeros(M, bool)  # taken as the one blob it can be: no velocity
         fixed = np.zeros(M, bool) if fixed is None else fixed
         for m in np.flatnonzero(fixed):
             # a placed marker takes the detection it was snapped to (none: it is missing)
@@ -281,9 +285,14 @@ class Tracker:
         M = len(self.parent)
         for m in range(M):  # parents come before their children
             p = self.parent[m]
-            if fixed[m] or np.isfinite(st.pos[m, 0]) or self.marker_cls[m] < 0:
+            if fixed[m] or matched[m] >= 0:
                 continue
             if p < 0 or matched[p] < 0 or not np.isfinite(self.length[m]):
+                continue
+            if np.isfinite(st.pos[m, 0]):
+                self._only_candidate(st, m, found, blob_cls, matched, taken, fixed, pred, gates)
+                continue
+            if self.marker_cls[m] < 0:
                 continue
             free = np.flatnonzero(~taken & (blob_cls == self.marker_cls[m]))
             if not len(free):
@@ -301,6 +310,37 @@ class Tracker:
                 continue
             matched[m], taken[free[k]] = free[k], True
 
+    def _only_candidate(self, st, m, found, blob_cls, matched, taken, fixed, pred, gates):
+        """A lost marker takes the one free blob it may take (of its colour, if it has one)
+        within its segment's reach of its parent, found this frame, when no other marker not
+        found this frame could be there (in place: ``matched``, ``taken``): then nothing else
+        can be. Its gate widens by half a gate a frame from where it was lost, which a limb
+        swinging faster never catches up with (a wrist moving 35 px a frame at the start of
+        a video, its velocity unknown: lost at frame 1 and never found again though its blob
+        was the only one free). ``found``: (N, 2) px."""
+        if st.missed[m] == 0 or not np.isfinite(st.reach):
+            return
+        free = np.flatnonzero(~taken & compatible(self.marker_cls[[m]], blob_cls)[0])
+        if not len(free):
+            return
+        at = found[matched[self.parent[m]]]
+        ok = np.linalg.norm(found[free] - at, axis=-1) <= self._reach_px(st.reach, self.length[m])
+        if ok.sum() != 1:
+            return  # none, or more than one it could be
+        k = int(free[ok][0])
+        # a rival is any marker not found this frame that may take the blob and is within
+        # its gate of it or its chain's reach of a found ancestor (lost lately or not)
+        for n in np.flatnonzero((matched < 0) & ~fixed):
+            if n == m or not compatible(self.marker_cls[[n]], blob_cls[[k]])[0, 0]:
+                continue
+            lately = np.isfinite(st.pos[n, 0]) and st.missed[n] <= self.opts.max_coast
+            if lately and np.linalg.norm(pred[n] - found[k]) <= gates[n]:
+                return
+            if self._within_reach(st, int(n), found[k], found, matched):
+                return
+        matched[m], taken[k] = k, True
+        self._guessed[m] = True
+
     def _reach_now(self, found: np.ndarray, matched: np.ndarray) -> float:
         """px per metre as :class:`State` reads it, from this frame's matches alone (the
         first frame of a pass; NaN where no segment has both ends matched)."""
@@ -309,7 +349,7 @@ class Tracker:
         if not ok.any():
             return np.nan
         seg = np.linalg.norm(found[matched[ok]] - found[matched[p[ok]]], axis=-1)
-        return _ranked(seg / self.length[ok])
+        return _ranked(seg / self.length[ok], len(self.parent) - 1)
 
     def _rivalled(self, st, m, xy, found, matched, fixed, pred, gates, below=True) -> bool:
         """Whether another marker of m's colour not found this frame could be at ``xy`` px:
@@ -583,6 +623,12 @@ class Tracker:
             if st.missed[m] < NEVER and np.isfinite(st.pos[m, 0]):
                 gap = st.missed[m] + 1
                 st.vel[m] = (d.xy[k] - st.pos[m]) / gap if gap <= opts.max_coast + 1 else 0.0
+                if self._guessed[m] and matched[parent[m]] >= 0:
+                    # found far from its prediction, it moves fast: the mean over its gap
+                    # overshoots a limb at the end of its swing (a knee seen from the front,
+                    # lost again 35 px off), its parent's misses a limb swinging on (a
+                    # wrist circling its elbow); halfway between misses by less
+                    st.vel[m] = 0.5 * (st.vel[m] + st.vel[parent[m]])
             st.pos[m] = d.xy[k]
             st.missed[m] = 0
             # A blob much less round than the marker's own is its disc run into another's or
@@ -616,7 +662,7 @@ class Tracker:
         st.rel[ok] = seen[ok] - seen[parent[ok]]
         per_m = st.seg[ok] / self.length[ok]
         st.longest[ok] = np.fmax(st.longest[ok], per_m)
-        st.reach = _ranked(st.longest)
+        st.reach = _ranked(st.longest, len(self.parent) - 1)
 
     def _observe(self, st: State, m: int, xy: np.ndarray) -> None:
         gap = st.missed[m] + 1
@@ -675,8 +721,10 @@ class Tracker:
         return out
 
 
-def _ranked(per_m: np.ndarray) -> float:
-    """The ``REACH_RANK``-th largest finite value of ``per_m`` (px per metre; the smallest
-    where there are fewer), NaN where there is none."""
+def _ranked(per_m: np.ndarray, segments: int) -> float:
+    """The ``REACH_RANK``-th largest finite value of ``per_m`` (px per metre), for a
+    skeleton of fewer ``segments`` than ``2 * REACH_RANK`` the one half of them down; the
+    smallest where there are fewer values, NaN where there is none."""
+    rank = max(min(REACH_RANK, (segments + 1) // 2), 1)
     ranked = np.sort(per_m[np.isfinite(per_m)])[::-1]
-    return float(ranked[min(REACH_RANK, len(ranked)) - 1]) if len(ranked) else np.nan
+    return float(ranked[min(rank, len(ranked)) - 1]) if len(ranked) else np.nan
