@@ -11,7 +11,7 @@ import numpy as np
 from ..errors import InputError
 from ..model import Poses
 from .atomic import atomic_text
-from .tracks import _data_rows, _float, _frame, _read_rows
+from .tracks import _data_rows, _float, _frame, _header, _read_rows
 
 
 def write_poses(path: str | Path, poses: Poses) -> None:
@@ -40,7 +40,7 @@ def read_poses(path: str | Path) -> Poses:
     rows = _read_rows(path)
     if not rows:
         raise InputError("empty file: expected the header frame,marker,X,Y,Z", path=path)
-    header = [h.strip() for h in rows[0]]
+    header = _header(rows[0])
     for c in ("frame", "marker", "X", "Y", "Z"):
         if c not in header:
             raise InputError(

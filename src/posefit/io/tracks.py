@@ -28,7 +28,7 @@ def read_tracks(path: str | Path) -> Tracks:
     rows = _read_rows(path)
     if not rows or not any(cell.strip() for cell in rows[0]):
         raise InputError("empty file: expected a header such as frame,marker,x,y", path=path)
-    header = [h.strip() for h in rows[0]]
+    header = _header(rows[0])
     lowered = [h.lower() for h in header]
     if lowered and lowered[0] == "scorer":
         return _read_dlc(path, rows)
@@ -70,18 +70,46 @@ def _read_rows(path: Path) -> list[list[str]]:
         raise InputError(f"not a CSV file: {exc}", path=path) from None
 
 
+def _header(row: list[str]) -> list[str]:
+    """The column names of a header row, trimmed; empty names at its end are no columns (a
+    trailing comma, as spreadsheets write)."""
+    names = [h.strip() for h in row]
+    while len(names) > 1 and not names[-1]:
+        names.pop()
+    return names
+
+
 def _data_rows(
     path: Path, rows: list[list[str]], n_fields: int, *, start: int
 ) -> Iterator[tuple[int, list[str]]]:
-    """(line number, row) for each non-blank row, checking it has ``n_fields`` fields."""
+    """(line number, row) for each non-blank row, checking it has ``n_fields`` fields. Empty
+    fields past those are dropped (a trailing comma); any other surplus is refused, not cut
+    off: with decimal commas (``261,1``) what is left would be wrong numbers."""
     for n, row in enumerate(rows, start=start):
         if not any(cell.strip() for cell in row):
             continue
-        if len(row) < n_fields:
+        if len(row) > n_fields and not any(cell.strip() for cell in row[n_fields:]):
+            row = row[:n_fields]
+        if len(row) != n_fields:
+            hint = ""
+            if len(row) > n_fields and _decimal_commas(row, n_fields):
+                hint = " (decimal commas? numbers need a dot as the decimal mark: 261.1)"
             raise InputError(
-                f"{len(row)} fields where the header has {n_fields}", path=path, where=str(n)
+                f"{len(row)} fields where the header has {n_fields}{hint}",
+                path=path,
+                where=str(n),
             )
         yield n, row
+
+
+def _decimal_commas(row: list[str], n_fields: int) -> bool:
+    """Whether ``row`` looks like numbers written with decimal commas, each split in two by
+    the CSV: no number has a dot (a decimal-comma file has none, a stray extra column sits
+    beside dotted numbers) and there are integers enough to pair up into the surplus."""
+    cells = [cell.strip().lstrip("+-") for cell in row]
+    if any("." in cell and cell.replace(".", "", 1).isdigit() for cell in cells):
+        return False
+    return sum(cell.isdigit() for cell in cells) >= 2 * (len(row) - n_fields)
 
 
 # far beyond any image; squares of larger values overflow on the way (1e300 px: inf)

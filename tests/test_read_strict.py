@@ -1,0 +1,73 @@
+"""The readers refuse input they would otherwise misread: one error naming the file and line."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from posefit.errors import InputError
+from posefit.io import read_poses, read_tracks
+
+
+def write(tmp_path, text, name="t.csv"):
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+def error_of(reader, path) -> str:
+    with pytest.raises(InputError) as err:
+        reader(path)
+    return str(err.value)
+
+
+# --- rows with more fields than the header -------------------------------------------------
+
+
+def test_decimal_commas_are_refused_with_a_hint(tmp_path):
+    p = write(tmp_path, "frame,marker,x,y\n0,s,261,1,52,8\n")
+    message = error_of(read_tracks, p)
+    assert message.startswith(f"{p}:2: 6 fields where the header has 4")
+    assert "decimal commas?" in message
+
+
+def test_surplus_field_is_refused_without_the_decimal_hint(tmp_path):
+    p = write(tmp_path, "frame,marker,x,y\n0,s,261.1,52.8\n1,s,261.1,52.8,99\n")
+    message = error_of(read_tracks, p)
+    assert message.startswith(f"{p}:3: 5 fields where the header has 4")
+    assert "decimal" not in message
+
+
+def test_surplus_field_in_the_wide_layout_is_refused(tmp_path):
+    p = write(tmp_path, "frame,s_x,s_y\n0,261,1,52,8\n")
+    assert error_of(read_tracks, p).startswith(f"{p}:2: 5 fields where the header has 3")
+
+
+def test_surplus_field_in_deeplabcut_is_refused(tmp_path):
+    p = write(tmp_path, "scorer,n,n\nbodyparts,a,a\ncoords,x,y\n0,1.5,2.5,7\n")
+    assert error_of(read_tracks, p).startswith(f"{p}:4: 4 fields where the header has 3")
+
+
+def test_surplus_field_in_poses_is_refused(tmp_path):
+    p = write(tmp_path, "frame,marker,X,Y,Z\n0,s,0,0,0\n0,e,0,1,0,2\n")
+    assert error_of(read_poses, p).startswith(f"{p}:3: 6 fields where the header has 5")
+
+
+@pytest.mark.parametrize(
+    "text",
+    [
+        "frame,marker,x,y\n0,s,1.5,2.5,\n1,s,3.5,4.5,\n",  # rows end in a comma
+        "frame,marker,x,y,\n0,s,1.5,2.5,\n1,s,3.5,4.5,\n",  # so does the header
+        "frame,marker,x,y,\n0,s,1.5,2.5\n1,s,3.5,4.5\n",  # only the header does
+        "frame,marker,x,y\n0,s,1.5,2.5,,\n1,s,3.5,4.5, \n",  # several, or a blank
+    ],
+)
+def test_trailing_empty_fields_are_no_data(tmp_path, text):
+    t = read_tracks(write(tmp_path, text))
+    assert t.markers == ("s",)
+    np.testing.assert_array_equal(t.uv[:, 0], [[1.5, 2.5], [3.5, 4.5]])
+
+
+def test_trailing_empty_fields_in_poses(tmp_path):
+    poses = read_poses(write(tmp_path, "frame,marker,X,Y,Z,\n0,s,1,2,3\n1,s,4,5,6,\n"))
+    np.testing.assert_array_equal(poses.xyz[:, 0], [[1, 2, 3], [4, 5, 6]])
