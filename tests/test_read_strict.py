@@ -71,3 +71,14 @@ def test_trailing_empty_fields_are_no_data(tmp_path, text):
 def test_trailing_empty_fields_in_poses(tmp_path):
     poses = read_poses(write(tmp_path, "frame,marker,X,Y,Z,\n0,s,1,2,3\n1,s,4,5,6,\n"))
     np.testing.assert_array_equal(poses.xyz[:, 0], [[1, 2, 3], [4, 5, 6]])
+
+
+# --- the poses reader's duplicates ---------------------------------------------------------
+
+
+@pytest.mark.parametrize("z", ["9.0", "3"])  # conflicting, or the same row again
+def test_poses_refuse_a_marker_twice_in_a_frame(tmp_path, z):
+    p = write(
+        tmp_path, f"frame,marker,X,Y,Z\n5,s,0,0,0\n5,wrist,1,2,3\n6,s,0,0,0\n5,wrist,1,2,{z}\n"
+    )
+    assert error_of(read_poses, p) == f"{p}:5: marker 'wrist' appears twice in frame 5"

@@ -56,6 +56,9 @@ def read_poses(path: str | Path) -> Poses:
         name = row[i_m].strip()
         if name not in markers:
             markers.append(name)
+        if (f, name) in values:
+            # as the tracks reader: which of two rows is the truth is not the reader's guess
+            raise InputError(f"marker {name!r} appears twice in frame {f}", path=path, where=str(n))
         values[(f, name)] = tuple(
             _float(row[i], path, n, c) for i, c in ((i_x, "X"), (i_y, "Y"), (i_z, "Z"))
         )
