@@ -82,3 +82,33 @@ def test_poses_refuse_a_marker_twice_in_a_frame(tmp_path, z):
         tmp_path, f"frame,marker,X,Y,Z\n5,s,0,0,0\n5,wrist,1,2,3\n6,s,0,0,0\n5,wrist,1,2,{z}\n"
     )
     assert error_of(read_poses, p) == f"{p}:5: marker 'wrist' appears twice in frame 5"
+
+
+# --- the wide layout's columns -------------------------------------------------------------
+
+
+def test_wide_y_without_x_is_refused(tmp_path):
+    p = write(tmp_path, "frame,s_x,s_y,e_x,e_y,w_y\n0,1,2,3,4,5\n")
+    assert error_of(read_tracks, p) == f"{p}:1: column 'w_y' has no w_x beside it"
+
+
+def test_wide_x_without_y_is_refused(tmp_path):
+    p = write(tmp_path, "frame,s_x,s_y,w_x\n0,1,2,3\n")
+    assert error_of(read_tracks, p) == f"{p}:1: column 'w_x' has no w_y beside it"
+
+
+@pytest.mark.parametrize(
+    ("header", "column"),
+    [("e_x,e_y,s_x,s_y,e_X,e_Y", "e_X"), ("e_x,e_y,e_weight,e_Weight", "e_Weight")],
+)
+def test_wide_columns_differing_only_in_case_are_duplicates(tmp_path, header, column):
+    p = write(tmp_path, f"frame,{header}\n0,{','.join(['1'] * header.count(','))},1\n")
+    message = error_of(read_tracks, p)
+    assert message.startswith(f"{p}:1: column {column!r} appears twice in the header")
+
+
+def test_wide_markers_differing_in_case_are_two_markers(tmp_path):
+    # marker names are as written in either layout; only the suffixes are read in any case
+    t = read_tracks(write(tmp_path, "frame,e_x,e_y,E_X,E_Y\n0,1,2,3,4\n"))
+    assert t.markers == ("e", "E")
+    np.testing.assert_array_equal(t.uv[0], [[1, 2], [3, 4]])

@@ -36,7 +36,7 @@ def read_tracks(path: str | Path) -> Tracks:
         _no_duplicate_columns(path, lowered)
         return _read_long(path, header, rows[1:])
     if any(h.endswith("_x") for h in lowered):
-        _no_duplicate_columns(path, header)
+        _no_duplicate_columns(path, header, [_wide_key(h) for h in header])
         return _read_wide(path, header, rows[1:])
     for sep, name in ((";", "semicolons"), ("\t", "tabs"), ("|", "bars")):
         if len(header) == 1 and sep in header[0]:
@@ -157,12 +157,29 @@ def _frame(cell: str, path: Path, line: int) -> int:
     return int(value)
 
 
-def _no_duplicate_columns(path: Path, names: list[str]) -> None:
-    seen: set[str] = set()
-    for name in names:
-        if name and name in seen:
-            raise InputError(f"column {name!r} appears twice in the header", path=path, where="1")
-        seen.add(name)
+def _no_duplicate_columns(path: Path, names: list[str], keys: list[str] | None = None) -> None:
+    """Refuse two columns of one key (``keys[k]`` is how ``names[k]`` is read; default: the
+    name itself)."""
+    first: dict[str, str] = {}
+    for name, key in zip(names, names if keys is None else keys, strict=True):
+        if name and key in first:
+            also = "" if first[key] == name else f" (as {first[key]!r}, read in any case)"
+            raise InputError(
+                f"column {name!r} appears twice in the header{also}", path=path, where="1"
+            )
+        first.setdefault(key, name)
+
+
+_WIDE_SUFFIXES = ("_x", "_y", "_weight")
+
+
+def _wide_key(column: str) -> str:
+    """How the wide layout reads a column name: the marker's name as written, its suffix
+    (and any other column's name) in any case."""
+    for suffix in _WIDE_SUFFIXES:
+        if column.lower().endswith(suffix) and len(column) > len(suffix):
+            return column[: -len(suffix)] + suffix
+    return column.lower()
 
 
 def _weight(cell: str, path: Path, line: int, column: str) -> float:
@@ -280,6 +297,9 @@ def _read_wide(path: Path, header: list[str], body: list[list[str]]) -> Tracks:
                 raise InputError(f"column {h!r} has no {name}_y beside it", path=path, where="1")
             cols.append((j, jy, column_of(name, "_weight")))
             markers.append(name)
+        elif h[-2:].lower() == "_y" and column_of(h[:-2], "_x") is None:
+            # as a missing _y: the marker's track would silently go
+            raise InputError(f"column {h!r} has no {h[:-2]}_x beside it", path=path, where="1")
     used = {i_f, i_t} | {c for trio in cols for c in trio}
     ignored = [h for j, h in enumerate(header) if j not in used]
     if ignored:
