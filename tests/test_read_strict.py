@@ -2,11 +2,18 @@
 
 from __future__ import annotations
 
+import dataclasses
+import math
+
 import numpy as np
 import pytest
 
-from posefit.errors import InputError
+from posefit.cli import main
+from posefit.config import parse_options
+from posefit.errors import ConfigError, InputError
 from posefit.io import read_poses, read_tracks
+from posefit.solvers.fit import FitOptions
+from posefit.video.track import TrackOptions
 
 
 def write(tmp_path, text, name="t.csv"):
@@ -112,3 +119,57 @@ def test_wide_markers_differing_in_case_are_two_markers(tmp_path):
     t = read_tracks(write(tmp_path, "frame,e_x,e_y,E_X,E_Y\n0,1,2,3,4\n"))
     assert t.markers == ("e", "E")
     np.testing.assert_array_equal(t.uv[0], [[1, 2], [3, 4]])
+
+
+# --- option tables: numbers must be finite, integers integers --------------------------------
+
+
+ARM = """root = "s"
+[[segments]]
+parent = "s"
+child = "e"
+length = 0.3
+[[segments]]
+parent = "e"
+child = "w"
+length = 0.25
+"""
+TRACKS = "frame,marker,x,y\n0,s,100,100\n0,e,100,160\n0,w,130,200\n"
+
+
+def solve_with(tmp_path, capsys, table: str) -> tuple[int, list[str]]:
+    (tmp_path / "t.csv").write_text(TRACKS)
+    (tmp_path / "c.toml").write_text(ARM + table)
+    out = tmp_path / "out.csv"
+    code = main(["solve", str(tmp_path / "t.csv"), "-c", str(tmp_path / "c.toml"), "-o", str(out)])
+    return code, capsys.readouterr().err.strip().splitlines()
+
+
+@pytest.mark.parametrize(
+    ("table", "message"),
+    [
+        ("[fit]\nsmoothness = inf", "c.toml:fit.smoothness: must be a finite number, got inf"),
+        ("[fit]\ntol = inf", "c.toml:fit.tol: must be a finite number, got inf"),
+        ("[fit]\nflip_cost = -inf", "c.toml:fit.flip_cost: must be a finite number, got -inf"),
+        ("[fit]\ndepth_prior = nan", "c.toml:fit.depth_prior: must be a finite number, got nan"),
+        ("[fit]\nmax_iter = inf", "c.toml:fit.max_iter: must be an integer, got inf"),
+        ("[fit]\nwindow = 40.5", "c.toml:fit.window: must be an integer, got 40.5"),
+        ("[fit]\nscale_smoothing = 4.0", "c.toml:fit.scale_smoothing: must be an integer, got 4.0"),
+    ],
+)
+def test_option_numbers_are_finite_and_integers_integral(tmp_path, capsys, table, message):
+    code, err = solve_with(tmp_path, capsys, table)
+    assert code == 2
+    assert len(err) == 1, err
+    assert err[0].endswith(message), err
+
+
+@pytest.mark.parametrize(("table", "cls"), [("track", TrackOptions), ("fit", FitOptions)])
+def test_every_numeric_option_refuses_infinity_and_nan(table, cls):
+    for f in dataclasses.fields(cls):
+        default = f.default
+        if isinstance(default, bool) or not isinstance(default, int | float):
+            continue
+        for bad in (math.inf, -math.inf, math.nan):
+            with pytest.raises(ConfigError, match=rf"{table}\.{f.name}: must be"):
+                parse_options(cls, {f.name: bad}, name=table)

@@ -342,8 +342,28 @@ def parse_options(cls: type[T], table: Any, *, name: str, source: str | None = N
                 path=source,
                 where=f"{name}.{key}",
             )
+        problem = _option_number(default, value)
+        if problem:
+            raise ConfigError(problem, path=source, where=f"{name}.{key}")
         values[key] = float(value) if isinstance(default, float) else value
     return cls(**values)
+
+
+def _option_number(default: Any, value: Any) -> str | None:
+    """Why ``value`` cannot stand for the numeric option whose default is ``default``, or None.
+
+    An option's range is its stage's to check, but no range of an option means infinity (a
+    large finite number says "no bound"; inf as a tolerance or a weight solves nothing), and
+    NaN fails every comparison a check makes: refused here for all tables alike. A count
+    (an int default) must be a TOML integer: 40.5 frames is no window, and a float reaching
+    ``range`` is a traceback."""
+    if isinstance(default, bool) or not isinstance(default, int | float):
+        return None
+    if isinstance(default, int) and not isinstance(value, int):
+        return f"must be an integer, got {value!r}"
+    if not math.isfinite(value):
+        return f"must be a finite number, got {value!r}"
+    return None
 
 
 def hints_without_data(config: Config, frames: Any) -> list[str]:
