@@ -173,3 +173,52 @@ def test_every_numeric_option_refuses_infinity_and_nan(table, cls):
         for bad in (math.inf, -math.inf, math.nan):
             with pytest.raises(ConfigError, match=rf"{table}\.{f.name}: must be"):
                 parse_options(cls, {f.name: bad}, name=table)
+
+
+# --- blank lines before the header ---------------------------------------------------------
+
+
+def test_blank_lines_before_the_header_are_skipped(tmp_path):
+    t = read_tracks(write(tmp_path, "\n \nframe,marker,x,y\n0,s,1.5,2.5\n"))
+    np.testing.assert_array_equal(t.uv[0, 0], [1.5, 2.5])
+    poses = read_poses(write(tmp_path, "\nframe,marker,X,Y,Z\n0,s,1,2,3\n", name="p.csv"))
+    np.testing.assert_array_equal(poses.xyz[0, 0], [1, 2, 3])
+
+
+@pytest.mark.parametrize(
+    ("text", "where"),
+    [
+        ("frame,marker,x,y\n0,s,1.5\n", "4: 3 fields where the header has 4"),
+        ("frame,marker,x,y,x\n", "3: column 'x' appears twice"),
+        ("frame,marker,x\n", "3: missing column 'y'"),
+        ("frame,s_x,s_y,w_y\n", "3: column 'w_y' has no w_x"),
+        ("frame;marker;x;y\n", "3: columns separated by semicolons"),
+        ("a,b\n", "3: header is neither"),
+        ("scorer,n,n\nbodyparts,a,a\ncoords,x,y\n0,1\n", "6: 2 fields where the header has 3"),
+        ("scorer,n,n\nbodyparts,a,a\nkoords,x,y\n", "5: third header row must start"),
+        ("scorer,n,n\n", "4: DeepLabCut CSV needs three header rows"),
+        # a blank line among DeepLabCut's header rows (it was an IndexError)
+        ("scorer,n,n\n\nbodyparts,a,a\ncoords,x,y\n", "4: DeepLabCut CSV needs three"),
+        ("scorer,n,n\nbodyparts,a,a\n\ncoords,x,y\n", "5: third header row must start"),
+    ],
+)
+def test_lines_are_counted_from_the_top_of_the_file(tmp_path, text, where):
+    p = write(tmp_path, "\n\n" + text)
+    assert error_of(read_tracks, p).startswith(f"{p}:{where}")
+
+
+def test_deeplabcut_frames_by_image_path_count_from_the_first_data_row(tmp_path):
+    text = "scorer,n,n\nbodyparts,a,a\ncoords,x,y\nimg0.png,1,2\nimg1.png,3,4\n"
+    t = read_tracks(write(tmp_path, "\n" + text))
+    np.testing.assert_array_equal(t.frames, [0, 1])
+
+
+def test_poses_lines_are_counted_from_the_top_of_the_file(tmp_path):
+    p = write(tmp_path, "\n\nframe,marker,X,Y,Z\n0,s,1,2\n")
+    assert error_of(read_poses, p).startswith(f"{p}:4: 4 fields where the header has 5")
+
+
+@pytest.mark.parametrize("text", ["", "\n\n", " \n,,\n"])
+def test_a_file_of_blank_lines_is_empty(tmp_path, text):
+    assert "empty file" in error_of(read_tracks, write(tmp_path, text))
+    assert "empty file" in error_of(read_poses, write(tmp_path, text))

@@ -11,7 +11,7 @@ import numpy as np
 from ..errors import InputError
 from ..model import Poses
 from .atomic import atomic_text
-from .tracks import _data_rows, _float, _frame, _header, _read_rows
+from .tracks import _data_rows, _float, _frame, _header, _header_index, _read_rows
 
 
 def write_poses(path: str | Path, poses: Poses) -> None:
@@ -38,20 +38,21 @@ def read_poses(path: str | Path) -> Poses:
     """Read a 3D result file (e.g. ground truth for ``posefit compare --truth``)."""
     path = Path(path)
     rows = _read_rows(path)
-    if not rows:
+    top = _header_index(rows)
+    if top is None:
         raise InputError("empty file: expected the header frame,marker,X,Y,Z", path=path)
-    header = _header(rows[0])
+    header = _header(rows[top])
     for c in ("frame", "marker", "X", "Y", "Z"):
         if c not in header:
             raise InputError(
                 f"missing column {c!r}: expected frame,marker,X,Y,Z",
                 path=path,
-                where="1",
+                where=str(top + 1),
             )
     i_f, i_m, i_x, i_y, i_z = (header.index(c) for c in ("frame", "marker", "X", "Y", "Z"))
     markers: list[str] = []
     values: dict[tuple[int, str], tuple[float, float, float]] = {}
-    for n, row in _data_rows(path, rows[1:], len(header), start=2):
+    for n, row in _data_rows(path, rows[top + 1 :], len(header), start=top + 2):
         f = _frame(row[i_f], path, n)
         name = row[i_m].strip()
         if name not in markers:

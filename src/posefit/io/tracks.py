@@ -26,31 +26,33 @@ def read_tracks(path: str | Path) -> Tracks:
     """Read a tracks file, detecting its layout from the header (long, wide or DeepLabCut)."""
     path = Path(path)
     rows = _read_rows(path)
-    if not rows or not any(cell.strip() for cell in rows[0]):
+    top = _header_index(rows)
+    if top is None:
         raise InputError("empty file: expected a header such as frame,marker,x,y", path=path)
-    header = _header(rows[0])
+    line = top + 1
+    header = _header(rows[top])
     lowered = [h.lower() for h in header]
     if lowered and lowered[0] == "scorer":
-        return _read_dlc(path, rows)
+        return _read_dlc(path, rows[top:], line)
     if "marker" in lowered:
-        _no_duplicate_columns(path, lowered)
-        return _read_long(path, header, rows[1:])
+        _no_duplicate_columns(path, lowered, line=line)
+        return _read_long(path, header, rows[top + 1 :], line)
     if any(h.endswith("_x") for h in lowered):
-        _no_duplicate_columns(path, header, [_wide_key(h) for h in header])
-        return _read_wide(path, header, rows[1:])
+        _no_duplicate_columns(path, header, [_wide_key(h) for h in header], line=line)
+        return _read_wide(path, header, rows[top + 1 :], line)
     for sep, name in ((";", "semicolons"), ("\t", "tabs"), ("|", "bars")):
         if len(header) == 1 and sep in header[0]:
             raise InputError(
                 f"columns separated by {name}: posefit reads comma-separated files "
                 "(frame,marker,x,y with a dot as the decimal mark)",
                 path=path,
-                where="1",
+                where=str(line),
             )
     raise InputError(
         "header is neither the long layout (frame,marker,x,y), the wide one "
         "(frame,<marker>_x,<marker>_y,...) nor DeepLabCut's (scorer/bodyparts/coords)",
         path=path,
-        where="1",
+        where=str(line),
     )
 
 
@@ -70,6 +72,16 @@ def _read_rows(path: Path) -> list[list[str]]:
         raise InputError(f"not a CSV file: {exc}", path=path) from None
 
 
+def _blank(row: list[str]) -> bool:
+    return not any(cell.strip() for cell in row)
+
+
+def _header_index(rows: list[list[str]]) -> int | None:
+    """Index of the header row: the first that is not blank (a blank line before it says
+    nothing, and an editor or a script easily leaves one), None for a file of blank lines."""
+    return next((k for k, row in enumerate(rows) if not _blank(row)), None)
+
+
 def _header(row: list[str]) -> list[str]:
     """The column names of a header row, trimmed; empty names at its end are no columns (a
     trailing comma, as spreadsheets write)."""
@@ -86,7 +98,7 @@ def _data_rows(
     fields past those are dropped (a trailing comma); any other surplus is refused, not cut
     off: with decimal commas (``261,1``) what is left would be wrong numbers."""
     for n, row in enumerate(rows, start=start):
-        if not any(cell.strip() for cell in row):
+        if _blank(row):
             continue
         if len(row) > n_fields and not any(cell.strip() for cell in row[n_fields:]):
             row = row[:n_fields]
@@ -157,15 +169,17 @@ def _frame(cell: str, path: Path, line: int) -> int:
     return int(value)
 
 
-def _no_duplicate_columns(path: Path, names: list[str], keys: list[str] | None = None) -> None:
+def _no_duplicate_columns(
+    path: Path, names: list[str], keys: list[str] | None = None, *, line: int
+) -> None:
     """Refuse two columns of one key (``keys[k]`` is how ``names[k]`` is read; default: the
-    name itself)."""
+    name itself) in the header at ``line``."""
     first: dict[str, str] = {}
     for name, key in zip(names, names if keys is None else keys, strict=True):
         if name and key in first:
             also = "" if first[key] == name else f" (as {first[key]!r}, read in any case)"
             raise InputError(
-                f"column {name!r} appears twice in the header{also}", path=path, where="1"
+                f"column {name!r} appears twice in the header{also}", path=path, where=str(line)
             )
         first.setdefault(key, name)
 
@@ -223,14 +237,14 @@ def _column(header_lower: list[str], name: str) -> int | None:
     return header_lower.index(name) if name in header_lower else None
 
 
-def _read_long(path: Path, header: list[str], body: list[list[str]]) -> Tracks:
+def _read_long(path: Path, header: list[str], body: list[list[str]], line: int) -> Tracks:
     lowered = [h.lower() for h in header]
     for required in ("frame", "marker", "x", "y"):
         if required not in lowered:
             raise InputError(
                 f"missing column {required!r}: the long layout is frame,marker,x,y",
                 path=path,
-                where="1",
+                where=str(line),
             )
     i_f, i_m, i_x, i_y = (lowered.index(c) for c in ("frame", "marker", "x", "y"))
     i_t, i_w = _column(lowered, "time"), _column(lowered, "weight")
@@ -243,7 +257,7 @@ def _read_long(path: Path, header: list[str], body: list[list[str]]) -> Tracks:
     index: dict[str, int] = {}
     obs: dict[tuple[int, int], tuple[float, float, float]] = {}
     times: dict[int, float] = {}
-    for n, row in _data_rows(path, body, len(header), start=2):
+    for n, row in _data_rows(path, body, len(header), start=line + 1):
         frame = _frame(row[i_f], path, n)
         name = row[i_m].strip()
         if not name:
@@ -275,10 +289,10 @@ def _read_long(path: Path, header: list[str], body: list[list[str]]) -> Tracks:
     return _assemble(path, markers, obs, times)
 
 
-def _read_wide(path: Path, header: list[str], body: list[list[str]]) -> Tracks:
+def _read_wide(path: Path, header: list[str], body: list[list[str]], line: int) -> Tracks:
     lowered = [h.lower() for h in header]
     if "frame" not in lowered:
-        raise InputError("missing column 'frame' in the wide layout", path=path, where="1")
+        raise InputError("missing column 'frame' in the wide layout", path=path, where=str(line))
     i_f, i_t = lowered.index("frame"), _column(lowered, "time")
     markers, cols = [], []
 
@@ -294,12 +308,16 @@ def _read_wide(path: Path, header: list[str], body: list[list[str]]) -> Tracks:
             name = h[:-2]
             jy = column_of(name, "_y")
             if jy is None:
-                raise InputError(f"column {h!r} has no {name}_y beside it", path=path, where="1")
+                raise InputError(
+                    f"column {h!r} has no {name}_y beside it", path=path, where=str(line)
+                )
             cols.append((j, jy, column_of(name, "_weight")))
             markers.append(name)
         elif h[-2:].lower() == "_y" and column_of(h[:-2], "_x") is None:
             # as a missing _y: the marker's track would silently go
-            raise InputError(f"column {h!r} has no {h[:-2]}_x beside it", path=path, where="1")
+            raise InputError(
+                f"column {h!r} has no {h[:-2]}_x beside it", path=path, where=str(line)
+            )
     used = {i_f, i_t} | {c for trio in cols for c in trio}
     ignored = [h for j, h in enumerate(header) if j not in used]
     if ignored:
@@ -307,7 +325,7 @@ def _read_wide(path: Path, header: list[str], body: list[list[str]]) -> Tracks:
     obs: dict[tuple[int, int], tuple[float, float, float]] = {}
     times: dict[int, float] = {}
     seen: set[int] = set()
-    for n, row in _data_rows(path, body, len(header), start=2):
+    for n, row in _data_rows(path, body, len(header), start=line + 1):
         frame = _frame(row[i_f], path, n)
         if frame in seen:
             raise InputError(f"frame {frame} appears twice", path=path, where=str(n))
@@ -324,22 +342,29 @@ def _read_wide(path: Path, header: list[str], body: list[list[str]]) -> Tracks:
     return _assemble(path, markers, obs, times)
 
 
-def _read_dlc(path: Path, rows: list[list[str]]) -> Tracks:
-    if len(rows) < 3 or rows[1][0].strip().lower() != "bodyparts":
-        if len(rows) > 1 and rows[1][0].strip().lower() == "individuals":
+def _read_dlc(path: Path, rows: list[list[str]], line: int) -> Tracks:
+    """DeepLabCut's CSV, ``rows`` from its first header row, which is at ``line``."""
+
+    def first(k: int) -> str:  # a blank line reads as a row of no cells
+        return rows[k][0].strip().lower() if len(rows) > k and rows[k] else ""
+
+    if first(1) != "bodyparts" or len(rows) < 3:
+        if first(1) == "individuals":
             raise InputError(
                 "multi-animal DeepLabCut files are not supported: export one individual",
                 path=path,
-                where="2",
+                where=str(line + 1),
             )
         raise InputError(
             "DeepLabCut CSV needs three header rows: scorer, bodyparts, coords",
             path=path,
-            where="2",
+            where=str(line + 1),
         )
     parts, coords = rows[1], rows[2]
-    if coords[0].strip().lower() != "coords":
-        raise InputError("third header row must start with 'coords'", path=path, where="3")
+    if first(2) != "coords":
+        raise InputError(
+            "third header row must start with 'coords'", path=path, where=str(line + 2)
+        )
     markers: list[str] = []
     cols: dict[str, dict[str, int]] = {}
     for j in range(1, len(parts)):
@@ -353,12 +378,14 @@ def _read_dlc(path: Path, rows: list[list[str]]) -> Tracks:
         cols[name][coord] = j
     for name in markers:
         if not {"x", "y"} <= set(cols[name]):
-            raise InputError(f"bodypart {name!r} lacks an x or y column", path=path, where="3")
+            raise InputError(
+                f"bodypart {name!r} lacks an x or y column", path=path, where=str(line + 2)
+            )
     obs: dict[tuple[int, int], tuple[float, float, float]] = {}
-    for n, row in _data_rows(path, rows[3:], len(parts), start=4):
+    for n, row in _data_rows(path, rows[3:], len(parts), start=line + 3):
         label = row[0].strip()
         # DeepLabCut indexes rows by frame number, or by image path for labelled frames.
-        frame = _frame(label, path, n) if label.isdigit() else n - 4
+        frame = _frame(label, path, n) if label.isdigit() else n - (line + 3)
         if (frame, 0) in obs:
             raise InputError(f"frame {frame} appears twice", path=path, where=str(n))
         for m, name in enumerate(markers):
