@@ -222,3 +222,27 @@ def test_poses_lines_are_counted_from_the_top_of_the_file(tmp_path):
 def test_a_file_of_blank_lines_is_empty(tmp_path, text):
     assert "empty file" in error_of(read_tracks, write(tmp_path, text))
     assert "empty file" in error_of(read_poses, write(tmp_path, text))
+
+
+# --- half a point --------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ("frame,marker,x,y\n0,s,1,2\n1,s,341,\n", "3: y: missing where x is given"),
+        ("frame,marker,x,y\n0,s,,2\n", "2: x: missing where y is given"),
+        ("frame,marker,x,y\n0,s,nan,2\n", "2: x: missing where y is given"),
+        ("frame,s_x,s_y\n0,1,2\n1,,5\n", "3: s_x: missing where s_y is given"),
+        ("scorer,n,n\nbodyparts,a,a\ncoords,x,y\n0,1,\n", "4: a y: missing where a x is given"),
+    ],
+)
+def test_half_a_point_is_refused(tmp_path, text, message):
+    p = write(tmp_path, text)
+    assert error_of(read_tracks, p).startswith(f"{p}:{message}")
+
+
+def test_a_point_missing_both_coordinates_is_a_missing_observation(tmp_path):
+    t = read_tracks(write(tmp_path, "frame,marker,x,y,weight\n0,s,1,2,\n1,s,,,0.5\n2,s,nan,NaN,\n"))
+    assert np.isnan(t.uv[1:, 0]).all()
+    np.testing.assert_array_equal(t.weight[:, 0], [1, 0, 0])

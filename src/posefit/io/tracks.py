@@ -149,6 +149,25 @@ def _float(cell: str, path: Path, line: int, column: str, pixel: bool = False) -
     return value
 
 
+def _point(
+    row: list[str], jx: int, jy: int, path: Path, line: int, names: tuple[str, str]
+) -> tuple[float, float]:
+    """The pixel point in columns ``jx``, ``jy`` (called ``names``), NaN for a missing
+    observation; half a point is refused: it is a slip or a cut-off file, not a marker
+    unseen, and read as missing it would hide the fault."""
+    x = _float(row[jx], path, line, names[0], pixel=True)
+    y = _float(row[jy], path, line, names[1], pixel=True)
+    if math.isnan(x) != math.isnan(y):
+        given, lost = names if math.isnan(y) else names[::-1]
+        raise InputError(
+            f"{lost}: missing where {given} is given: a point needs both "
+            "(neither, for a missing observation)",
+            path=path,
+            where=str(line),
+        )
+    return x, y
+
+
 MAX_FRAME = 2**31 - 1  # frame numbers are stored as int64; beyond this a float loses digits
 
 
@@ -272,8 +291,7 @@ def _read_long(path: Path, header: list[str], body: list[list[str]], line: int) 
                 path=path,
                 where=str(n),
             )
-        x = _float(row[i_x], path, n, "x", pixel=True)
-        y = _float(row[i_y], path, n, "y", pixel=True)
+        x, y = _point(row, i_x, i_y, path, n, ("x", "y"))
         w = 1.0 if i_w is None else _weight(row[i_w], path, n, "weight")
         obs[key] = (x, y, w)
         if i_t is not None:
@@ -331,8 +349,7 @@ def _read_wide(path: Path, header: list[str], body: list[list[str]], line: int) 
             raise InputError(f"frame {frame} appears twice", path=path, where=str(n))
         seen.add(frame)
         for m, (jx, jy, jw) in enumerate(cols):
-            x = _float(row[jx], path, n, header[jx], pixel=True)
-            y = _float(row[jy], path, n, header[jy], pixel=True)
+            x, y = _point(row, jx, jy, path, n, (header[jx], header[jy]))
             w = 1.0 if jw is None else _weight(row[jw], path, n, header[jw])
             obs[(frame, m)] = (x, y, w)
         if i_t is not None:
@@ -390,8 +407,7 @@ def _read_dlc(path: Path, rows: list[list[str]], line: int) -> Tracks:
             raise InputError(f"frame {frame} appears twice", path=path, where=str(n))
         for m, name in enumerate(markers):
             c = cols[name]
-            x = _float(row[c["x"]], path, n, f"{name} x", pixel=True)
-            y = _float(row[c["y"]], path, n, f"{name} y", pixel=True)
+            x, y = _point(row, c["x"], c["y"], path, n, (f"{name} x", f"{name} y"))
             w = (
                 _weight(row[c["likelihood"]], path, n, f"{name} likelihood")
                 if "likelihood" in c
