@@ -246,3 +246,24 @@ def test_a_point_missing_both_coordinates_is_a_missing_observation(tmp_path):
     t = read_tracks(write(tmp_path, "frame,marker,x,y,weight\n0,s,1,2,\n1,s,,,0.5\n2,s,nan,NaN,\n"))
     assert np.isnan(t.uv[1:, 0]).all()
     np.testing.assert_array_equal(t.weight[:, 0], [1, 0, 0])
+
+
+# --- time ----------------------------------------------------------------------------------
+
+
+def test_time_going_back_names_the_frame_and_its_line(tmp_path):
+    p = write(
+        tmp_path,
+        "frame,marker,x,y,time\n0,s,1,2,0.0\n0,e,1,2,0.0\n4,s,1,2,0.1\n5,e,1,2,\n5,s,1,2,0.1\n",
+    )
+    assert error_of(read_tracks, p) == (
+        f"{p}:6: time: frame 5 at 0.1 s is not after frame 4 at 0.1 s "
+        "(the time must increase with the frame number)"
+    )
+
+
+def test_time_going_back_in_the_wide_layout(tmp_path):
+    p = write(tmp_path, "frame,s_x,s_y,time\n2,1,2,0.5\n0,1,2,0.0\n1,1,2,0.7\n")
+    assert error_of(read_tracks, p).startswith(
+        f"{p}:2: time: frame 2 at 0.5 s is not after frame 1 at 0.7 s"
+    )

@@ -228,8 +228,10 @@ def _assemble(
     path: Path,
     markers: list[str],
     obs: dict[tuple[int, int], tuple[float, float, float]],
-    times: dict[int, float],
+    times: dict[int, tuple[float, int]],
 ) -> Tracks:
+    """Tracks of ``obs`` ((frame, marker) -> x, y, weight) and ``times`` (frame -> its time and
+    the line that gave it)."""
     if not obs:
         raise InputError("no data rows: the file has a header but no frames", path=path)
     frames = np.array(sorted({f for f, _ in obs}), dtype=int)
@@ -243,12 +245,19 @@ def _assemble(
         weight[row[f], m] = w
     time = None
     if times:
-        time = np.array([times.get(f, math.nan) for f in frames])
+        time = np.array([times.get(f, (math.nan, 0))[0] for f in frames])
         if np.isnan(time).any():
             time = None
             log.warning("%s: the time column is not given for every frame: ignored", path)
         elif np.any(np.diff(time) <= 0):
-            raise InputError("time: must increase with the frame number", path=path)
+            k = int(np.argmax(np.diff(time) <= 0)) + 1
+            (t0, _), (t1, line) = times[frames[k - 1]], times[frames[k]]
+            raise InputError(
+                f"time: frame {frames[k]} at {t1} s is not after frame {frames[k - 1]} at "
+                f"{t0} s (the time must increase with the frame number)",
+                path=path,
+                where=str(line),
+            )
     return Tracks(tuple(markers), frames, uv, weight, time, str(path))
 
 
@@ -275,7 +284,7 @@ def _read_long(path: Path, header: list[str], body: list[list[str]], line: int) 
     markers: list[str] = []
     index: dict[str, int] = {}
     obs: dict[tuple[int, int], tuple[float, float, float]] = {}
-    times: dict[int, float] = {}
+    times: dict[int, tuple[float, int]] = {}
     for n, row in _data_rows(path, body, len(header), start=line + 1):
         frame = _frame(row[i_f], path, n)
         name = row[i_m].strip()
@@ -297,13 +306,13 @@ def _read_long(path: Path, header: list[str], body: list[list[str]], line: int) 
         if i_t is not None:
             t = _float(row[i_t], path, n, "time")
             if not math.isnan(t):
-                if frame in times and times[frame] != t:
+                if frame in times and times[frame][0] != t:
                     raise InputError(
-                        f"time: frame {frame} has two times ({times[frame]} and {t})",
+                        f"time: frame {frame} has two times ({times[frame][0]} and {t})",
                         path=path,
                         where=str(n),
                     )
-                times[frame] = t
+                times.setdefault(frame, (t, n))
     return _assemble(path, markers, obs, times)
 
 
@@ -341,7 +350,7 @@ def _read_wide(path: Path, header: list[str], body: list[list[str]], line: int) 
     if ignored:
         log.warning("%s: columns not read as tracks: %s", path, ", ".join(ignored))
     obs: dict[tuple[int, int], tuple[float, float, float]] = {}
-    times: dict[int, float] = {}
+    times: dict[int, tuple[float, int]] = {}
     seen: set[int] = set()
     for n, row in _data_rows(path, body, len(header), start=line + 1):
         frame = _frame(row[i_f], path, n)
@@ -355,7 +364,7 @@ def _read_wide(path: Path, header: list[str], body: list[list[str]], line: int) 
         if i_t is not None:
             t = _float(row[i_t], path, n, "time")
             if not math.isnan(t):
-                times[frame] = t
+                times.setdefault(frame, (t, n))
     return _assemble(path, markers, obs, times)
 
 
