@@ -26,31 +26,33 @@ def read_tracks(path: str | Path) -> Tracks:
     """Read a tracks file, detecting its layout from the header (long, wide or DeepLabCut)."""
     path = Path(path)
     rows = _read_rows(path)
-    if not rows or not any(cell.strip() for cell in rows[0]):
+    top = _header_index(rows)
+    if top is None:
         raise InputError("empty file: expected a header such as frame,marker,x,y", path=path)
-    header = [h.strip() for h in rows[0]]
+    line = top + 1
+    header = _header(rows[top])
     lowered = [h.lower() for h in header]
     if lowered and lowered[0] == "scorer":
-        return _read_dlc(path, rows)
+        return _read_dlc(path, rows[top:], line)
     if "marker" in lowered:
-        _no_duplicate_columns(path, lowered)
-        return _read_long(path, header, rows[1:])
+        _no_duplicate_columns(path, lowered, line=line)
+        return _read_long(path, header, rows[top + 1 :], line)
     if any(h.endswith("_x") for h in lowered):
-        _no_duplicate_columns(path, header)
-        return _read_wide(path, header, rows[1:])
+        _no_duplicate_columns(path, header, [_wide_key(h) for h in header], line=line)
+        return _read_wide(path, header, rows[top + 1 :], line)
     for sep, name in ((";", "semicolons"), ("\t", "tabs"), ("|", "bars")):
         if len(header) == 1 and sep in header[0]:
             raise InputError(
                 f"columns separated by {name}: posefit reads comma-separated files "
                 "(frame,marker,x,y with a dot as the decimal mark)",
                 path=path,
-                where="1",
+                where=str(line),
             )
     raise InputError(
         "header is neither the long layout (frame,marker,x,y), the wide one "
         "(frame,<marker>_x,<marker>_y,...) nor DeepLabCut's (scorer/bodyparts/coords)",
         path=path,
-        where="1",
+        where=str(line),
     )
 
 
@@ -70,18 +72,56 @@ def _read_rows(path: Path) -> list[list[str]]:
         raise InputError(f"not a CSV file: {exc}", path=path) from None
 
 
+def _blank(row: list[str]) -> bool:
+    return not any(cell.strip() for cell in row)
+
+
+def _header_index(rows: list[list[str]]) -> int | None:
+    """Index of the header row: the first that is not blank (a blank line before it says
+    nothing, and an editor or a script easily leaves one), None for a file of blank lines."""
+    return next((k for k, row in enumerate(rows) if not _blank(row)), None)
+
+
+def _header(row: list[str]) -> list[str]:
+    """The column names of a header row, trimmed; empty names at its end are no columns (a
+    trailing comma, as spreadsheets write)."""
+    names = [h.strip() for h in row]
+    while len(names) > 1 and not names[-1]:
+        names.pop()
+    return names
+
+
 def _data_rows(
     path: Path, rows: list[list[str]], n_fields: int, *, start: int
 ) -> Iterator[tuple[int, list[str]]]:
-    """(line number, row) for each non-blank row, checking it has ``n_fields`` fields."""
+    """(line number, row) for each non-blank row, checking it has ``n_fields`` fields. Empty
+    fields past those are dropped (a trailing comma); any other surplus is refused, not cut
+    off: with decimal commas (``261,1``) what is left would be wrong numbers."""
     for n, row in enumerate(rows, start=start):
-        if not any(cell.strip() for cell in row):
+        if _blank(row):
             continue
-        if len(row) < n_fields:
+        if len(row) > n_fields and not any(cell.strip() for cell in row[n_fields:]):
+            row = row[:n_fields]
+        if len(row) != n_fields:
+            hint = ""
+            if len(row) > n_fields and _decimal_commas(row, n_fields):
+                hint = " (decimal commas? numbers need a dot as the decimal mark: 261.1)"
             raise InputError(
-                f"{len(row)} fields where the header has {n_fields}", path=path, where=str(n)
+                f"{len(row)} fields where the header has {n_fields}{hint}",
+                path=path,
+                where=str(n),
             )
         yield n, row
+
+
+def _decimal_commas(row: list[str], n_fields: int) -> bool:
+    """Whether ``row`` looks like numbers written with decimal commas, each split in two by
+    the CSV: no number has a dot (a decimal-comma file has none, a stray extra column sits
+    beside dotted numbers) and there are integers enough to pair up into the surplus."""
+    cells = [cell.strip().lstrip("+-") for cell in row]
+    if any("." in cell and cell.replace(".", "", 1).isdigit() for cell in cells):
+        return False
+    return sum(cell.isdigit() for cell in cells) >= 2 * (len(row) - n_fields)
 
 
 # far beyond any image; squares of larger values overflow on the way (1e300 px: inf)
@@ -109,6 +149,25 @@ def _float(cell: str, path: Path, line: int, column: str, pixel: bool = False) -
     return value
 
 
+def _point(
+    row: list[str], jx: int, jy: int, path: Path, line: int, names: tuple[str, str]
+) -> tuple[float, float]:
+    """The pixel point in columns ``jx``, ``jy`` (called ``names``), NaN for a missing
+    observation; half a point is refused: it is a slip or a cut-off file, not a marker
+    unseen, and read as missing it would hide the fault."""
+    x = _float(row[jx], path, line, names[0], pixel=True)
+    y = _float(row[jy], path, line, names[1], pixel=True)
+    if math.isnan(x) != math.isnan(y):
+        given, lost = names if math.isnan(y) else names[::-1]
+        raise InputError(
+            f"{lost}: missing where {given} is given: a point needs both "
+            "(neither, for a missing observation)",
+            path=path,
+            where=str(line),
+        )
+    return x, y
+
+
 MAX_FRAME = 2**31 - 1  # frame numbers are stored as int64; beyond this a float loses digits
 
 
@@ -129,12 +188,31 @@ def _frame(cell: str, path: Path, line: int) -> int:
     return int(value)
 
 
-def _no_duplicate_columns(path: Path, names: list[str]) -> None:
-    seen: set[str] = set()
-    for name in names:
-        if name and name in seen:
-            raise InputError(f"column {name!r} appears twice in the header", path=path, where="1")
-        seen.add(name)
+def _no_duplicate_columns(
+    path: Path, names: list[str], keys: list[str] | None = None, *, line: int
+) -> None:
+    """Refuse two columns of one key (``keys[k]`` is how ``names[k]`` is read; default: the
+    name itself) in the header at ``line``."""
+    first: dict[str, str] = {}
+    for name, key in zip(names, names if keys is None else keys, strict=True):
+        if name and key in first:
+            also = "" if first[key] == name else f" (as {first[key]!r}, read in any case)"
+            raise InputError(
+                f"column {name!r} appears twice in the header{also}", path=path, where=str(line)
+            )
+        first.setdefault(key, name)
+
+
+_WIDE_SUFFIXES = ("_x", "_y", "_weight")
+
+
+def _wide_key(column: str) -> str:
+    """How the wide layout reads a column name: the marker's name as written, its suffix
+    (and any other column's name) in any case."""
+    for suffix in _WIDE_SUFFIXES:
+        if column.lower().endswith(suffix) and len(column) > len(suffix):
+            return column[: -len(suffix)] + suffix
+    return column.lower()
 
 
 def _weight(cell: str, path: Path, line: int, column: str) -> float:
@@ -150,8 +228,10 @@ def _assemble(
     path: Path,
     markers: list[str],
     obs: dict[tuple[int, int], tuple[float, float, float]],
-    times: dict[int, float],
+    times: dict[int, tuple[float, int]],
 ) -> Tracks:
+    """Tracks of ``obs`` ((frame, marker) -> x, y, weight) and ``times`` (frame -> its time and
+    the line that gave it)."""
     if not obs:
         raise InputError("no data rows: the file has a header but no frames", path=path)
     frames = np.array(sorted({f for f, _ in obs}), dtype=int)
@@ -165,12 +245,19 @@ def _assemble(
         weight[row[f], m] = w
     time = None
     if times:
-        time = np.array([times.get(f, math.nan) for f in frames])
+        time = np.array([times.get(f, (math.nan, 0))[0] for f in frames])
         if np.isnan(time).any():
             time = None
             log.warning("%s: the time column is not given for every frame: ignored", path)
         elif np.any(np.diff(time) <= 0):
-            raise InputError("time: must increase with the frame number", path=path)
+            k = int(np.argmax(np.diff(time) <= 0)) + 1
+            (t0, _), (t1, line) = times[frames[k - 1]], times[frames[k]]
+            raise InputError(
+                f"time: frame {frames[k]} at {t1} s is not after frame {frames[k - 1]} at "
+                f"{t0} s (the time must increase with the frame number)",
+                path=path,
+                where=str(line),
+            )
     return Tracks(tuple(markers), frames, uv, weight, time, str(path))
 
 
@@ -178,14 +265,14 @@ def _column(header_lower: list[str], name: str) -> int | None:
     return header_lower.index(name) if name in header_lower else None
 
 
-def _read_long(path: Path, header: list[str], body: list[list[str]]) -> Tracks:
+def _read_long(path: Path, header: list[str], body: list[list[str]], line: int) -> Tracks:
     lowered = [h.lower() for h in header]
     for required in ("frame", "marker", "x", "y"):
         if required not in lowered:
             raise InputError(
                 f"missing column {required!r}: the long layout is frame,marker,x,y",
                 path=path,
-                where="1",
+                where=str(line),
             )
     i_f, i_m, i_x, i_y = (lowered.index(c) for c in ("frame", "marker", "x", "y"))
     i_t, i_w = _column(lowered, "time"), _column(lowered, "weight")
@@ -197,8 +284,8 @@ def _read_long(path: Path, header: list[str], body: list[list[str]]) -> Tracks:
     markers: list[str] = []
     index: dict[str, int] = {}
     obs: dict[tuple[int, int], tuple[float, float, float]] = {}
-    times: dict[int, float] = {}
-    for n, row in _data_rows(path, body, len(header), start=2):
+    times: dict[int, tuple[float, int]] = {}
+    for n, row in _data_rows(path, body, len(header), start=line + 1):
         frame = _frame(row[i_f], path, n)
         name = row[i_m].strip()
         if not name:
@@ -213,27 +300,26 @@ def _read_long(path: Path, header: list[str], body: list[list[str]]) -> Tracks:
                 path=path,
                 where=str(n),
             )
-        x = _float(row[i_x], path, n, "x", pixel=True)
-        y = _float(row[i_y], path, n, "y", pixel=True)
+        x, y = _point(row, i_x, i_y, path, n, ("x", "y"))
         w = 1.0 if i_w is None else _weight(row[i_w], path, n, "weight")
         obs[key] = (x, y, w)
         if i_t is not None:
             t = _float(row[i_t], path, n, "time")
             if not math.isnan(t):
-                if frame in times and times[frame] != t:
+                if frame in times and times[frame][0] != t:
                     raise InputError(
-                        f"time: frame {frame} has two times ({times[frame]} and {t})",
+                        f"time: frame {frame} has two times ({times[frame][0]} and {t})",
                         path=path,
                         where=str(n),
                     )
-                times[frame] = t
+                times.setdefault(frame, (t, n))
     return _assemble(path, markers, obs, times)
 
 
-def _read_wide(path: Path, header: list[str], body: list[list[str]]) -> Tracks:
+def _read_wide(path: Path, header: list[str], body: list[list[str]], line: int) -> Tracks:
     lowered = [h.lower() for h in header]
     if "frame" not in lowered:
-        raise InputError("missing column 'frame' in the wide layout", path=path, where="1")
+        raise InputError("missing column 'frame' in the wide layout", path=path, where=str(line))
     i_f, i_t = lowered.index("frame"), _column(lowered, "time")
     markers, cols = [], []
 
@@ -249,49 +335,62 @@ def _read_wide(path: Path, header: list[str], body: list[list[str]]) -> Tracks:
             name = h[:-2]
             jy = column_of(name, "_y")
             if jy is None:
-                raise InputError(f"column {h!r} has no {name}_y beside it", path=path, where="1")
+                raise InputError(
+                    f"column {h!r} has no {name}_y beside it", path=path, where=str(line)
+                )
             cols.append((j, jy, column_of(name, "_weight")))
             markers.append(name)
+        elif h[-2:].lower() == "_y" and column_of(h[:-2], "_x") is None:
+            # as a missing _y: the marker's track would silently go
+            raise InputError(
+                f"column {h!r} has no {h[:-2]}_x beside it", path=path, where=str(line)
+            )
     used = {i_f, i_t} | {c for trio in cols for c in trio}
     ignored = [h for j, h in enumerate(header) if j not in used]
     if ignored:
         log.warning("%s: columns not read as tracks: %s", path, ", ".join(ignored))
     obs: dict[tuple[int, int], tuple[float, float, float]] = {}
-    times: dict[int, float] = {}
+    times: dict[int, tuple[float, int]] = {}
     seen: set[int] = set()
-    for n, row in _data_rows(path, body, len(header), start=2):
+    for n, row in _data_rows(path, body, len(header), start=line + 1):
         frame = _frame(row[i_f], path, n)
         if frame in seen:
             raise InputError(f"frame {frame} appears twice", path=path, where=str(n))
         seen.add(frame)
         for m, (jx, jy, jw) in enumerate(cols):
-            x = _float(row[jx], path, n, header[jx], pixel=True)
-            y = _float(row[jy], path, n, header[jy], pixel=True)
+            x, y = _point(row, jx, jy, path, n, (header[jx], header[jy]))
             w = 1.0 if jw is None else _weight(row[jw], path, n, header[jw])
             obs[(frame, m)] = (x, y, w)
         if i_t is not None:
             t = _float(row[i_t], path, n, "time")
             if not math.isnan(t):
-                times[frame] = t
+                times.setdefault(frame, (t, n))
     return _assemble(path, markers, obs, times)
 
 
-def _read_dlc(path: Path, rows: list[list[str]]) -> Tracks:
-    if len(rows) < 3 or rows[1][0].strip().lower() != "bodyparts":
-        if len(rows) > 1 and rows[1][0].strip().lower() == "individuals":
+def _read_dlc(path: Path, rows: list[list[str]], line: int) -> Tracks:
+    """DeepLabCut's CSV, ``rows`` from its first header row, which is at ``line``."""
+
+    def first(k: int) -> str:  # a blank line reads as a row of no cells
+        return rows[k][0].strip().lower() if len(rows) > k and rows[k] else ""
+
+    if first(1) != "bodyparts" or len(rows) < 3:
+        if first(1) == "individuals":
             raise InputError(
                 "multi-animal DeepLabCut files are not supported: export one individual",
                 path=path,
-                where="2",
+                where=str(line + 1),
             )
         raise InputError(
             "DeepLabCut CSV needs three header rows: scorer, bodyparts, coords",
             path=path,
-            where="2",
+            where=str(line + 1),
         )
     parts, coords = rows[1], rows[2]
-    if coords[0].strip().lower() != "coords":
-        raise InputError("third header row must start with 'coords'", path=path, where="3")
+    if first(2) != "coords":
+        raise InputError(
+            "third header row must start with 'coords'", path=path, where=str(line + 2)
+        )
     markers: list[str] = []
     cols: dict[str, dict[str, int]] = {}
     for j in range(1, len(parts)):
@@ -305,18 +404,19 @@ def _read_dlc(path: Path, rows: list[list[str]]) -> Tracks:
         cols[name][coord] = j
     for name in markers:
         if not {"x", "y"} <= set(cols[name]):
-            raise InputError(f"bodypart {name!r} lacks an x or y column", path=path, where="3")
+            raise InputError(
+                f"bodypart {name!r} lacks an x or y column", path=path, where=str(line + 2)
+            )
     obs: dict[tuple[int, int], tuple[float, float, float]] = {}
-    for n, row in _data_rows(path, rows[3:], len(parts), start=4):
+    for n, row in _data_rows(path, rows[3:], len(parts), start=line + 3):
         label = row[0].strip()
         # DeepLabCut indexes rows by frame number, or by image path for labelled frames.
-        frame = _frame(label, path, n) if label.isdigit() else n - 4
+        frame = _frame(label, path, n) if label.isdigit() else n - (line + 3)
         if (frame, 0) in obs:
             raise InputError(f"frame {frame} appears twice", path=path, where=str(n))
         for m, name in enumerate(markers):
             c = cols[name]
-            x = _float(row[c["x"]], path, n, f"{name} x", pixel=True)
-            y = _float(row[c["y"]], path, n, f"{name} y", pixel=True)
+            x, y = _point(row, c["x"], c["y"], path, n, (f"{name} x", f"{name} y"))
             w = (
                 _weight(row[c["likelihood"]], path, n, f"{name} likelihood")
                 if "likelihood" in c
