@@ -721,3 +721,36 @@ def test_the_pinhole_passes_solve_again_only_the_segments_whose_evidence_changed
     assert with_cache < 0.8 * sum(solved)
     assert np.array_equal(cached.poses.xyz, plain.poses.xyz, equal_nan=True)
     assert np.array_equal(cached.signs, plain.signs)
+
+
+def test_a_passing_judged_where_the_segment_is_unseen_is_warned_about_and_asked():
+    # An arm seen orthographically; its forearm turns back at 0.37 of its length out of the
+    # image plane while the wrist is hidden (frames 44-67): no frame shows whether it turned
+    # or crossed, so whatever the fit judges there, it says so and asks for the far side.
+    from posefit.config import parse_config
+    from posefit.hint_requests import result_hint_requests
+    from posefit.model import Tracks
+
+    F, s = 120, 500.0
+    t = np.arange(F)
+    phi = 0.38 + 0.6 * ((t - 55) / 55.0) ** 2  # forearm's angle out of the plane, rad
+    shoulder = np.zeros((F, 3))
+    elbow = shoulder + 0.30 * np.array([0.0, 1.0, 0.0])
+    wrist = elbow + 0.25 * np.stack([np.cos(phi), 0 * t, -np.sin(phi)], 1)
+    xyz = np.stack([shoulder, elbow, wrist], 1)
+    uv = xyz[..., :2] * s + 300.0
+    uv[44:68, 2] = np.nan
+    config = parse_config({
+        "root": "shoulder",
+        "segments": [{"parent": "shoulder", "child": "elbow", "length": 0.30},
+                     {"parent": "elbow", "child": "wrist", "length": 0.25}],
+        "camera": {"model": "orthographic", "scale": s},
+        "hints": [{"frame": 0, "child": "wrist", "depth": "toward"}],
+    })  # fmt: skip
+    tracks = Tracks(("shoulder", "elbow", "wrist"), t, uv, np.isfinite(uv[..., 0]).astype(float))
+    result = solve_fit(tracks, config)
+    unseen = [p for p in result.info["signs"]["elbow-wrist"]["passings"] if p["unseen"] >= 10]
+    assert len(unseen) == 1 and 44 <= unseen[0]["frame"] <= 68
+    assert any("elbow-wrist: a plane passing at frame" in w for w in result.warnings)
+    asked = [r for r in result_hint_requests(result, config) if r.child == "wrist"]
+    assert any(r.frame > 67 and r.weak for r in asked)  # the side the frame-0 hint leaves

@@ -257,3 +257,31 @@ def test_a_run_carried_across_a_weakly_judged_passing_is_asked_about():
         assert [r.frame for r in weak] == ([75] if asked else [])
         assert all(r.depth == "toward" for r in weak)  # z < 0 there: nearer the camera
         assert ("weak evidence" in hint_requests_toml(out)) == asked
+
+
+def test_either_side_of_a_passing_judged_unseen_is_asked_about_whatever_its_margin():
+    # one segment out of the plane but for a passing at frame 50, judged on a clear margin
+    # and no crossing (one run, its sign the hint's at frame 25), but where the segment was
+    # unseen for 24 frames: the prior alone judged it, so the far side of it is asked about
+    sk = make_skeleton(
+        "shoulder", [Segment("shoulder", "elbow", 0.30), Segment("elbow", "wrist", 0.25)]
+    )
+    F = 150
+    t = np.arange(F)
+    z = 0.8 * np.sin(2 * np.pi * t / 100)
+    xyz = np.zeros((F, 3, 3))
+    xyz[:, 1] = np.stack([np.sqrt(1 - z**2), 0 * t, z], 1) * 0.30
+    xyz[:, 2] = xyz[:, 1] + [0.25, 0.0, 0.0]
+    poses = Poses(sk.markers, t, xyz)
+    for unseen, asked in ((24, True), (3, False)):
+        report = {
+            "shoulder-elbow": {
+                "runs": [{"first": 0, "last": 149, "by": "hint", "evidence": 0.0}],
+                "passings": [
+                    {"frame": 50, "crossed": False, "margin": 10.0, "unseen": unseen},
+                    {"frame": 100, "crossed": False, "margin": 20.0, "unseen": 0},
+                ],
+            }
+        }
+        out = hint_requests(poses, sk, (Hint(25, "elbow", "away"),), runs=report)
+        assert [r.frame for r in out if r.weak] == ([75] if asked else [])

@@ -25,6 +25,7 @@ import numpy as np
 
 from .model import Config, Hint, Poses, Result, Skeleton
 from .skeleton import segment_name, segment_vectors
+from .solvers.fit import GAP_FRAMES
 
 EVERY = 150  # frames: one request per segment per this many frames (5 s at 30 fps)
 MIN_TILT = 0.25  # |ΔZ| / L below which a user cannot tell the way a segment points (~15°)
@@ -66,7 +67,8 @@ def hint_requests(
     skipped: that hint already pins it. With ``runs`` (the fit's sign report,
     ``Result.info["signs"]``), also the most tilted frame of every run of ``MIN_WEAK_RUN``
     frames or more that holds no hint and starts at a plane passing judged on less than
-    ``WEAK_EVIDENCE`` (``weak``), unless a hint or request already stands in it at a frame
+    ``WEAK_EVIDENCE`` or across ``GAP_FRAMES`` unseen frames or more (``weak``), unless
+    a hint or request already stands in it at a frame
     tilted half as much. Sorted by frame, then by skeleton order."""
     if every < 1:
         raise ValueError("every must be >= 1 frame")
@@ -90,12 +92,22 @@ def hint_requests(
             out.append(
                 HintRequest(int(poses.frames[i]), seg.parent, seg.child, depth, float(tilt[i, k]))
             )
-        for run in (runs or {}).get(segment_name(seg), {}).get("runs", []):
-            if run["by"] == "hint" or run["evidence"] >= WEAK_EVIDENCE:
-                continue
-            if run["first"] not in row or run["last"] not in row:
-                continue
-            a, b = row[run["first"]], row[run["last"]] + 1
+        report = (runs or {}).get(segment_name(seg), {})
+        weak = [
+            (row[run["first"]], row[run["last"]] + 1)
+            for run in report.get("runs", [])
+            if run["by"] != "hint" and run["evidence"] < WEAK_EVIDENCE
+            and run["first"] in row and run["last"] in row
+        ]  # fmt: skip
+        # either side of a passing judged where the segment was unseen: the prior alone
+        # judged it, crossing or not, whatever its margin (a hint on one side pins that one)
+        cuts = [row[p["frame"]] for p in report.get("passings", []) if p["frame"] in row]
+        bounds = [0, *cuts, len(poses.frames)]
+        for p in report.get("passings", []):
+            if p["unseen"] >= GAP_FRAMES and p["frame"] in row:
+                j = bounds.index(row[p["frame"]])
+                weak += [(bounds[j - 1], bounds[j]), (bounds[j], bounds[j + 1])]
+        for a, b in weak:
             if b - a < MIN_WEAK_RUN:
                 continue
             i = a + int(np.argmax(tilt[a:b, k]))

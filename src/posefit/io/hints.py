@@ -31,6 +31,7 @@ def hint_requests_toml(requests: Sequence[HintRequest], name: str = "THIS_FILE")
         )
     for r in requests:
         why = ", its sign carried across a plane passing judged on weak evidence" if r.weak else ""
+        # (weak evidence includes a passing judged where the segment was unseen: the prior's)
         lines += [
             "",
             "[[hints]]",

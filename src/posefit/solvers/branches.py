@@ -100,12 +100,15 @@ class Runs:
 class Branches:
     """``signs`` (F, K) int ±1 (+1: child nearer the camera); ``decided_by`` (K,) str;
     ``runs``: per segment, ``(first_index, last_index, sign, by, evidence)`` with
-    ``evidence`` the cost margin of the event that starts the run; ``cost`` for reports."""
+    ``evidence`` the cost margin of the event that starts the run; ``cost`` for reports;
+    ``passings``: per segment, every plane passing judged, ``(first index after it, crossed,
+    margin, indices of its near-plane frames)``, a kept sign's too."""
 
     signs: np.ndarray
     decided_by: list[str]
     runs: list[list[tuple[int, int, int, str, float]]]
     cost: dict = field(default_factory=dict)
+    passings: list[list[tuple[int, bool, float, np.ndarray]]] = field(default_factory=list)
 
 
 def find_runs(
@@ -606,7 +609,15 @@ def choose_branches(
             margin = float(abs(np.diff(runs[k].events[e])[0])) if e >= 0 else 0.0
             items.append((int(a), int(b), int(signs[a, k]), by, margin))
         out_runs.append(items)
-    return Branches(signs, decided, out_runs, cost)
+    passings = [
+        [
+            (int(rk.spans[r + 1, 0]), bool(g[k][r] != g[k][r + 1]),
+             float(abs(np.diff(rk.events[r])[0])), np.flatnonzero(rk.in_band == r))
+            for r in range(len(rk.events))
+        ]
+        for k, rk in enumerate(runs)
+    ]  # fmt: skip
+    return Branches(signs, decided, out_runs, cost, passings)
 
 
 def sign_stretches(signs: np.ndarray) -> list[tuple[int, int]]:

@@ -72,6 +72,9 @@ from .sign_repair import Flip, Solution, repair_signs
 # hints, 6 seeds, the sign stage's poses) 90.9 mm after 2 passes, 50.5 after 4, no change
 # after 6; at 5 m (bench/windows.py's pinhole rows) 69.0 -> 70.1 mm, no gain and no real loss.
 MAX_PASSES = 6
+# A plane passing judged where the segment was unseen this many frames or more is reported
+# (warning, hint request): a third of a second at 30 fps, longer than a plane passing lasts.
+GAP_FRAMES = 10
 # Weak perspective at the parent's depth misreads a segment tilted by z by about
 # z * L / Z of its length (its far end is smaller): the evidence of such a reading gets that
 # much cosine noise at least, or noise-free pinhole tracks pass the model's error off as exact
@@ -485,9 +488,11 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
             f"{int((~alive).sum()) - n_no_root} frame(s) show no marker: left empty (failed)"
         )
 
+    sign_report = _sign_report(branches, skeleton, sub.frames, seen[:, 1:] & seen[:, parents])
+    warnings += _unseen_passing_warnings(sign_report)
     info = {
         "scale": {**scale_info, "px_per_m": None if pinhole else est.scale},
-        "signs": _sign_report(branches, skeleton, sub.frames),
+        "signs": sign_report,
         "branch_costs": branches.cost,
         "plane_band": {segment_name(sg): float(tau[k]) for k, sg in enumerate(skeleton.segments)},
         "noise_px_estimate": sigma_px,
@@ -619,7 +624,10 @@ def _curve(sub, parents, lengths, camera, scale, opts, anchor, rel=None, z_prev=
     return z
 
 
-def _sign_report(branches, skeleton, frames: np.ndarray) -> dict:
+def _sign_report(branches, skeleton, frames: np.ndarray, seen: np.ndarray) -> dict:
+    """Per segment, what decided its sign, its runs, and the plane passings the sign stage
+    judged (with how many of their near-plane frames the segment is unseen in: ``seen``
+    (n, K) bool, both of its markers observed)."""
     out = {}
     for k, seg in enumerate(skeleton.segments):
         out[segment_name(seg)] = {
@@ -634,7 +642,36 @@ def _sign_report(branches, skeleton, frames: np.ndarray) -> dict:
                 }
                 for a, b, s, by, ev in branches.runs[k]
             ],
+            "passings": [
+                {
+                    "frame": int(frames[min(at, len(frames) - 1)]),  # at the very end: F
+                    "crossed": crossed,
+                    "margin": round(margin, 3),
+                    "unseen": int((~seen[band, k]).sum()),
+                }
+                for at, crossed, margin, band in branches.passings[k]
+            ],
         }
+    return out
+
+
+def _unseen_passing_warnings(report: dict) -> list[str]:
+    """A warning for each plane passing the sign stage judged where the segment was unseen
+    for ``GAP_FRAMES`` frames or more: nothing but the smoothness prior chose between a
+    crossing and a turn back there (an arm's forearm hidden for 24 frames, its tilt turning
+    back at 0.37 of its length: judged a crossing, mirrored for the rest of the clip, 226 mm
+    off at the wrist)."""
+    out = []
+    for name, seg in report.items():
+        for p in seg.get("passings", []):
+            if p["unseen"] >= GAP_FRAMES:
+                what = "a crossing" if p["crossed"] else "a turn back (no crossing)"
+                out.append(
+                    f"{name}: a plane passing at frame {p['frame']} was judged {what} across "
+                    f"{p['unseen']} frames where the segment is unseen (the smoothness prior "
+                    "alone chose it): check its sign on either side in the video (posefit "
+                    "solve --suggest-hints names the frames)"
+                )
     return out
 
 
