@@ -155,6 +155,12 @@ def solve_with(tmp_path, capsys, table: str) -> tuple[int, list[str]]:
         ("[fit]\nmax_iter = inf", "c.toml:fit.max_iter: must be an integer, got inf"),
         ("[fit]\nwindow = 40.5", "c.toml:fit.window: must be an integer, got 40.5"),
         ("[fit]\nscale_smoothing = 4.0", "c.toml:fit.scale_smoothing: must be an integer, got 4.0"),
+        ("[fit]\nevent_context = -3", "c.toml:fit.event_context: must be >= 1 frame"),
+        ("[fit]\nflip_cost = -1.0", "c.toml:fit.flip_cost: must be >= 0"),
+        (
+            '[[limits]]\ntype = "distance"\nbetween = ["s", "w"]\ndistance = 0.4\nweight = inf',
+            "must be a positive finite number, got inf",
+        ),
     ],
 )
 def test_option_numbers_are_finite_and_integers_integral(tmp_path, capsys, table, message):

@@ -163,6 +163,10 @@ class FitOptions:
             raise fail("scale_smoothing", "must be >= 0")
         if self.depth_smoothing < 0:
             raise fail("depth_smoothing", "must be >= 0")
+        if self.event_context < 1:
+            raise fail("event_context", "must be >= 1 frame")
+        if not self.flip_cost >= 0:
+            raise fail("flip_cost", "must be >= 0")
 
 
 def fit_options(config: Config, **overrides: Any) -> FitOptions:

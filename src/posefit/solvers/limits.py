@@ -76,6 +76,7 @@ which alone may be near the image plane or too foreshortened to judge. The cost 
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -304,8 +305,9 @@ def _tolerance(item: dict, fail) -> float:
 
 def _weight(item: dict, fail) -> float:
     weight = item.get("weight", DEFAULT_WEIGHT)
-    if isinstance(weight, bool) or not isinstance(weight, int | float) or weight <= 0:
-        raise fail("weight", f"must be a positive number, got {weight!r}")
+    number = not isinstance(weight, bool) and isinstance(weight, int | float)
+    if not number or not math.isfinite(weight) or weight <= 0:
+        raise fail("weight", f"must be a positive finite number, got {weight!r}")
     return float(weight)
 
 
