@@ -63,7 +63,7 @@ TRACK_CASES = {
     ),
     "root absent": (
         "frame,marker,x,y\n0,e,1,50\n0,w,1,80\n",
-        "marker(s) of the config not in the tracks: s (the tracks have: e, w)",
+        "the root marker 's' has no rows in the tracks (never seen)",
     ),
     "infinite": ("frame,marker,x,y\n0,s,inf,1\n", "t.csv:2: x: not a finite number"),
     # squares of such values overflow on the way (warnings from numpy and casadi, a failed fit)

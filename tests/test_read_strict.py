@@ -273,3 +273,15 @@ def test_time_going_back_in_the_wide_layout(tmp_path):
     assert error_of(read_tracks, p).startswith(
         f"{p}:2: time: frame 2 at 0.5 s is not after frame 1 at 0.7 s"
     )
+
+
+def test_a_root_without_rows_or_only_weight_0_rows_gets_its_own_message(tmp_path, capsys):
+    (tmp_path / "c.toml").write_text(ARM)
+    no_root = "frame,marker,x,y\n0,e,100,160\n0,w,130,200\n"
+    zero = "frame,marker,x,y,weight\n0,s,100,100,0\n0,e,100,160,1\n0,w,130,200,1\n"
+    for text, says in ((no_root, "'s' has no rows in the tracks"), (zero, "all have weight 0")):
+        (tmp_path / "t.csv").write_text(text)
+        code = main(["solve", str(tmp_path / "t.csv"), "-c", str(tmp_path / "c.toml"), "-o",
+                     str(tmp_path / "o.csv")])  # fmt: skip
+        err = capsys.readouterr().err.strip().splitlines()
+        assert code == 2 and len(err) == 1 and says in err[0], err

@@ -343,3 +343,23 @@ def test_a_coloured_marker_never_found_among_blobs_of_its_colour_is_a_warning(
     assert "matched no blob" not in capsys.readouterr().err
     tracks = read_tracks(out)  # a marker never found has no rows (the solve leaves it empty)
     assert tracks.markers == ("a", "b") and np.isfinite(tracks.uv).all()
+
+
+def test_a_root_found_in_few_frames_is_a_warning(tmp_path, caplog):
+    # every result is relative to the root: one the tracker finds in under half the frames
+    # is most often not the root (a pivot out of view, its place taken by a smudge)
+    from posefit.video.commands import main
+    from posefit.video.render import write_video
+
+    cam = Camera("pinhole", fx=500.0, fy=500.0, cx=320.0, cy=240.0)
+    uv = np.array([[(300.0, 100.0), (300.0, 250.0)]] * 6)
+    pts = np.concatenate([(uv - [cam.cx, cam.cy]) * 2.0 / cam.fx, np.full((6, 2, 1), 2.0)], -1)
+    hidden = np.zeros((6, 2), bool)
+    hidden[2:, 0] = True
+    video = tmp_path / "pend.avi"
+    write_video(video, render_markers(pts, cam, (640, 480), 0.012, hidden=hidden), 30.0)
+    cfg = tmp_path / "cfg.toml"
+    cfg.write_text('root = "a"\n[[segments]]\nparent = "a"\nchild = "b"\nlength = 0.6\n')
+    with caplog.at_level("WARNING", logger="posefit"):
+        assert main(["track", str(video), "-c", str(cfg), "-o", str(tmp_path / "t.csv")]) == 0
+    assert "the root a was found in only 2 of 6 frames" in caplog.text

@@ -30,7 +30,17 @@ def prepare_tracks(tracks: Tracks, config: Config) -> Tracks:
     markers = config.skeleton.markers
     missing = [m for m in markers if m not in tracks.markers]
     unused = [m for m in tracks.markers if m not in markers]
-    if missing and (unused or config.skeleton.root in missing):
+    root = config.skeleton.root
+    if missing and root in missing and not unused:
+        # the names match; the root was never found (a tracker writes no rows for it)
+        raise InputError(
+            f"the root marker {root!r} has no rows in the tracks (never seen): the results "
+            "are relative to it, so it must be seen; a root fixed out of view (a pivot above "
+            "the frame) can be given as rows at its pixel position, negative or past the "
+            f"image edge (the tracks have: {', '.join(tracks.markers)})",
+            path=tracks.source,
+        )
+    if missing and (unused or root in missing):
         raise InputError(
             f"marker(s) of the config not in the tracks: {', '.join(missing)} "
             f"(the tracks have: {', '.join(tracks.markers)})",
@@ -43,6 +53,12 @@ def prepare_tracks(tracks: Tracks, config: Config) -> Tracks:
     # agrees (the naive method and the scale rules read the pixels, not the weights, and
     # reconstructed from them while saying the marker was never seen)
     seen = selected.weight > 0
+    if not seen[:, 0].any() and np.isfinite(selected.uv[:, 0, 0]).any():
+        raise InputError(
+            f"the root marker {root!r} is never seen: its rows all have weight 0 (no "
+            "observation); the results are relative to it, so it must be seen",
+            path=tracks.source,
+        )
     observed = np.where(seen[..., None], selected.uv, np.nan)
     uv = undistort_points(observed, config.camera)
     _check_undistortion(observed, uv, config)

@@ -259,6 +259,17 @@ def track_video(
             f"[track] color_tolerance, now {opts.color_tolerance:g} degrees of hue)",
             path=path,
         )
+    if skeleton.segments and summary.seen[0] < summary.n_frames / 2:
+        # every result is relative to the root: one found in few frames is most often not
+        # the root at all (a pendulum's pivot above the frame, its place taken by a smudge)
+        log.warning(
+            "the root %s was found in only %d of %d frames: check it in the --rrd recording; "
+            "a root out of view (a pivot above the frame) is tracked with a config without "
+            "it and added as rows at its pixel position (docs/video.md)",
+            skeleton.root,
+            summary.seen[0],
+            summary.n_frames,
+        )
     time = tracks.frames / fps
     return (
         Tracks(tracks.markers, tracks.frames, tracks.uv, tracks.weight, time, str(path)),
