@@ -5,6 +5,7 @@ from __future__ import annotations
 import contextlib
 import errno
 import os
+import re
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
@@ -13,6 +14,20 @@ from typing import IO
 from ..errors import OutputError
 
 _DISK_ERRORS = {errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EACCES, errno.EPERM}
+# How Rust's std::io::Error reads inside the RuntimeError of a native writer (rerun's):
+# "Failed to encode LogMsg: Failed to write: No space left on device (os error 28)"
+_NATIVE_IO_ERROR = re.compile(r"(?:.*: )?(.+?) \(os error (\d+)\)\s*$", re.S)
+
+
+def native_io_error(exc: BaseException, path: str | Path) -> OutputError | None:
+    """The :class:`OutputError` for a native writer's I/O failure (a RuntimeError carrying
+    Rust's "(os error N)"), or None if ``exc`` is not one (then it is a bug, not the disk)."""
+    if not isinstance(exc, RuntimeError):
+        return None
+    match = _NATIVE_IO_ERROR.match(str(exc))
+    if match is None:
+        return None
+    return OutputError(f"cannot write: {match.group(1)}", path=path)
 
 
 def check_output(path: str | Path) -> None:
@@ -46,6 +61,11 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
             if exc.errno in _DISK_ERRORS or exc.filename == str(path):
                 raise OutputError(f"cannot write: {exc.strerror}", path=path) from None
             raise
+        except RuntimeError as exc:
+            native = native_io_error(exc, path)
+            if native is None:
+                raise
+            raise native from None
         return
     if path.is_symlink():
         # the link's target is the output (renaming over the link would replace the link)
@@ -72,6 +92,11 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
             if exc.errno in _DISK_ERRORS or exc.filename in (tmp, str(path)):
                 raise OutputError(f"cannot write: {exc.strerror}", path=path) from None
             raise
+        except RuntimeError as exc:
+            native = native_io_error(exc, path)
+            if native is None:
+                raise
+            raise native from None
     except BaseException:
         with contextlib.suppress(FileNotFoundError):
             os.unlink(tmp)
