@@ -71,3 +71,109 @@ def test_track_rrd_on_a_full_disk_is_one_line(tmp_path, capsys):
     code = main([*argv, "-o", str(tmp_path / "t.csv"), "--rrd", str(FULL)])
     assert code == 2
     assert str(FULL) in one_error_line(capsys.readouterr().err)
+
+
+# --- a failed run leaves none of its outputs ------------------------------------------------
+
+
+@needs_full
+@pytest.mark.parametrize("flag", ["--report", "--rrd"])
+def test_solve_that_fails_on_one_output_leaves_none(arm, tmp_path, capsys, flag):
+    tracks, config = arm
+    out = tmp_path / "z.csv"
+    code = main(["solve", str(tracks), "-c", str(config), "-o", str(out), flag, str(FULL)])
+    assert code == 2
+    one_error_line(capsys.readouterr().err)
+    assert not out.exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["c.toml", "t.csv"]
+
+
+def test_compare_checks_every_output_before_solving(arm, tmp_path, capsys):
+    tracks, config = arm
+    out = tmp_path / "cf"
+    (out / "alpha.png").mkdir(parents=True)
+    code = main(["compare", str(tracks), "-c", str(config), "-o", str(out)])
+    assert code == 2
+    assert "alpha.png" in one_error_line(capsys.readouterr().err)
+    assert [p.name for p in out.iterdir()] == ["alpha.png"]
+
+
+@needs_full
+def test_compare_that_fails_late_leaves_none_of_its_files(arm, tmp_path, capsys):
+    tracks, config = arm
+    out = tmp_path / "cf"
+    out.mkdir()
+    (out / "compare.rrd").symlink_to(FULL)  # the last file written
+    assert main(["compare", str(tracks), "-c", str(config), "-o", str(out)]) == 2
+    assert [p.name for p in out.iterdir()] == ["compare.rrd"]
+
+
+def test_compare_into_a_new_folder_that_fails_leaves_no_folder(arm, tmp_path, monkeypatch):
+    import posefit.viz.recording as recording
+    from posefit.errors import OutputError
+
+    def broken(path, *args, **kwargs):
+        raise OutputError("cannot write: No space left on device", path=path)
+
+    monkeypatch.setattr(recording, "write_recording", broken)
+    tracks, config = arm
+    out = tmp_path / "new" / "cf"
+    assert main(["compare", str(tracks), "-c", str(config), "-o", str(out)]) == 2
+    assert not (tmp_path / "new").exists()
+
+
+def test_compare_without_truth_removes_the_earlier_runs_truth_figure(arm, tmp_path, capsys):
+    tracks, config = arm
+    truth = tmp_path / "truth.csv"
+    assert (
+        main(["solve", str(tracks), "-c", str(config), "--method", "naive", "-o", str(truth)]) == 0
+    )
+    out = tmp_path / "cf"
+    argv = ["compare", str(tracks), "-c", str(config), "-o", str(out)]
+    assert main([*argv, "--truth", str(truth)]) == 0
+    assert (out / "truth_error.png").exists()
+    (out / "mine.txt").write_text("not posefit's")
+    assert main(argv) == 0
+    assert not (out / "truth_error.png").exists()
+    assert (out / "mine.txt").exists()
+
+
+def test_synth_with_one_output_a_folder_writes_nothing(tmp_path, capsys):
+    (tmp_path / "d.toml").mkdir()
+    code = main(
+        ["synth", "arm", "-o", str(tmp_path / "d.mp4"), "--frames", "6", "--size", "320x240"]
+    )
+    assert code == 2
+    assert "d.toml" in one_error_line(capsys.readouterr().err)
+    assert [p.name for p in tmp_path.iterdir()] == ["d.toml"]
+
+
+def test_synth_that_fails_late_writes_nothing(tmp_path, capsys, monkeypatch):
+    import posefit.video.synth as synth
+
+    def broken(*args, **kwargs):
+        raise synth.InputError("cannot encode an image", path="b.png")
+
+    monkeypatch.setattr(synth, "camera_toml", broken)
+    code = main(
+        ["synth", "arm", "-o", str(tmp_path / "d.avi"), "--frames", "6", "--size", "320x240"]
+    )
+    assert code == 2
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_synth_removes_the_board_images_of_an_earlier_run_with_more(tmp_path, capsys):
+    argv = ["synth", "arm", "-o", str(tmp_path / "d.avi"), "--frames", "4", "--size", "640x480"]
+    assert main([*argv, "--boards", "4"]) == 0
+    assert main([*argv, "--boards", "2"]) == 0
+    boards = sorted(p.name for p in (tmp_path / "d_boards").iterdir())
+    assert boards == ["board_00.png", "board_01.png"]
+
+
+@needs_full
+def test_track_that_fails_on_the_recording_leaves_no_tracks(tmp_path, capsys):
+    video = tmp_path / "arm.avi"
+    assert main(["synth", "arm", "-o", str(video), "--frames", "8", "--size", "320x240"]) == 0
+    argv = ["track", str(video), "-c", str(tmp_path / "arm.toml"), "--quiet"]
+    assert main([*argv, "-o", str(tmp_path / "t.csv"), "--rrd", str(FULL)]) == 2
+    assert not (tmp_path / "t.csv").exists()

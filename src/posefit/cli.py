@@ -17,7 +17,7 @@ from .config import add_hints_file, load_config
 from .errors import InputError, OutputError, PosefitError
 from .hint_requests import result_hint_requests
 from .io import read_tracks, write_poses
-from .io.atomic import atomic_text, check_output
+from .io.atomic import atomic_text, check_output, output_batch
 from .io.hints import write_hint_requests
 from .pipeline import prepare_tracks, solve_prepared
 from .report import build_report, format_summary
@@ -81,30 +81,44 @@ def run_solve(args: argparse.Namespace) -> int:
     report = build_report(prepared, config, result, requests)
     for w in result.warnings:
         log.warning("%s", w)
-    write_poses(out, result.poses)
-    if report_path is not None:
-        with atomic_text(report_path) as fh:
-            json.dump(report, fh, indent=2)
-            fh.write("\n")
-    if rrd_path is not None or args.spawn:
-        from .viz.recording import write_recording
+    view_path = rrd_path
+    # All outputs or none: a report that cannot be written must not leave the result behind.
+    with output_batch():
+        write_poses(out, result.poses)
+        if report_path is not None:
+            with atomic_text(report_path) as fh:
+                json.dump(report, fh, indent=2)
+                fh.write("\n")
+        if rrd_path is not None or args.spawn:
+            from .viz.recording import spawn_path, write_recording
 
-        write_recording(rrd_path, prepared, config, {result.method: result}, spawn=args.spawn)
-    if ask_path is not None:
-        write_hint_requests(ask_path, requests)
-    print(format_summary(report))
+            view_path = rrd_path if rrd_path is not None else spawn_path()
+            write_recording(view_path, prepared, config, {result.method: result})
+        if ask_path is not None:
+            write_hint_requests(ask_path, requests)
+    if args.spawn:
+        from .viz.recording import open_viewer
+
+        open_viewer(view_path)
+    say = sys.stdout
+    print(format_summary(report), file=say)
     if ask_path is not None and requests:
         print(
             f"{len(requests)} frame(s) to check in the video: {ask_path} (correct it, then "
-            f"solve again with --hints {ask_path})"
+            f"solve again with --hints {ask_path})",
+            file=say,
         )
     elif ask_path is not None:
-        print(f"no frame to check: the hints already pin every clearly tilted stretch ({ask_path})")
+        print(
+            f"no frame to check: the hints already pin every clearly tilted stretch ({ask_path})",
+            file=say,
+        )
     print(
         f"wrote {out}"
         + (f", {report_path}" if report_path else "")
         + (f", {rrd_path}" if rrd_path else "")
-        + (f", {ask_path}" if ask_path else "")
+        + (f", {ask_path}" if ask_path else ""),
+        file=say,
     )
     return 0
 
@@ -118,7 +132,7 @@ def _load_config(args: argparse.Namespace):
 
 
 def run_compare(args: argparse.Namespace) -> int:
-    from .compare import check_truth, compare, format_table, write_compare
+    from .compare import check_truth, compare, compare_outputs, format_table, write_compare
     from .io import read_poses
 
     tracks_path = Path(args.tracks)
@@ -127,7 +141,10 @@ def run_compare(args: argparse.Namespace) -> int:
     )
     if outdir.exists() and not outdir.is_dir():
         raise OutputError("is a file: -o names the folder compare writes into", path=outdir)
-    check_output(outdir / "compare.json")
+    inputs = [tracks_path, Path(args.config), *map(Path, args.hints)]
+    if args.truth:
+        inputs.append(Path(args.truth))
+    _check_outputs(inputs, compare_outputs(outdir, truth=args.truth is not None))
     config = _load_config(args)
     tracks = read_tracks(tracks_path)
     truth = read_poses(args.truth) if args.truth else None

@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from .errors import InputError, PosefitError
-from .io.atomic import atomic_text
+from .io.atomic import atomic_text, output_batch
 from .metrics import align, mpjpe_per_marker_mm, score, smoothness
 from .model import Config, Poses, Result, Tracks
 from .pipeline import check_options, prepare_tracks, solve_prepared
@@ -320,15 +320,31 @@ def write_compare(
     from .viz.recording import write_recording
 
     outdir = Path(outdir)
-    outdir.mkdir(parents=True, exist_ok=True)
     results = results if results is not None else comparison.results
     prepared = getattr(comparison, "tracks", None)
     tracks = prepared if prepared is not None else prepare_tracks(tracks, config)
     json_path = outdir / "compare.json"
-    with atomic_text(json_path) as fh:
-        json.dump(dict(comparison), fh, indent=2, ensure_ascii=False)
-        fh.write("\n")
-    paths = [json_path, *save_figures(outdir, tracks, config, results, truth)]
-    rrd = outdir / "compare.rrd"
-    write_recording(rrd, tracks, config, results)
+    # All files land together or none does; a file of an earlier run into this folder that
+    # this one does not write (truth_error.png after a run with --truth) is removed, so that
+    # the folder never mixes two runs.
+    with output_batch() as batch:
+        with atomic_text(json_path) as fh:
+            json.dump(dict(comparison), fh, indent=2, ensure_ascii=False)
+            fh.write("\n")
+        paths = [json_path, *save_figures(outdir, tracks, config, results, truth)]
+        rrd = outdir / "compare.rrd"
+        write_recording(rrd, tracks, config, results)
+        written = {*paths, rrd}
+        for stale in compare_outputs(outdir, truth=True):
+            if stale not in written:
+                batch.remove_stale(stale)
     return [*paths, rrd]
+
+
+def compare_outputs(outdir: str | Path, truth: bool) -> list[Path]:
+    """The files :func:`write_compare` writes into ``outdir``, with or without a truth."""
+    from .viz.plots import figure_stems
+
+    outdir = Path(outdir)
+    figures = [outdir / f"{stem}.png" for stem in figure_stems(truth)]
+    return [outdir / "compare.json", *figures, outdir / "compare.rrd"]

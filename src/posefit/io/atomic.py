@@ -1,8 +1,14 @@
-"""Atomic output: write to a temporary file beside the target, then rename over it."""
+"""Atomic output: write to a temporary file beside the target, then rename over it.
+
+Inside :func:`output_batch` every such write keeps its temporary file until the batch ends,
+and then all are renamed into place together, or (on an error) all are removed: a command
+with several outputs leaves all of them or none.
+"""
 
 from __future__ import annotations
 
 import contextlib
+import contextvars
 import errno
 import os
 import re
@@ -17,6 +23,86 @@ _DISK_ERRORS = {errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EACCES, errno.EPE
 # How Rust's std::io::Error reads inside the RuntimeError of a native writer (rerun's):
 # "Failed to encode LogMsg: Failed to write: No space left on device (os error 28)"
 _NATIVE_IO_ERROR = re.compile(r"(?:.*: )?(.+?) \(os error (\d+)\)\s*$", re.S)
+
+
+class OutputBatch:
+    """The outputs of one command: temporary files waiting for their rename, files of an
+    earlier run to remove, and the folders the batch created (removed again if it fails)."""
+
+    def __init__(self) -> None:
+        self.pending: dict[Path, Path] = {}  # final path -> temporary file
+        self.stale: list[Path] = []
+        self.made_dirs: list[Path] = []
+
+    def remove_stale(self, path: str | Path) -> None:
+        """Remove ``path`` (a regular file) when the batch succeeds: an output of an earlier
+        run that this one does not write, so it is not taken for one of this run's."""
+        self.stale.append(Path(path))
+
+    def _add(self, path: Path, tmp: Path) -> None:
+        old = self.pending.pop(path, None)
+        if old is not None:
+            with contextlib.suppress(FileNotFoundError):
+                os.unlink(old)
+        self.pending[path] = tmp
+
+    def _commit(self) -> None:
+        pending = list(self.pending.items())
+        for i, (path, tmp) in enumerate(pending):
+            try:
+                os.replace(tmp, path)
+            except OSError as exc:
+                for _, rest in pending[i:]:
+                    with contextlib.suppress(FileNotFoundError):
+                        os.unlink(rest)
+                raise OutputError(f"cannot write: {exc.strerror}", path=path) from None
+        self.pending.clear()
+        for path in self.stale:
+            if path.is_file() or path.is_symlink():
+                with contextlib.suppress(FileNotFoundError):
+                    os.unlink(path)
+
+    def _abort(self) -> None:
+        for tmp in self.pending.values():
+            with contextlib.suppress(FileNotFoundError):
+                os.unlink(tmp)
+        self.pending.clear()
+        for folder in reversed(self.made_dirs):
+            with contextlib.suppress(OSError):
+                folder.rmdir()  # only if empty: never a file that was there before
+
+
+_BATCH: contextvars.ContextVar[OutputBatch | None] = contextvars.ContextVar(
+    "posefit_output_batch", default=None
+)
+
+
+@contextlib.contextmanager
+def output_batch() -> Iterator[OutputBatch]:
+    """Hold back every :func:`atomic_path` write inside the block and rename them all into
+    place when it ends; if it raises, remove them all (and the folders it created).
+
+    A device or pipe output (``/dev/stdout``) is written in place as it comes, so it cannot
+    be held back. Nested batches join the outermost one.
+    """
+    outer = _BATCH.get()
+    if outer is not None:
+        yield outer
+        return
+    batch = OutputBatch()
+    token = _BATCH.set(batch)
+    try:
+        yield batch
+    except BaseException:
+        _BATCH.reset(token)
+        batch._abort()
+        raise
+    _BATCH.reset(token)
+    try:
+        batch._commit()
+    except BaseException:
+        batch._abort()
+        raise
 
 
 def native_io_error(exc: BaseException, path: str | Path) -> OutputError | None:
@@ -70,10 +156,14 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
     if path.is_symlink():
         # the link's target is the output (renaming over the link would replace the link)
         path = Path(os.path.realpath(path))
+    batch = _BATCH.get()
+    missing = [p for p in path.parents if not p.exists()]
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise OutputError(f"cannot create the folder: {exc.strerror}", path=path) from None
+    if batch is not None:
+        batch.made_dirs += [p for p in reversed(missing) if p not in batch.made_dirs]
     try:
         fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=path.parent)
     except OSError as exc:
@@ -86,7 +176,10 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
     try:
         try:
             yield Path(tmp)
-            os.replace(tmp, path)
+            if batch is None:
+                os.replace(tmp, path)
+            else:
+                batch._add(path, Path(tmp))
         except OSError as exc:
             # The disk, not posefit: a full disk or quota, a folder that went read-only.
             if exc.errno in _DISK_ERRORS or exc.filename in (tmp, str(path)):

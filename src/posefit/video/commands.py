@@ -15,7 +15,7 @@ from pathlib import Path
 from ..config import load_config
 from ..errors import InputError
 from ..io import read_tracks, write_tracks
-from ..io.atomic import check_output
+from ..io.atomic import check_output, output_batch
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -126,7 +126,15 @@ def run_track(args: argparse.Namespace) -> int:
     finally:
         progress.close()
     elapsed = time.perf_counter() - start
-    write_tracks(args.output, tracks)
+    # The tracks and the recording land together or neither does.
+    with output_batch():
+        write_tracks(args.output, tracks)
+        if args.rrd:
+            from .recording import record_tracking
+
+            record_tracking(
+                args.rrd, args.video, tracks, options.detector(), color=bool(options.colors)
+            )
     print(
         f"tracked {len(tracks.markers)} marker(s) over {tracks.n_frames} frames "
         f"in {elapsed:.1f} s ({tracks.n_frames / max(elapsed, 1e-9):.0f} frames/s) -> "
@@ -135,11 +143,6 @@ def run_track(args: argparse.Namespace) -> int:
     for line in summary.lines():
         print("  " + line)
     if args.rrd:
-        from .recording import record_tracking
-
-        record_tracking(
-            args.rrd, args.video, tracks, options.detector(), color=bool(options.colors)
-        )
         print(f"recording -> {args.rrd}")
     return 0
 

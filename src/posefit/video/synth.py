@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import math
+import re
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -12,7 +13,7 @@ import numpy as np
 
 from ..errors import ConfigError, InputError
 from ..io import write_poses, write_tracks
-from ..io.atomic import atomic_text, check_output
+from ..io.atomic import OutputBatch, atomic_path, atomic_text, check_output, output_batch
 from ..model import Camera, Poses, Skeleton, Tracks
 from .boards import Charuco
 from .calibrate import camera_toml
@@ -126,7 +127,8 @@ def run_synth(args: argparse.Namespace) -> int:
             raise InputError(f"{flag} must be >= 0, got {value}")
     if args.boards > 0 and not 0 < args.square < math.inf:
         raise InputError(f"--square must be a positive length in metres, got {args.square}")
-    check_output(args.output)
+    for path in synth_outputs(args.output, args.boards):
+        check_output(path)
     try:
         dist = tuple(float(v) for v in args.distortion.split(","))
     except ValueError:
@@ -155,6 +157,7 @@ def run_synth(args: argparse.Namespace) -> int:
             raise InputError(f"--colors: {exc}") from None
     out = Path(args.output)
     stem = out.with_suffix("")
+    boards_folder = Path(f"{stem}_boards")
     occluders = []
     if args.occlude:
         uv_all, _ = marker_truth(points, camera, size, args.radius)
@@ -174,22 +177,43 @@ def run_synth(args: argparse.Namespace) -> int:
         seed=args.seed,
         colors=paint,
     )
-    n = write_video(out, frames, args.fps)
-    rel = points - points[:, :1]
-    idx = np.arange(args.frames)
-    write_poses(f"{stem}.truth.csv", Poses(skeleton.markers, idx, rel))
-    true_uv = np.where(visible[..., None], uv, np.nan)
-    write_tracks(
-        f"{stem}.true_tracks.csv",
-        Tracks(skeleton.markers, idx, true_uv, visible.astype(float), idx / args.fps),
-    )
-    with atomic_text(f"{stem}.toml") as fh:
-        fh.write(config_toml(skeleton, camera, points, names))
+    # All outputs land together or none does (a config path that is a folder used to stop
+    # the run after the video and both CSVs were written).
+    with output_batch() as batch:
+        n = write_video(out, frames, args.fps)
+        rel = points - points[:, :1]
+        idx = np.arange(args.frames)
+        write_poses(f"{stem}.truth.csv", Poses(skeleton.markers, idx, rel))
+        true_uv = np.where(visible[..., None], uv, np.nan)
+        write_tracks(
+            f"{stem}.true_tracks.csv",
+            Tracks(skeleton.markers, idx, true_uv, visible.astype(float), idx / args.fps),
+        )
+        with atomic_text(f"{stem}.toml") as fh:
+            fh.write(config_toml(skeleton, camera, points, names))
+        if board_views is not None:
+            _write_boards(board_views, boards_folder, batch)
     print(f"{args.scene}: {n} frames {size[0]}x{size[1]} -> {out}")
     print(f"  truth {stem}.truth.csv, true 2D tracks {stem}.true_tracks.csv, config {stem}.toml")
     if board_views is not None:
-        _write_boards(board_views, Path(f"{stem}_boards"))
+        print(f"  {board_views[0]} {board_views[2]} -> {boards_folder}/")
     return 0
+
+
+def synth_outputs(output: str | Path, boards: int) -> list[Path]:
+    """The files ``posefit synth -o OUTPUT`` writes (the first board image for the folder)."""
+    stem = Path(output).with_suffix("")
+    paths = [Path(output)] + [Path(f"{stem}{end}") for end in _COMPANIONS]
+    if boards > 0:
+        paths.append(Path(f"{stem}_boards") / _board_name(0))
+    return paths
+
+
+_COMPANIONS = (".truth.csv", ".true_tracks.csv", ".toml")
+
+
+def _board_name(i: int) -> str:
+    return f"board_{i:02d}.png"
 
 
 def _board_kind(args: argparse.Namespace) -> tuple[int, int] | Charuco:
@@ -226,13 +250,23 @@ def _board_views(
     return len(poses), images, kind
 
 
-def _write_boards(views: tuple[int, Iterator[np.ndarray], str], folder: Path) -> None:
-    """The board images of :func:`_board_views` as ``folder/board_NN.png``."""
+def _write_boards(
+    views: tuple[int, Iterator[np.ndarray], str], folder: Path, batch: OutputBatch
+) -> None:
+    """The board images of :func:`_board_views` as ``folder/board_NN.png``; the board images
+    of an earlier run beyond these are removed (a calibration reads the whole folder)."""
     import cv2
 
-    n, images, kind = views
-    folder.mkdir(parents=True, exist_ok=True)
+    n, images, _ = views
     for i, img in enumerate(images):
-        if not cv2.imwrite(str(folder / f"board_{i:02d}.png"), img):
-            raise InputError("cannot write an image", path=folder / f"board_{i:02d}.png")
-    print(f"  {n} {kind} -> {folder}/")
+        path = folder / _board_name(i)
+        ok, png = cv2.imencode(".png", img)
+        if not ok:
+            raise InputError("cannot encode an image", path=path)
+        with atomic_path(path) as tmp:
+            tmp.write_bytes(png.tobytes())
+    if folder.is_dir():
+        for old in folder.iterdir():
+            match = re.fullmatch(r"board_(\d+)\.png", old.name)
+            if match and int(match.group(1)) >= n:
+                batch.remove_stale(old)

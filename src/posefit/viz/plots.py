@@ -153,6 +153,15 @@ def truth_error_figure(skeleton: Skeleton, results: dict[str, Result], truth: Po
     return fig
 
 
+FIGURE_STEMS = ("trajectories", "alpha", "reprojection")
+TRUTH_FIGURE_STEMS = ("truth_error",)  # only with a ground truth
+
+
+def figure_stems(truth: bool) -> tuple[str, ...]:
+    """The file stems :func:`figures` returns, with or without a ground truth."""
+    return FIGURE_STEMS + (TRUTH_FIGURE_STEMS if truth else ())
+
+
 def figures(
     tracks: Tracks,
     config: Config,

@@ -92,7 +92,7 @@ def write_recording(
     if path is None:
         if not spawn:
             raise ValueError("write_recording: give a path, or spawn=True")
-        path = Path(tempfile.gettempdir()) / f"posefit-{uuid.uuid4().hex[:8]}.rrd"
+        path = spawn_path()
     skeleton = config.skeleton
     for method, result in results.items():
         check_result(tracks, skeleton, method, result)
@@ -110,6 +110,11 @@ def write_recording(
     log.info("wrote %s (%d frames, methods: %s)", path, tracks.n_frames, ", ".join(methods))
     if spawn:
         open_viewer(path)
+
+
+def spawn_path() -> Path:
+    """A new file in the temporary directory for a recording made only for the viewer."""
+    return Path(tempfile.gettempdir()) / f"posefit-{uuid.uuid4().hex[:8]}.rrd"
 
 
 class _Writer:
