@@ -3,6 +3,7 @@ cannot take an output (never a traceback), and all of a run's outputs or none.""
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import pytest
@@ -177,3 +178,48 @@ def test_track_that_fails_on_the_recording_leaves_no_tracks(tmp_path, capsys):
     argv = ["track", str(video), "-c", str(tmp_path / "arm.toml"), "--quiet"]
     assert main([*argv, "-o", str(tmp_path / "t.csv"), "--rrd", str(FULL)]) == 2
     assert not (tmp_path / "t.csv").exists()
+
+
+# --- a result on standard output -------------------------------------------------------------
+
+
+def run_posefit(*argv: str) -> tuple[int, str, str]:
+    """posefit in its own process, standard output a pipe (as in ``posefit ... | other``)."""
+    import subprocess
+    import sys
+
+    src = Path(__file__).resolve().parents[1] / "src"
+    env = {**os.environ, "PYTHONPATH": str(src)}
+    proc = subprocess.run(
+        [sys.executable, "-m", "posefit", *argv], capture_output=True, text=True, env=env
+    )
+    return proc.returncode, proc.stdout, proc.stderr
+
+
+def test_solve_to_stdout_keeps_the_summary_out_of_the_csv(arm):
+    tracks, config = arm
+    argv = ["solve", str(tracks), "-c", str(config), "--method", "naive"]
+    code, out, err = run_posefit(*argv, "-o", "/dev/stdout")
+    assert code == 0, err
+    lines = out.splitlines()
+    assert lines[0] == "frame,marker,X,Y,Z"
+    assert all(line.count(",") == 4 for line in lines), out
+    assert "wrote /dev/stdout" in err and "frames reconstructed" in err
+
+
+def test_solve_to_a_file_prints_the_summary_on_stdout(arm, tmp_path):
+    tracks, config = arm
+    argv = ["solve", str(tracks), "-c", str(config), "--method", "naive"]
+    code, out, err = run_posefit(*argv, "-o", str(tmp_path / "z.csv"))
+    assert code == 0, err
+    assert "wrote" in out and "wrote" not in err
+
+
+def test_track_to_stdout_keeps_the_summary_out_of_the_csv(tmp_path):
+    video = tmp_path / "arm.avi"
+    assert main(["synth", "arm", "-o", str(video), "--frames", "6", "--size", "320x240"]) == 0
+    argv = ["track", str(video), "-c", str(tmp_path / "arm.toml"), "--quiet"]
+    code, out, err = run_posefit(*argv, "-o", "/dev/stdout")
+    assert code == 0, err
+    assert out.splitlines()[0].startswith("frame,marker,x,y")
+    assert "tracked" not in out and "tracked" in err

@@ -17,7 +17,7 @@ from .config import add_hints_file, load_config
 from .errors import InputError, OutputError, PosefitError
 from .hint_requests import result_hint_requests
 from .io import read_tracks, write_poses
-from .io.atomic import atomic_text, check_output, output_batch
+from .io.atomic import atomic_text, check_output, is_stdout, output_batch
 from .io.hints import write_hint_requests
 from .pipeline import prepare_tracks, solve_prepared
 from .report import build_report, format_summary
@@ -100,7 +100,8 @@ def run_solve(args: argparse.Namespace) -> int:
         from .viz.recording import open_viewer
 
         open_viewer(view_path)
-    say = sys.stdout
+    # A result written to standard output must not get the summary mixed into it.
+    say = sys.stderr if is_stdout(out) else sys.stdout
     print(format_summary(report), file=say)
     if ask_path is not None and requests:
         print(

@@ -12,6 +12,7 @@ import contextvars
 import errno
 import os
 import re
+import sys
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
@@ -127,6 +128,20 @@ def check_output(path: str | Path) -> None:
             if not parent.is_dir():
                 raise OutputError(f"cannot create the folder: {parent} is a file", path=path)
             break
+
+
+def is_stdout(path: str | Path) -> bool:
+    """Whether writing ``path`` writes this process's standard output (``-o /dev/stdout``,
+    or the file stdout is redirected to); not for /dev/null, where both may go."""
+    try:
+        fd = sys.stdout.fileno()
+        here = os.fstat(fd)
+        there = os.stat(path)
+    except (OSError, ValueError, AttributeError):
+        return False
+    if os.path.realpath(path) == os.devnull:
+        return False
+    return (here.st_dev, here.st_ino) == (there.st_dev, there.st_ino)
 
 
 @contextlib.contextmanager

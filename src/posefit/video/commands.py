@@ -15,7 +15,7 @@ from pathlib import Path
 from ..config import load_config
 from ..errors import InputError
 from ..io import read_tracks, write_tracks
-from ..io.atomic import check_output, output_batch
+from ..io.atomic import check_output, is_stdout, output_batch
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -135,15 +135,18 @@ def run_track(args: argparse.Namespace) -> int:
             record_tracking(
                 args.rrd, args.video, tracks, options.detector(), color=bool(options.colors)
             )
+    # Tracks written to standard output must not get the summary mixed into them.
+    say = sys.stderr if is_stdout(args.output) else sys.stdout
     print(
         f"tracked {len(tracks.markers)} marker(s) over {tracks.n_frames} frames "
         f"in {elapsed:.1f} s ({tracks.n_frames / max(elapsed, 1e-9):.0f} frames/s) -> "
-        f"{args.output}"
+        f"{args.output}",
+        file=say,
     )
     for line in summary.lines():
-        print("  " + line)
+        print("  " + line, file=say)
     if args.rrd:
-        print(f"recording -> {args.rrd}")
+        print(f"recording -> {args.rrd}", file=say)
     return 0
 
 
@@ -171,13 +174,16 @@ def run_calibrate(args: argparse.Namespace) -> int:
     result = calibrate_camera(images, board, names=names, min_views=args.min_views)
     write_camera_toml(args.output, result)
     cam = result.camera
+    say = sys.stderr if is_stdout(args.output) else sys.stdout
     print(
         f"calibrated from {result.views_used} of {len(images)} views "
-        f"({sum(result.points)} corners): reprojection RMS {result.rms:.3f} px"
+        f"({sum(result.points)} corners): reprojection RMS {result.rms:.3f} px",
+        file=say,
     )
     print(
         f"  fx={cam.fx:.2f} fy={cam.fy:.2f} cx={cam.cx:.2f} cy={cam.cy:.2f} px, "
-        f"distortion={[round(d, 5) for d in cam.distortion]} -> {args.output}"
+        f"distortion={[round(d, 5) for d in cam.distortion]} -> {args.output}",
+        file=say,
     )
     return 0
 
