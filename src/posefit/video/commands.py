@@ -153,7 +153,7 @@ def run_track(args: argparse.Namespace) -> int:
 def run_calibrate(args: argparse.Namespace) -> int:
     from .boards import Charuco, Chessboard
     from .calibrate import calibrate_camera, write_camera_toml
-    from .reader import read_images
+    from .reader import image_files, read_images
 
     cols_rows = _board(args.board)
     for flag, value in (("--min-views", args.min_views), ("--max-views", args.max_views)):
@@ -169,7 +169,8 @@ def run_calibrate(args: argparse.Namespace) -> int:
     else:
         marker = 0.75 * args.square if args.marker is None else args.marker
         board = Charuco(cols_rows, args.square, marker, args.charuco, args.legacy)
-    _refuse_overwrite([args.source], [args.output])
+    # -o naming one of the images (board_00.png of the folder given) replaced it with TOML
+    _refuse_overwrite([args.source, *(image_files(args.source) or [])], [args.output])
     images, names = read_images(args.source, args.max_views)
     result = calibrate_camera(images, board, names=names, min_views=args.min_views)
     write_camera_toml(args.output, result)

@@ -86,9 +86,9 @@ def to_gray(frame: np.ndarray) -> np.ndarray:
     return frame if frame.ndim == 2 else cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY)
 
 
-def read_images(source: str | Path, max_frames: int = 40) -> tuple[list[np.ndarray], list[str]]:
-    """Grayscale images from a folder, a glob pattern, a single image, or a video (then up to
-    ``max_frames`` frames evenly spaced over it). Returns the images and a name for each."""
+def image_files(source: str | Path) -> list[Path] | None:
+    """The image files ``source`` names: a folder's images, a glob's matches, or one image;
+    None where ``source`` is a video. :class:`InputError` if it names no image."""
     text = str(source)
     path = Path(text)
     if any(ch in text for ch in "*?["):
@@ -98,9 +98,18 @@ def read_images(source: str | Path, max_frames: int = 40) -> tuple[list[np.ndarr
     elif path.suffix.lower() in IMAGE_SUFFIXES:
         files = [path] if path.exists() else []
     else:
-        return _sample_video(path, max_frames)
+        return None
     if not files:
         raise InputError("no images found (expected .png/.jpg/... files)", path=text)
+    return files
+
+
+def read_images(source: str | Path, max_frames: int = 40) -> tuple[list[np.ndarray], list[str]]:
+    """Grayscale images from a folder, a glob pattern, a single image, or a video (then up to
+    ``max_frames`` frames evenly spaced over it). Returns the images and a name for each."""
+    files = image_files(source)
+    if files is None:
+        return _sample_video(Path(source), max_frames)
     images, names = [], []
     for f in files:
         img = cv2.imread(str(f), cv2.IMREAD_GRAYSCALE)
