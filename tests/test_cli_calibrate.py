@@ -45,3 +45,34 @@ def test_calibrate_refuses_to_write_over_one_of_its_images(boards, capsys, form)
 def test_calibrate_writes_beside_its_images(boards, capsys):
     assert main(["calibrate", str(boards), *CAL, "-o", str(boards / "camera.toml")]) == 0
     assert "[camera]" in (boards / "camera.toml").read_text()
+
+
+def test_calibrate_reads_a_text_list_of_image_paths(boards, tmp_path, capsys):
+    listing = tmp_path / "views.txt"
+    names = sorted(p.name for p in boards.iterdir())
+    # relative to the list's folder, an absolute path, a comment and a blank line
+    listing.write_text(
+        "# the boards\n" + "".join(f"b/{n}\n" for n in names[:-1]) + f"\n{boards / names[-1]}\n"
+    )
+    out = tmp_path / "camera.toml"
+    assert main(["calibrate", str(listing), *CAL, "-o", str(out)]) == 0
+    assert f"of {len(names)} views" in capsys.readouterr().out
+    assert "[camera]" in out.read_text()
+
+
+def test_a_list_naming_a_missing_image_is_one_line_naming_the_line(boards, tmp_path, capsys):
+    listing = tmp_path / "views.txt"
+    listing.write_text("b/board_00.png\nb/nope.png\n")
+    code = main(["calibrate", str(listing), *CAL, "-o", str(tmp_path / "camera.toml")])
+    assert code == 2
+    assert one_error_line(capsys.readouterr().err).endswith(
+        f"{listing}:line 2: no such image: b/nope.png"
+    )
+
+
+def test_calibrate_refuses_to_write_over_a_listed_image(boards, tmp_path, capsys):
+    listing = tmp_path / "views.txt"
+    listing.write_text("b/board_00.png\n")
+    code = main(["calibrate", str(listing), *CAL, "-o", str(boards / "board_00.png")])
+    assert code == 2
+    assert "refusing to overwrite" in one_error_line(capsys.readouterr().err)

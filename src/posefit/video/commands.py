@@ -44,10 +44,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "calibrate",
         help="camera intrinsics and distortion from chessboard or ChArUco images or a video",
         description="Calibrate a pinhole camera from views of a chessboard, or of a ChArUco "
-        "board (--charuco): a folder or glob of images, or a video (frames sampled evenly). "
+        "board (--charuco): a folder, glob or text list of images, or a video (frames sampled "
+        "evenly). "
         "Writes a [camera] table.",
     )
-    p.add_argument("source", help="folder, glob ('boards/*.png'), image list or video file")
+    p.add_argument(
+        "source",
+        help="folder, glob ('boards/*.png'), image list (a .txt of image paths, one a line, "
+        "relative to its folder) or video file",
+    )
     p.add_argument(
         "--board",
         required=True,

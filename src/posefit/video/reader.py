@@ -19,6 +19,7 @@ import numpy as np
 from ..errors import InputError
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")
+LIST_SUFFIXES = (".txt", ".lst", ".list")  # a text file of image paths, one a line
 
 
 @dataclass
@@ -87,11 +88,15 @@ def to_gray(frame: np.ndarray) -> np.ndarray:
 
 
 def image_files(source: str | Path) -> list[Path] | None:
-    """The image files ``source`` names: a folder's images, a glob's matches, or one image;
-    None where ``source`` is a video. :class:`InputError` if it names no image."""
+    """The image files ``source`` names: a folder's images, a glob's matches, one image, or
+    the paths listed in a text file (``.txt``, one a line, relative to the list's folder;
+    blank lines and ``#`` comments skipped); None where ``source`` is a video.
+    :class:`InputError` if it names no image, or the list an image that does not exist."""
     text = str(source)
     path = Path(text)
-    if any(ch in text for ch in "*?["):
+    if path.suffix.lower() in LIST_SUFFIXES and not path.is_dir():
+        files = _listed_images(path)
+    elif any(ch in text for ch in "*?["):
         files = sorted(Path(p) for p in glob.glob(text))
     elif path.is_dir():
         files = sorted(p for p in path.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES)
@@ -104,9 +109,31 @@ def image_files(source: str | Path) -> list[Path] | None:
     return files
 
 
+def _listed_images(path: Path) -> list[Path]:
+    try:
+        text = path.read_text(encoding="utf-8-sig")
+    except FileNotFoundError:
+        raise InputError("no such file", path=path) from None
+    except UnicodeDecodeError:
+        raise InputError("not a text list of image paths (not UTF-8 text)", path=path) from None
+    except OSError as exc:
+        raise InputError(f"cannot read: {exc.strerror}", path=path) from None
+    files = []
+    for n, line in enumerate(text.splitlines(), start=1):
+        name = line.strip()
+        if not name or name.startswith("#"):
+            continue
+        image = path.parent / name  # an absolute name stays as it is
+        if not image.is_file():
+            raise InputError(f"no such image: {name}", path=path, where=f"line {n}")
+        files.append(image)
+    return files
+
+
 def read_images(source: str | Path, max_frames: int = 40) -> tuple[list[np.ndarray], list[str]]:
-    """Grayscale images from a folder, a glob pattern, a single image, or a video (then up to
-    ``max_frames`` frames evenly spaced over it). Returns the images and a name for each."""
+    """Grayscale images from a folder, a glob pattern, a single image, a text list of image
+    paths (:func:`image_files`), or a video (then up to ``max_frames`` frames evenly spaced
+    over it). Returns the images and a name for each."""
     files = image_files(source)
     if files is None:
         return _sample_video(Path(source), max_frames)
