@@ -76,3 +76,21 @@ def test_calibrate_refuses_to_write_over_a_listed_image(boards, tmp_path, capsys
     code = main(["calibrate", str(listing), *CAL, "-o", str(boards / "board_00.png")])
     assert code == 2
     assert "refusing to overwrite" in one_error_line(capsys.readouterr().err)
+
+
+@pytest.mark.parametrize("value", ["inf", "1e300", "1e-300", "nan", "-0.04"])
+def test_calibrate_refuses_a_square_no_board_has(boards, tmp_path, capsys, value):
+    out = tmp_path / "camera.toml"
+    code = main(["calibrate", str(boards), "--board", "9x6", "--square", value, "-o", str(out)])
+    assert code == 2
+    assert "--square must be a positive length in metres" in one_error_line(capsys.readouterr().err)
+    assert not out.exists()
+
+
+def test_calibrate_refuses_a_charuco_marker_no_board_has(boards, tmp_path, capsys):
+    argv = ["calibrate", str(boards), "--board", "10x7", "--square", "0.04"]
+    code = main(
+        [*argv, "--charuco", "DICT_4X4_50", "--marker", "1e-300", "-o", str(tmp_path / "c.toml")]
+    )
+    assert code == 2
+    assert "--marker must be a positive length" in one_error_line(capsys.readouterr().err)

@@ -164,8 +164,9 @@ def run_calibrate(args: argparse.Namespace) -> int:
     for flag, value in (("--min-views", args.min_views), ("--max-views", args.max_views)):
         if value < 1:
             raise InputError(f"{flag} must be at least 1, got {value}")
-    if not args.square > 0:
-        raise InputError(f"--square must be a positive length in metres, got {args.square}")
+    board_length("--square", args.square)
+    if args.marker is not None:
+        board_length("--marker", args.marker)
     if args.charuco is None:
         if args.marker is not None or args.legacy:
             flag = "--marker" if args.marker is not None else "--legacy"
@@ -206,6 +207,20 @@ def _refuse_overwrite(inputs: list[str | None], outputs: list[str | None]) -> No
             raise InputError("given for two outputs: each needs its own file", path=out)
         outs.add(Path(out).resolve())
         check_output(out)
+
+
+BOARD_LENGTHS_M = (1e-4, 10.0)  # a board's square or marker side: 0.1 mm to 10 m
+
+
+def board_length(flag: str, value: float) -> float:
+    """``value`` (metres) if it is a board's square or marker side, else :class:`InputError`
+    (OpenCV's calibration failed on an assertion with 1e300 or inf, or 1e-300)."""
+    lo, hi = BOARD_LENGTHS_M
+    if not lo <= value <= hi:
+        raise InputError(
+            f"{flag} must be a positive length in metres, {lo:g} to {hi:g}: got {value:g}"
+        )
+    return value
 
 
 def _board(text: str) -> tuple[int, int]:

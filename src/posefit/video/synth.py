@@ -18,6 +18,7 @@ from ..model import Camera, Poses, Skeleton, Tracks
 from .boards import Charuco
 from .calibrate import camera_toml
 from .colors import parse_colors
+from .commands import _board, board_length
 from .render import (
     Occluder,
     board_poses,
@@ -74,6 +75,9 @@ def add_synth_arguments(p: argparse.ArgumentParser) -> None:
     p.set_defaults(func=run_synth)
 
 
+MAX_BLUR_PX = 100.0
+
+
 def _size(text: str) -> tuple[int, int]:
     try:
         w, h = (int(v) for v in text.lower().split("x"))
@@ -125,14 +129,22 @@ def run_synth(args: argparse.Namespace) -> int:
     for flag, value in (("--blur", args.blur), ("--noise", args.noise), ("--boards", args.boards)):
         if not 0 <= value < math.inf:
             raise InputError(f"{flag} must be >= 0, got {value}")
-    if args.boards > 0 and not 0 < args.square < math.inf:
-        raise InputError(f"--square must be a positive length in metres, got {args.square}")
+    # a sigma of 1e6 px rendered for ever; past 255 grey levels the noise is all there is
+    for flag, value, top in (("--blur", args.blur, MAX_BLUR_PX), ("--noise", args.noise, 255)):
+        if value > top:
+            raise InputError(f"{flag} must be at most {top:g}, got {value:g}")
+    if args.boards > 0:
+        board_length("--square", args.square)
+    if args.seed < 0:
+        raise InputError(f"--seed must be a whole number >= 0, got {args.seed}")
     for path in synth_outputs(args.output, args.boards):
         check_output(path)
     try:
         dist = tuple(float(v) for v in args.distortion.split(","))
     except ValueError:
         raise InputError(f"--distortion: not numbers: {args.distortion!r}") from None
+    if not all(math.isfinite(d) for d in dist):
+        raise InputError(f"--distortion: not finite numbers: {args.distortion!r}")
     if dist == (0.0,):
         dist = ()
     elif len(dist) not in (4, 5, 8, 12, 14):
@@ -218,7 +230,6 @@ def _board_name(i: int) -> str:
 
 def _board_kind(args: argparse.Namespace) -> tuple[int, int] | Charuco:
     """The boards to render: chessboard inner corners (cols, rows), or a ChArUco board."""
-    from .commands import _board
 
     cols_rows = _board(args.board)
     if args.charuco is None:
