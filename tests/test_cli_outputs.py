@@ -223,3 +223,36 @@ def test_track_to_stdout_keeps_the_summary_out_of_the_csv(tmp_path):
     assert code == 0, err
     assert out.splitlines()[0].startswith("frame,marker,x,y")
     assert "tracked" not in out and "tracked" in err
+
+
+# --- compare's messages -----------------------------------------------------------------------
+
+
+def test_a_compare_neither_method_can_run_is_one_line(tmp_path, capsys):
+    tracks, config = tmp_path / "t.csv", tmp_path / "c.toml"
+    tracks.write_text("frame,marker,x,y\n0,s,,\n0,e,1,1\n0,w,2,2\n1,s,,\n1,e,1,1\n1,w,3,3\n")
+    config.write_text(ARM)
+    code = main(["compare", str(tracks), "-c", str(config), "-o", str(tmp_path / "cf")])
+    assert code == 2
+    err = capsys.readouterr().err
+    line = one_error_line(err)
+    assert len(err.strip().splitlines()) == 1, err
+    assert line.count("is never seen") == 1 and line.count(str(tracks)) == 1, line
+    assert not (tmp_path / "cf").exists()
+
+
+def test_a_compare_with_one_method_left_out_warns_and_goes_on(arm, tmp_path, capsys, monkeypatch):
+    import posefit.compare as cmp
+    from posefit.errors import SolveError
+
+    real = cmp.solve_prepared
+
+    def fake(prepared, config, method="optimize", **kw):
+        if method == "optimize":
+            raise SolveError("cannot")
+        return real(prepared, config, method, **kw)
+
+    monkeypatch.setattr(cmp, "solve_prepared", fake)
+    tracks, config = arm
+    assert main(["compare", str(tracks), "-c", str(config), "-o", str(tmp_path / "cf")]) == 0
+    assert "posefit: warning: optimize: not compared: cannot" in capsys.readouterr().err

@@ -71,8 +71,6 @@ def run_methods(
             skipped[m] = f"not available in this posefit ({exc.name})"
         except PosefitError as exc:
             skipped[m] = str(exc)
-    for m, why in skipped.items():
-        log.warning("%s: not compared: %s", m, why)
     return results, skipped
 
 
@@ -217,10 +215,15 @@ def compare(tracks: Tracks, config: Config, truth: Poses | None = None) -> Compa
     prepared = prepare_tracks(tracks, config)
     results, skipped = run_methods(prepared, config)
     if not results:
+        # One error line: the reasons (each naming its file) once, not as warnings first.
+        reasons = set(skipped.values())
+        if len(reasons) == 1:
+            raise PosefitError(reasons.pop())
         raise PosefitError(
-            "no method could run: " + "; ".join(f"{m}: {why}" for m, why in skipped.items()),
-            path=tracks.source,
+            "no method could run: " + "; ".join(f"{m}: {why}" for m, why in skipped.items())
         )
+    for m, why in skipped.items():
+        log.warning("%s: not compared: %s", m, why)
     comparison = Comparison(
         {
             "input": tracks.source,
