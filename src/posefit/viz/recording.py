@@ -1,6 +1,7 @@
 """A rerun.io recording (.rrd) of a solve: image plane, 3D skeletons, camera, time series.
 
-Entity layout (``<m>`` a method name, ``<seg>`` a ``parent-child`` segment name)::
+Entity layout (``<m>`` a method name, ``<seg>`` a ``parent-child`` segment name; names are
+escaped as entity path parts, so a marker "r/elbow" stays one part)::
 
     /                                  AnnotationContext (static): one class per method and
                                        one for the observations, each with the markers as
@@ -134,9 +135,11 @@ class _Writer:
         for m in methods:
             r = results[m]
             xyz = np.asarray(r.poses.xyz, dtype=float)
-            self._points(f"world/{m}", xyz, np.isfinite(xyz).all(axis=-1), classes[m], labels=True)
+            self._points(
+                _path("world", m), xyz, np.isfinite(xyz).all(axis=-1), classes[m], labels=True
+            )
             uv = np.asarray(r.uv_fit, dtype=float)
-            self._points(f"{self.image}/{m}", uv, np.isfinite(uv).all(axis=-1), classes[m])
+            self._points(_path(self.image, m), uv, np.isfinite(uv).all(axis=-1), classes[m])
             self._method_series(m, r)
         self._camera(results, methods)
         self._hint_requests(results, methods)
@@ -228,28 +231,30 @@ class _Writer:
         width = 2.5 if m == "optimize" else 1.2
         alpha = alpha_deg(self.skeleton, r.poses.xyz)
         for k, seg in enumerate(names):
-            self._series(f"plots/alpha/{m}/{seg}", alpha[:, k], f"{m}: {seg}", colors[k], width)
+            self._series(_path("plots/alpha", m, seg), alpha[:, k], f"{m}: {seg}", colors[k], width)
         rms = reprojection_rms_px(self.tracks, r)
-        self._series(f"plots/reprojection_rms/{m}", rms, m, method_color(m))
+        self._series(_path("plots/reprojection_rms", m), rms, m, method_color(m))
         if r.cos_failures is not None:
             flags = np.asarray(r.cos_failures, dtype=float)
             for k, seg in enumerate(names):
-                self._series(f"plots/cos_failures/{m}/{seg}", flags[:, k], f"{m}: {seg}", colors[k])
+                self._series(
+                    _path("plots/cos_failures", m, seg), flags[:, k], f"{m}: {seg}", colors[k]
+                )
         F = self.tracks.n_frames
         cos = np.asarray(r.info.get("cos_alpha", []), dtype=float)
         if cos.shape == (F, len(names)):  # the closed form's own cos α, > 1 where it fails
             for k, seg in enumerate(names):
-                self._series(f"plots/cos_alpha/{m}/{seg}", cos[:, k], f"{m}: {seg}", colors[k])
+                self._series(_path("plots/cos_alpha", m, seg), cos[:, k], f"{m}: {seg}", colors[k])
         if r.scale is not None:
-            self._series(f"plots/scale/{m}", np.full(F, float(r.scale)), m, method_color(m))
+            self._series(_path("plots/scale", m), np.full(F, float(r.scale)), m, method_color(m))
         if r.root_depth is not None:
-            self._series(f"plots/root_depth/{m}", r.root_depth, m, method_color(m))
+            self._series(_path("plots/root_depth", m), r.root_depth, m, method_color(m))
         marker_colors = _palette(self.skeleton.n_markers)
         for key, arr in r.poses.extra.items():
             arr = np.asarray(arr, dtype=float)
             for j, marker in enumerate(self.skeleton.markers):
                 if np.isfinite(arr[:, j]).any():
-                    entity = f"plots/uncertainty/{m}/{key}/{marker}"
+                    entity = _path("plots/uncertainty", m, key, marker)
                     self._series(entity, arr[:, j], f"{m}: {key} {marker}", marker_colors[j])
 
     def _camera(self, results: dict[str, Result], methods: list[str]) -> None:
@@ -374,6 +379,12 @@ def open_viewer(path: str | Path) -> bool:
         log.warning("cannot start the rerun viewer (%s): open it with: rerun %s", exc, path)
         return False
     return True
+
+
+def _path(base: str, *parts: str) -> str:
+    """The entity path ``base/part/...`` with each part escaped: a marker named "r/elbow" or
+    "r wrist" split the path at its "/" and made rerun print warnings about the space."""
+    return "/".join([base, *(rr.escape_entity_path_part(str(p)) for p in parts)])
 
 
 def _method_rank(method: str) -> tuple[int, str]:
