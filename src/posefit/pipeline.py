@@ -126,6 +126,9 @@ def solve_prepared(
         from .solvers.naive import solve_naive
 
         result = solve_naive(prepared, config, **options)
+        unseen = naive_unseen_warning(prepared, config, result)
+        if unseen is not None:
+            result.warnings.append(unseen)
     elif method == "optimize":
         from .solvers.fit import solve_fit
 
@@ -138,6 +141,29 @@ def solve_prepared(
     if missing:
         result.info.setdefault("missing_observations", missing)
     return result
+
+
+def naive_unseen_warning(prepared: Tracks, config: Config, result: Result) -> str | None:
+    """The warning for the marker-frames the closed form left empty because the marker, or
+    one between it and the root, is unseen in that frame (the fit says as much of its own;
+    the closed form said nothing, and its result had holes unexplained). Frames without the
+    root and markers never seen are left out: the solver warns of those itself."""
+    sk = config.skeleton
+    seen = prepared.observed
+    never = ~seen.any(axis=0)
+    chain = ~seen  # (F, M): the marker or an ancestor unseen in the frame
+    for k, p in enumerate(sk.parents):  # parents come before their children
+        never[k + 1] |= never[p]
+        chain[:, k + 1] |= chain[:, p]
+    empty = ~np.isfinite(np.asarray(result.poses.xyz, dtype=float)).all(axis=-1)
+    counted = empty & chain & seen[:, :1] & ~never[None, :]
+    n = int(counted[:, 1:].sum())
+    if not n:
+        return None
+    return (
+        f"{n} marker-frame(s) unseen, or beyond a marker unseen in their frame: left empty "
+        "(the closed form measures each depth from the parent's)"
+    )
 
 
 def consistency_warnings(prepared: Tracks, config: Config, result: Result) -> list[str]:
