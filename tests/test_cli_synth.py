@@ -24,3 +24,24 @@ def test_synth_refuses_settings_that_crashed_or_hung(tmp_path, capsys, args, mes
     assert code == 2
     assert message in one_error_line(capsys.readouterr().err)
     assert list(tmp_path.iterdir()) == []
+
+
+def test_synth_warns_of_markers_that_leave_the_image(tmp_path, capsys):
+    argv = ["synth", "arm", "-o", str(tmp_path / "x.avi"), "--frames", "30"]
+    # the default focal length of 1000 px in a 640x360 image: the wrist leaves it half the time
+    assert main([*argv, "--size", "640x360"]) == 0
+    err = capsys.readouterr().err
+    assert "posefit: warning: arm: markers leave the image" in err
+    assert "of the 30 frames: wrist in 15;" in err
+    assert main([*argv, "--size", "1280x720"]) == 0
+    assert "leave the image" not in capsys.readouterr().err
+
+
+def test_the_occlude_help_says_what_the_bar_hides():
+    from posefit.cli import build_parser
+
+    parser = build_parser()
+    synth = parser._subparsers._group_actions[0].choices["synth"]
+    (occlude,) = [a for a in synth._actions if "--occlude" in a.option_strings]
+    assert "every marker behind it" in occlude.help
+    assert "middle fifth" in occlude.help

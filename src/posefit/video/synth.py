@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import logging
 import math
 import re
 from collections.abc import Iterator
@@ -32,6 +33,8 @@ from .render import (
 )
 from .scenes import SCENES
 
+log = logging.getLogger("posefit")
+
 
 def add_synth_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("scene", choices=sorted(SCENES), help="the motion to film")
@@ -51,7 +54,9 @@ def add_synth_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--occlude",
         action="store_true",
-        help="a bar hides the last marker during the middle fifth of the frames",
+        help="during the middle fifth of the frames a vertical bar (the image's height, six "
+        "marker radii wide) at the last marker's median x hides every marker behind it: the "
+        "last one, and whichever others pass there (the pendulum's pivot, the arm's elbow)",
     )
     p.add_argument("--boards", type=int, default=0, help="also render N board images")
     p.add_argument(
@@ -178,6 +183,7 @@ def run_synth(args: argparse.Namespace) -> int:
         F = args.frames
         occluders.append(Occluder(x - half, 0, x + half, size[1], 2 * F // 5, 3 * F // 5))
     uv, visible = marker_truth(points, camera, size, args.radius, occluders=occluders)
+    _warn_out_of_view(args.scene, skeleton, points, uv, camera, size, args.radius)
     frames = render_markers(
         points,
         camera,
@@ -210,6 +216,41 @@ def run_synth(args: argparse.Namespace) -> int:
     if board_views is not None:
         print(f"  {board_views[0]} {board_views[2]} -> {boards_folder}/")
     return 0
+
+
+def _warn_out_of_view(
+    scene: str,
+    skeleton: Skeleton,
+    points: np.ndarray,
+    uv: np.ndarray,
+    camera: Camera,
+    size: tuple[int, int],
+    radius: float,
+) -> None:
+    """Warn of the markers not wholly in the image in some frames (behind the camera, or
+    their disc cut by the edge): the video and the true tracks miss them there, which a
+    --size smaller than the default at the default focal length did without a word."""
+    W, H = size
+    z = points[..., 2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        r = 0.5 * (camera.fx + camera.fy) * radius / z
+        inside = (z > 0) & np.isfinite(uv).all(axis=-1)
+        inside &= (uv[..., 0] - r >= 0) & (uv[..., 0] + r <= W - 1)
+        inside &= (uv[..., 1] - r >= 0) & (uv[..., 1] + r <= H - 1)
+    out = (~inside).sum(axis=0)
+    if out.any():
+        F = points.shape[0]
+        which = ", ".join(
+            f"{m} in {int(n)}" for m, n in zip(skeleton.markers, out, strict=True) if n
+        )
+        log.warning(
+            "%s: markers leave the image (or its edge cuts them) in some of the %d frames: %s; "
+            "the video and the true tracks lack them there (a larger --size or a smaller "
+            "--focal keeps them in view)",
+            scene,
+            F,
+            which,
+        )
 
 
 def synth_outputs(output: str | Path, boards: int) -> list[Path]:
