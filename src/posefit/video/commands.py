@@ -15,7 +15,7 @@ from pathlib import Path
 from ..config import load_config
 from ..errors import InputError
 from ..io import read_tracks, write_tracks
-from ..io.atomic import check_output
+from ..io.atomic import check_output, is_stdout, output_batch
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -44,10 +44,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "calibrate",
         help="camera intrinsics and distortion from chessboard or ChArUco images or a video",
         description="Calibrate a pinhole camera from views of a chessboard, or of a ChArUco "
-        "board (--charuco): a folder or glob of images, or a video (frames sampled evenly). "
+        "board (--charuco): a folder, glob or text list of images, or a video (frames sampled "
+        "evenly). "
         "Writes a [camera] table.",
     )
-    p.add_argument("source", help="folder, glob ('boards/*.png'), image list or video file")
+    p.add_argument(
+        "source",
+        help="folder, glob ('boards/*.png'), image list (a .txt of image paths, one a line, "
+        "relative to its folder) or video file",
+    )
     p.add_argument(
         "--board",
         required=True,
@@ -126,35 +131,42 @@ def run_track(args: argparse.Namespace) -> int:
     finally:
         progress.close()
     elapsed = time.perf_counter() - start
-    write_tracks(args.output, tracks)
+    # The tracks and the recording land together or neither does.
+    with output_batch():
+        write_tracks(args.output, tracks)
+        if args.rrd:
+            from .recording import record_tracking
+
+            record_tracking(
+                args.rrd, args.video, tracks, options.detector(), color=bool(options.colors)
+            )
+    # Tracks written to standard output must not get the summary mixed into them.
+    say = sys.stderr if is_stdout(args.output) else sys.stdout
     print(
         f"tracked {len(tracks.markers)} marker(s) over {tracks.n_frames} frames "
         f"in {elapsed:.1f} s ({tracks.n_frames / max(elapsed, 1e-9):.0f} frames/s) -> "
-        f"{args.output}"
+        f"{args.output}",
+        file=say,
     )
     for line in summary.lines():
-        print("  " + line)
+        print("  " + line, file=say)
     if args.rrd:
-        from .recording import record_tracking
-
-        record_tracking(
-            args.rrd, args.video, tracks, options.detector(), color=bool(options.colors)
-        )
-        print(f"recording -> {args.rrd}")
+        print(f"recording -> {args.rrd}", file=say)
     return 0
 
 
 def run_calibrate(args: argparse.Namespace) -> int:
     from .boards import Charuco, Chessboard
     from .calibrate import calibrate_camera, write_camera_toml
-    from .reader import read_images
+    from .reader import image_files, read_images
 
     cols_rows = _board(args.board)
     for flag, value in (("--min-views", args.min_views), ("--max-views", args.max_views)):
         if value < 1:
             raise InputError(f"{flag} must be at least 1, got {value}")
-    if not args.square > 0:
-        raise InputError(f"--square must be a positive length in metres, got {args.square}")
+    board_length("--square", args.square)
+    if args.marker is not None:
+        board_length("--marker", args.marker)
     if args.charuco is None:
         if args.marker is not None or args.legacy:
             flag = "--marker" if args.marker is not None else "--legacy"
@@ -163,18 +175,22 @@ def run_calibrate(args: argparse.Namespace) -> int:
     else:
         marker = 0.75 * args.square if args.marker is None else args.marker
         board = Charuco(cols_rows, args.square, marker, args.charuco, args.legacy)
-    _refuse_overwrite([args.source], [args.output])
+    # -o naming one of the images (board_00.png of the folder given) replaced it with TOML
+    _refuse_overwrite([args.source, *(image_files(args.source) or [])], [args.output])
     images, names = read_images(args.source, args.max_views)
     result = calibrate_camera(images, board, names=names, min_views=args.min_views)
     write_camera_toml(args.output, result)
     cam = result.camera
+    say = sys.stderr if is_stdout(args.output) else sys.stdout
     print(
         f"calibrated from {result.views_used} of {len(images)} views "
-        f"({sum(result.points)} corners): reprojection RMS {result.rms:.3f} px"
+        f"({sum(result.points)} corners): reprojection RMS {result.rms:.3f} px",
+        file=say,
     )
     print(
         f"  fx={cam.fx:.2f} fy={cam.fy:.2f} cx={cam.cx:.2f} cy={cam.cy:.2f} px, "
-        f"distortion={[round(d, 5) for d in cam.distortion]} -> {args.output}"
+        f"distortion={[round(d, 5) for d in cam.distortion]} -> {args.output}",
+        file=say,
     )
     return 0
 
@@ -191,6 +207,20 @@ def _refuse_overwrite(inputs: list[str | None], outputs: list[str | None]) -> No
             raise InputError("given for two outputs: each needs its own file", path=out)
         outs.add(Path(out).resolve())
         check_output(out)
+
+
+BOARD_LENGTHS_M = (1e-4, 10.0)  # a board's square or marker side: 0.1 mm to 10 m
+
+
+def board_length(flag: str, value: float) -> float:
+    """``value`` (metres) if it is a board's square or marker side, else :class:`InputError`
+    (OpenCV's calibration failed on an assertion with 1e300 or inf, or 1e-300)."""
+    lo, hi = BOARD_LENGTHS_M
+    if not lo <= value <= hi:
+        raise InputError(
+            f"{flag} must be a positive length in metres, {lo:g} to {hi:g}: got {value:g}"
+        )
+    return value
 
 
 def _board(text: str) -> tuple[int, int]:

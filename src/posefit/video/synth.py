@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import logging
 import math
+import re
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -12,11 +14,12 @@ import numpy as np
 
 from ..errors import ConfigError, InputError
 from ..io import write_poses, write_tracks
-from ..io.atomic import atomic_text, check_output
+from ..io.atomic import OutputBatch, atomic_path, atomic_text, check_output, output_batch
 from ..model import Camera, Poses, Skeleton, Tracks
 from .boards import Charuco
 from .calibrate import camera_toml
 from .colors import parse_colors
+from .commands import _board, board_length
 from .render import (
     Occluder,
     board_poses,
@@ -29,6 +32,8 @@ from .render import (
     write_video,
 )
 from .scenes import SCENES
+
+log = logging.getLogger("posefit")
 
 
 def add_synth_arguments(p: argparse.ArgumentParser) -> None:
@@ -49,7 +54,9 @@ def add_synth_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--occlude",
         action="store_true",
-        help="a bar hides the last marker during the middle fifth of the frames",
+        help="during the middle fifth of the frames a vertical bar (the image's height, six "
+        "marker radii wide) at the last marker's median x hides every marker behind it: the "
+        "last one, and whichever others pass there (the pendulum's pivot, the arm's elbow)",
     )
     p.add_argument("--boards", type=int, default=0, help="also render N board images")
     p.add_argument(
@@ -71,6 +78,9 @@ def add_synth_arguments(p: argparse.ArgumentParser) -> None:
         "[track.colors]); also written to the config's [track.colors]",
     )
     p.set_defaults(func=run_synth)
+
+
+MAX_BLUR_PX = 100.0
 
 
 def _size(text: str) -> tuple[int, int]:
@@ -124,13 +134,22 @@ def run_synth(args: argparse.Namespace) -> int:
     for flag, value in (("--blur", args.blur), ("--noise", args.noise), ("--boards", args.boards)):
         if not 0 <= value < math.inf:
             raise InputError(f"{flag} must be >= 0, got {value}")
-    if args.boards > 0 and not 0 < args.square < math.inf:
-        raise InputError(f"--square must be a positive length in metres, got {args.square}")
-    check_output(args.output)
+    # a sigma of 1e6 px rendered for ever; past 255 grey levels the noise is all there is
+    for flag, value, top in (("--blur", args.blur, MAX_BLUR_PX), ("--noise", args.noise, 255)):
+        if value > top:
+            raise InputError(f"{flag} must be at most {top:g}, got {value:g}")
+    if args.boards > 0:
+        board_length("--square", args.square)
+    if args.seed < 0:
+        raise InputError(f"--seed must be a whole number >= 0, got {args.seed}")
+    for path in synth_outputs(args.output, args.boards):
+        check_output(path)
     try:
         dist = tuple(float(v) for v in args.distortion.split(","))
     except ValueError:
         raise InputError(f"--distortion: not numbers: {args.distortion!r}") from None
+    if not all(math.isfinite(d) for d in dist):
+        raise InputError(f"--distortion: not finite numbers: {args.distortion!r}")
     if dist == (0.0,):
         dist = ()
     elif len(dist) not in (4, 5, 8, 12, 14):
@@ -155,6 +174,7 @@ def run_synth(args: argparse.Namespace) -> int:
             raise InputError(f"--colors: {exc}") from None
     out = Path(args.output)
     stem = out.with_suffix("")
+    boards_folder = Path(f"{stem}_boards")
     occluders = []
     if args.occlude:
         uv_all, _ = marker_truth(points, camera, size, args.radius)
@@ -163,6 +183,7 @@ def run_synth(args: argparse.Namespace) -> int:
         F = args.frames
         occluders.append(Occluder(x - half, 0, x + half, size[1], 2 * F // 5, 3 * F // 5))
     uv, visible = marker_truth(points, camera, size, args.radius, occluders=occluders)
+    _warn_out_of_view(args.scene, skeleton, points, uv, camera, size, args.radius)
     frames = render_markers(
         points,
         camera,
@@ -174,27 +195,82 @@ def run_synth(args: argparse.Namespace) -> int:
         seed=args.seed,
         colors=paint,
     )
-    n = write_video(out, frames, args.fps)
-    rel = points - points[:, :1]
-    idx = np.arange(args.frames)
-    write_poses(f"{stem}.truth.csv", Poses(skeleton.markers, idx, rel))
-    true_uv = np.where(visible[..., None], uv, np.nan)
-    write_tracks(
-        f"{stem}.true_tracks.csv",
-        Tracks(skeleton.markers, idx, true_uv, visible.astype(float), idx / args.fps),
-    )
-    with atomic_text(f"{stem}.toml") as fh:
-        fh.write(config_toml(skeleton, camera, points, names))
+    # All outputs land together or none does (a config path that is a folder used to stop
+    # the run after the video and both CSVs were written).
+    with output_batch() as batch:
+        n = write_video(out, frames, args.fps)
+        rel = points - points[:, :1]
+        idx = np.arange(args.frames)
+        write_poses(f"{stem}.truth.csv", Poses(skeleton.markers, idx, rel))
+        true_uv = np.where(visible[..., None], uv, np.nan)
+        write_tracks(
+            f"{stem}.true_tracks.csv",
+            Tracks(skeleton.markers, idx, true_uv, visible.astype(float), idx / args.fps),
+        )
+        with atomic_text(f"{stem}.toml") as fh:
+            fh.write(config_toml(skeleton, camera, points, names))
+        if board_views is not None:
+            _write_boards(board_views, boards_folder, batch)
     print(f"{args.scene}: {n} frames {size[0]}x{size[1]} -> {out}")
     print(f"  truth {stem}.truth.csv, true 2D tracks {stem}.true_tracks.csv, config {stem}.toml")
     if board_views is not None:
-        _write_boards(board_views, Path(f"{stem}_boards"))
+        print(f"  {board_views[0]} {board_views[2]} -> {boards_folder}/")
     return 0
+
+
+def _warn_out_of_view(
+    scene: str,
+    skeleton: Skeleton,
+    points: np.ndarray,
+    uv: np.ndarray,
+    camera: Camera,
+    size: tuple[int, int],
+    radius: float,
+) -> None:
+    """Warn of the markers not wholly in the image in some frames (behind the camera, or
+    their disc cut by the edge): the video and the true tracks miss them there, which a
+    --size smaller than the default at the default focal length did without a word."""
+    W, H = size
+    z = points[..., 2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        r = 0.5 * (camera.fx + camera.fy) * radius / z
+        inside = (z > 0) & np.isfinite(uv).all(axis=-1)
+        inside &= (uv[..., 0] - r >= 0) & (uv[..., 0] + r <= W - 1)
+        inside &= (uv[..., 1] - r >= 0) & (uv[..., 1] + r <= H - 1)
+    out = (~inside).sum(axis=0)
+    if out.any():
+        F = points.shape[0]
+        which = ", ".join(
+            f"{m} in {int(n)}" for m, n in zip(skeleton.markers, out, strict=True) if n
+        )
+        log.warning(
+            "%s: markers leave the image (or its edge cuts them) in some of the %d frames: %s; "
+            "the video and the true tracks lack them there (a larger --size or a smaller "
+            "--focal keeps them in view)",
+            scene,
+            F,
+            which,
+        )
+
+
+def synth_outputs(output: str | Path, boards: int) -> list[Path]:
+    """The files ``posefit synth -o OUTPUT`` writes (the first board image for the folder)."""
+    stem = Path(output).with_suffix("")
+    paths = [Path(output)] + [Path(f"{stem}{end}") for end in _COMPANIONS]
+    if boards > 0:
+        paths.append(Path(f"{stem}_boards") / _board_name(0))
+    return paths
+
+
+_COMPANIONS = (".truth.csv", ".true_tracks.csv", ".toml")
+
+
+def _board_name(i: int) -> str:
+    return f"board_{i:02d}.png"
 
 
 def _board_kind(args: argparse.Namespace) -> tuple[int, int] | Charuco:
     """The boards to render: chessboard inner corners (cols, rows), or a ChArUco board."""
-    from .commands import _board
 
     cols_rows = _board(args.board)
     if args.charuco is None:
@@ -226,13 +302,23 @@ def _board_views(
     return len(poses), images, kind
 
 
-def _write_boards(views: tuple[int, Iterator[np.ndarray], str], folder: Path) -> None:
-    """The board images of :func:`_board_views` as ``folder/board_NN.png``."""
+def _write_boards(
+    views: tuple[int, Iterator[np.ndarray], str], folder: Path, batch: OutputBatch
+) -> None:
+    """The board images of :func:`_board_views` as ``folder/board_NN.png``; the board images
+    of an earlier run beyond these are removed (a calibration reads the whole folder)."""
     import cv2
 
-    n, images, kind = views
-    folder.mkdir(parents=True, exist_ok=True)
+    n, images, _ = views
     for i, img in enumerate(images):
-        if not cv2.imwrite(str(folder / f"board_{i:02d}.png"), img):
-            raise InputError("cannot write an image", path=folder / f"board_{i:02d}.png")
-    print(f"  {n} {kind} -> {folder}/")
+        path = folder / _board_name(i)
+        ok, png = cv2.imencode(".png", img)
+        if not ok:
+            raise InputError("cannot encode an image", path=path)
+        with atomic_path(path) as tmp:
+            tmp.write_bytes(png.tobytes())
+    if folder.is_dir():
+        for old in folder.iterdir():
+            match = re.fullmatch(r"board_(\d+)\.png", old.name)
+            if match and int(match.group(1)) >= n:
+                batch.remove_stale(old)
