@@ -754,3 +754,29 @@ def test_a_passing_judged_where_the_segment_is_unseen_is_warned_about_and_asked(
     assert any("elbow-wrist: a plane passing at frame" in w for w in result.warnings)
     asked = [r for r in result_hint_requests(result, config) if r.child == "wrist"]
     assert any(r.frame > 67 and r.weak for r in asked)  # the side the frame-0 hint leaves
+
+
+def test_a_pendulum_filmed_at_15_fps_keeps_both_crossings_of_its_near_side_swing():
+    # Swinging in a plane 35 degrees from the image plane, 2 m from the camera: read on its
+    # pixel's ray, the bob's near-side half swing stays within the plane band (tilt 0.15),
+    # and at 15 fps the stretch's second dip is sampled at 0.08, not near 0: both crossings
+    # must be kept (judged as one, the bob was mirrored for half the clip, 125 mm)
+    from posefit.camera import project_pinhole
+    from posefit.config import parse_config
+    from posefit.model import Tracks
+    from posefit.video.scenes import pendulum
+
+    skeleton, xyz = pendulum(n_frames=60, fps=15.0)
+    cam = {"model": "pinhole", "fx": 1000.0, "fy": 1000.0, "cx": 643.5, "cy": 357.5,
+           "root_depth": 2.0}  # fmt: skip
+    config = parse_config({
+        "root": "pivot",
+        "segments": [{"parent": "pivot", "child": "bob", "length": 0.5}],
+        "camera": cam,
+        "hints": [{"frame": 0, "child": "bob", "depth": "away"}],
+    })  # fmt: skip
+    uv = project_pinhole(xyz, config.camera)
+    tracks = Tracks(skeleton.markers, np.arange(60), uv, np.ones((60, 2)))
+    result = solve_fit(tracks, config)
+    truth = xyz - xyz[:, :1]
+    assert mpjpe(result.poses.xyz, truth) < 0.02

@@ -48,8 +48,11 @@ REFIT_MISFIT = 2.0
 EMPTY_TAU = 0.05  # the band of a segment that never leaves the floor's
 # a near-plane stretch may hold a brief visit to the plane's far side (two crossings, the
 # sign kept): a third hypothesis where a second dip of |z| at most EXCURSION_DEPTH of the
-# band stands apart from the deepest by a hump of at least EXCURSION_HUMP
-EXCURSION_DEPTH = 0.5
+# band stands apart from the deepest by a hump of at least EXCURSION_HUMP. (0.5 missed the
+# second dip of a pendulum filmed at 15 fps, 0.08 against a band of 0.15: sampled half a
+# frame off its crossing and smoothed, a dip stays shallow; 125 -> 8.7 mm noise-free, and
+# bench/windows.py's 30 rows the same to the digit.)
+EXCURSION_DEPTH = 0.6
 EXCURSION_HUMP = 0.02
 
 
