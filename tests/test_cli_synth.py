@@ -45,3 +45,12 @@ def test_the_occlude_help_says_what_the_bar_hides():
     (occlude,) = [a for a in synth._actions if "--occlude" in a.option_strings]
     assert "every marker behind it" in occlude.help
     assert "middle fifth" in occlude.help
+
+
+def test_synth_warns_of_a_lens_model_that_folds_inside_the_image(tmp_path, capsys):
+    # k1 = -0.3 at f 1000: r (1 + k1 r^2) peaks 703 px out, inside a 1920x1080 image
+    argv = ["synth", "arm", "-o", str(tmp_path / "x.avi"), "--frames", "2", "--size", "1920x1080"]
+    assert main([*argv, "--distortion=-0.3,0,0,0,0"]) == 0
+    assert "folds back 703 px from the image centre" in capsys.readouterr().err
+    assert main([*argv, "--distortion=-0.3,0,0,0,0", "--focal", "1500"]) == 0
+    assert "folds back" not in capsys.readouterr().err

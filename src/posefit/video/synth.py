@@ -93,6 +93,18 @@ def _size(text: str) -> tuple[int, int]:
     return w, h
 
 
+def distortion_fold_px(camera: Camera) -> float:
+    """px from the principal point where the radial distortion of ``camera`` stops growing
+    with the ray's angle (``r (1 + k1 r² + k2 r⁴ + k3 r⁶)`` at its first maximum; inf where it
+    grows up to 3 focal lengths out): a lens model that folds there maps no ray beyond it."""
+    k = list(camera.distortion) + [0.0] * 5
+    k1, k2, k3 = k[0], k[1], k[4]
+    r = np.linspace(0.0, 3.0, 3001)  # undistorted radius, in focal lengths
+    rd = r * (1 + k1 * r**2 + k2 * r**4 + k3 * r**6)
+    falls = np.flatnonzero(np.diff(rd) <= 0)
+    return float(rd[falls[0]] * min(camera.fx, camera.fy)) if falls.size else math.inf
+
+
 def synth_camera(size: tuple[int, int], focal: float, distortion: tuple[float, ...]) -> Camera:
     """A pinhole camera with the principal point a little off centre (as real ones are)."""
     w, h = size
@@ -155,6 +167,23 @@ def run_synth(args: argparse.Namespace) -> int:
     elif len(dist) not in (4, 5, 8, 12, 14):
         raise InputError("--distortion: OpenCV takes 4, 5, 8, 12 or 14 coefficients")
     camera = synth_camera(size, args.focal, dist)
+    fold = distortion_fold_px(camera)
+    corner = max(
+        math.hypot(x - camera.cx, y - camera.cy) for x in (0, size[0]) for y in (0, size[1])
+    )
+    if fold < corner:
+        # a real lens does not fold: boards rendered out there calibrated 0.69 px RMS and cy
+        # 1.3 % off (1920x1080, f 1000, k1 -0.3), against 0.11 px where it folds out of view
+        log.warning(
+            "--distortion %s: with --focal %g the lens model folds back %.0f px from the "
+            "image centre, inside the image (its corners are %.0f px out): no ray reaches the "
+            "pixels beyond, and calibration from boards there is off; give smaller "
+            "coefficients or a longer focal length",
+            args.distortion,
+            args.focal,
+            fold,
+            corner,
+        )
     board = _board_kind(args) if args.boards > 0 else None
     # Board poses first: boards that do not fit in view must stop us before the video is written.
     board_views = _board_views(args, board, camera, size) if board is not None else None
