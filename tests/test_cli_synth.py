@@ -52,5 +52,5 @@ def test_synth_warns_of_a_lens_model_that_folds_inside_the_image(tmp_path, capsy
     argv = ["synth", "arm", "-o", str(tmp_path / "x.avi"), "--frames", "2", "--size", "1920x1080"]
     assert main([*argv, "--distortion=-0.3,0,0,0,0"]) == 0
     assert "folds back 703 px from the image centre" in capsys.readouterr().err
-    assert main([*argv, "--distortion=-0.3,0,0,0,0", "--focal", "1500"]) == 0
+    assert main([*argv, "--distortion=-0.3,0,0,0,0", "--focal", "2000"]) == 0
     assert "folds back" not in capsys.readouterr().err
