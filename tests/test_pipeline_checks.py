@@ -126,3 +126,23 @@ def test_a_root_depth_the_markers_refuse_sets_the_level_of_the_apparent_size():
         tracks, dataclasses.replace(config, scale=ScaleSpec("given", root_motion="moving"))
     )
     assert "[scale] root_motion" in moving.info["scale"]["depth"]
+
+
+@pytest.mark.parametrize("model", ["orthographic", "pinhole"])
+def test_a_segment_a_few_percent_longer_in_the_image_than_its_length_is_warned_about(model):
+    # lengths 3 % short of the true ones, the scale (or root depth) given: the segments look
+    # longer than they can be wherever they lie near the image plane; the fit's misfit stays
+    # under the misfit warning's, so only this says the lengths are wrong
+    pinhole = Camera("pinhole", fx=1000.0, fy=1000.0, cx=640.0, cy=360.0)
+    camera = pinhole if model == "pinhole" else None
+    tracks, config, xyz, _ = scene(ARM, F=90, camera=camera, noise=0.5)
+    config = hinted(config, xyz)
+    if model == "pinhole":  # the root's depth given, 3 m
+        config = dataclasses.replace(config, camera=dataclasses.replace(pinhole, root_depth=3.0))
+    short = [dataclasses.replace(s, length=0.97 * s.length) for s in config.skeleton.segments]
+    wrong = dataclasses.replace(
+        config, skeleton=dataclasses.replace(config.skeleton, segments=tuple(short))
+    )
+    said = [w for w in solve(tracks, wrong).warnings if "looks longer in the image" in w]
+    assert said and not any("do not fit" in w for w in solve(tracks, wrong).warnings)
+    assert not any("looks longer" in w for w in solve(tracks, config).warnings)

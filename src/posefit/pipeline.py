@@ -8,10 +8,10 @@ from typing import Any, Literal
 
 import numpy as np
 
-from .camera import distort_points, undistort_points
+from .camera import backproject_pinhole, distort_points, undistort_points
 from .errors import InputError, SolveError
 from .model import Config, Result, Tracks
-from .scale import stated_depth
+from .scale import focal_px, stated_depth
 from .solvers.depth import beyond_reach, out_of_reach_frames, over_reach, reach_of
 
 log = logging.getLogger("posefit")
@@ -223,6 +223,8 @@ def consistency_warnings(prepared: Tracks, config: Config, result: Result) -> li
             "the line of sight in every frame. Right for a pendulum seen from above; "
             "otherwise check that value"
         )
+    if not misfit:
+        out += _long_segment_warnings(prepared, config, result)
     reach = None if misfit else _reach_warning(prepared, config, result)
     if reach is not None:
         out.append(reach)
@@ -268,6 +270,59 @@ OUTLIER_NOISES = 20.0  # a residual this many noise estimates ...
 OUTLIER_MIN_PX = 20.0  # ... and pixels away is a detection error, not noise
 STEEP_SHARE = 0.1  # image length / true length below which no segment is ever "in view"
 _STATED = ("given", "reference_distance")  # rules that do not look at the segments
+
+
+LONG_SIGMAS = 4.0  # a segment image this many noise sigmas longer than it can be...
+LONG_SHARE = 0.02  # ... in this share of its seen frames (3 at least) is warned about
+
+
+def _long_segment_warnings(prepared: Tracks, config: Config, result: Result) -> list[str]:
+    """A warning per segment that the image shows longer than its length allows at the
+    fit's scale (orthographic: its image length over the scale; through a pinhole: the
+    distance of the fitted parent from the child's pixel ray) by more than the noise, in a
+    share of its frames: its length (or the scale, or the root depth) is too small. The fit
+    then lays the segment in the image plane there and misjudges its plane passings (a
+    pendulum seen from the side, its length 3 % short of the true one, scale given: 233 mm,
+    56 % wrong signs; the fit's misfit of a few px stayed under the misfit warning's)."""
+    if result.method != "optimize":
+        return []
+    sk, cam = config.skeleton, config.camera
+    uv = prepared.uv  # (F, M, 2) px, undistorted
+    noise = float(result.info.get("noise_px_estimate") or 0.0)
+    L = sk.lengths
+    if cam.model == "pinhole":
+        if result.root_depth is None:
+            return []
+        root = backproject_pinhole(uv[:, 0], np.asarray(result.root_depth, float), cam)
+        parent = result.poses.xyz[:, sk.parents] + root[:, None, :]  # (F, K, 3) m
+        ray = backproject_pinhole(uv[:, 1:], 1.0, cam)
+        ray /= np.linalg.norm(ray, axis=-1, keepdims=True)
+        along = np.sum(parent * ray, axis=-1, keepdims=True)
+        reach = np.linalg.norm(parent - along * ray, axis=-1)  # m
+        px_per_m = focal_px(cam) / parent[..., 2]
+    else:
+        if result.scale is None:
+            return []
+        reach = np.linalg.norm(uv[:, 1:] - uv[:, sk.parents], axis=-1) / result.scale
+        px_per_m = np.full(reach.shape, float(result.scale))
+    with np.errstate(invalid="ignore"):
+        excess = reach / L - 1.0
+        long = (excess * L * px_per_m > LONG_SIGMAS * np.sqrt(2) * max(noise, 0.1)) & (
+            excess > 0.005
+        )
+    out = []
+    seen = np.isfinite(reach)
+    for k, seg in enumerate(sk.segments):
+        n, of = int(long[:, k].sum()), int(seen[:, k].sum())
+        if n >= max(3, LONG_SHARE * of):
+            top = float(np.nanmax(np.where(long[:, k], excess[:, k], np.nan)))
+            out.append(
+                f"{seg.parent}-{seg.child} looks longer in the image than its length "
+                f"({seg.length:g} m) allows in {n} of {of} frames (by up to {100 * top:.1f} %): "
+                "its length, or the scale or root depth, is too small; the fit lays it in "
+                "the image plane there and its depth signs near the plane are unreliable"
+            )
+    return out
 
 
 def _reach_warning(prepared: Tracks, config: Config, result: Result) -> str | None:
