@@ -3,8 +3,10 @@
 Per frame: predict every marker at constant velocity, assign detections by the Hungarian
 method in two rounds (markers seen in the previous frame, then lost ones with a widening
 gate, never farther from their parent than their segment can reach in the image, and a
-coloured one lost long looked for beside its parent), let coloured markers no label placed
-take a blob of their colour within reach of their parent, then update. A coloured marker
+coloured one lost long looked for beside its parent), let a lost marker take the one free
+blob within its segment's reach of its parent that no other missing marker could be, and
+coloured markers no label placed a blob of their colour within reach of their parent, then
+update. A coloured marker
 found again far from its prediction, or placed for the first time, leaves the blob unnamed
 where another marker of its colour not found this frame could be there too: a far hip
 hidden behind the body does not take the wrist of its side swinging past. The cost of giving
