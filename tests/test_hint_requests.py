@@ -285,3 +285,45 @@ def test_either_side_of_a_passing_judged_unseen_is_asked_about_whatever_its_marg
         }
         out = hint_requests(poses, sk, (Hint(25, "elbow", "away"),), runs=report)
         assert [r.frame for r in out if r.weak] == ([75] if asked else [])
+
+
+def test_through_a_pinhole_no_request_names_a_frame_where_a_hint_cannot_choose():
+    # a forearm swinging through the image plane 0.8 m off the optical axis, 2 m away: near
+    # the plane both readings along the wrist's ray lie on the camera's side of the elbow,
+    # so a hint there cannot choose (the fit drops it): requests go elsewhere
+    from posefit.camera import project_pinhole
+    from posefit.config import parse_config
+    from posefit.hint_requests import usable_frames
+    from posefit.model import Tracks
+    from posefit.pipeline import solve
+    from posefit.solvers.hints import uninformative_hints
+
+    F = 90
+    th = np.radians(np.linspace(-50.0, 20.0, F))
+    shoulder = np.tile([0.8, -0.3, 2.0], (F, 1))
+    elbow = shoulder + np.array([0.0, 0.3, 0.0])
+    wrist = elbow + 0.25 * np.stack([np.cos(th), 0 * th, np.sin(th)], 1)
+    xyz = np.stack([shoulder, elbow, wrist], 1)
+    cam = {"model": "pinhole", "fx": 1000.0, "fy": 1000.0, "cx": 640.0, "cy": 360.0,
+           "root_depth": 2.0}  # fmt: skip
+    config = parse_config({
+        "root": "shoulder",
+        "segments": [{"parent": "shoulder", "child": "elbow", "length": 0.3},
+                     {"parent": "elbow", "child": "wrist", "length": 0.25}],
+        "camera": cam,
+    })  # fmt: skip
+    uv = project_pinhole(xyz, config.camera)
+    tracks = Tracks(("shoulder", "elbow", "wrist"), np.arange(F), uv, np.ones((F, 3)))
+    result = solve(tracks, config)
+    usable = usable_frames(result, config)
+    plain = hint_requests(result.poses, config.skeleton, runs=result.info.get("signs"))
+    assert any(not usable[r.frame, 1] for r in plain if r.child == "wrist")  # it would ask
+    points = result.poses.xyz + xyz[:, :1]
+    asked = result_hint_requests(result, config)
+    assert asked
+    for r in asked:
+        k = config.skeleton.markers.index(r.child) - 1
+        sign = 1 if r.depth == "toward" else -1
+        why = uninformative_hints([(r.frame, k, sign)], result.uv_fit, np.ones((F, 3), bool),
+                                  points, config.skeleton, config.camera)  # fmt: skip
+        assert why == [""]

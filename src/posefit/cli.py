@@ -111,7 +111,8 @@ def run_solve(args: argparse.Namespace) -> int:
         )
     elif ask_path is not None:
         print(
-            f"no frame to check: the hints already pin every clearly tilted stretch ({ask_path})",
+            "no frame to check: the hints already pin every clearly tilted stretch, or (through "
+            f"a pinhole) a hint could not choose between its segment's readings there ({ask_path})",
             file=say,
         )
     print(

@@ -59,6 +59,7 @@ def hint_requests(
     every: int = EVERY,
     min_tilt: float = MIN_TILT,
     runs: dict | None = None,
+    usable: np.ndarray | None = None,
 ) -> list[HintRequest]:
     """Frames to check, per segment and per ``every`` consecutive result frames: the frame
     where the segment is most tilted out of the image plane in ``poses`` (the fit's result,
@@ -69,13 +70,17 @@ def hint_requests(
     frames or more that holds no hint and starts at a plane passing judged on less than
     ``WEAK_EVIDENCE`` or across ``GAP_FRAMES`` unseen frames or more (``weak``), unless
     a hint or request already stands in it at a frame
-    tilted half as much. Sorted by frame, then by skeleton order."""
+    tilted half as much. ``usable`` (F, K) bool: the frames where a hint could choose the
+    segment's reading (a pinhole's two readings on either side of the parent; all where
+    None); no request names another. Sorted by frame, then by skeleton order."""
     if every < 1:
         raise ValueError("every must be >= 1 frame")
     v = segment_vectors(skeleton, poses.xyz)  # (F, K, 3)
     with np.errstate(invalid="ignore"):
         tilt = np.abs(v[..., 2]) / np.linalg.norm(v, axis=-1)
     tilt = np.nan_to_num(tilt, nan=-1.0)
+    if usable is not None:
+        tilt = np.where(usable, tilt, -1.0)
     row = {int(f): i for i, f in enumerate(poses.frames)}
     hinted = {(row[h.frame], h.child) for h in hints if h.frame in row}
     out = []
@@ -127,5 +132,37 @@ def hint_requests(
 
 def result_hint_requests(result: Result, config: Config) -> list[HintRequest]:
     """:func:`hint_requests` of a solve's ``result`` under ``config`` (its hints, and the
-    fit's sign report where there is one)."""
-    return hint_requests(result.poses, config.skeleton, config.hints, runs=result.info.get("signs"))
+    fit's sign report where there is one); through a pinhole only at frames where a hint
+    can choose (:func:`usable_frames`)."""
+    return hint_requests(
+        result.poses, config.skeleton, config.hints, runs=result.info.get("signs"),
+        usable=usable_frames(result, config),
+    )  # fmt: skip
+
+
+def usable_frames(result: Result, config: Config) -> np.ndarray | None:
+    """(F, K) bool: where a hint on the segment could choose between its two readings in the
+    fit (:func:`posefit.solvers.hints.uninformative_hints`, at the fit's own pixels and
+    poses); None for an orthographic camera, where any hint can. Through a pinhole near the
+    subject a segment in the image plane off the axis reads either in the plane or tilted
+    toward the camera: "toward" holds for both, and the fit drops such a hint, so asking
+    for it wasted the user's look (a side-on pendulum at 3 m: 4 requests, all dropped)."""
+    if config.camera.model != "pinhole" or result.root_depth is None:
+        return None
+    from .camera import backproject_pinhole
+    from .solvers.hints import uninformative_hints
+
+    sk = config.skeleton
+    uv = result.uv_fit
+    root = backproject_pinhole(uv[:, 0], np.asarray(result.root_depth, float), config.camera)
+    points = result.poses.xyz + root[:, None, :]
+    seen = np.isfinite(uv[..., 0])
+    F, K = uv.shape[0], len(sk.segments)
+    usable = np.zeros((F, K), dtype=bool)
+    for k in range(K):
+        dz = points[:, k + 1, 2] - points[:, sk.parents[k], 2]
+        rows = np.flatnonzero(np.isfinite(dz) & seen[:, k + 1])
+        asked = [(int(i), k, 1 if dz[i] < 0 else -1) for i in rows]
+        why = uninformative_hints(asked, uv, seen, points, sk, config.camera)
+        usable[rows, k] = [not w for w in why]
+    return usable

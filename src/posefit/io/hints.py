@@ -27,7 +27,8 @@ def hint_requests_toml(requests: Sequence[HintRequest], name: str = "THIS_FILE")
         # tilted stretch the list is empty too (an arm hinted at its most tilted frames)
         lines.append(
             "# (nothing to check: every stretch where a segment is clearly out of the image "
-            "plane already has a hint, or no segment ever is)"
+            "plane already has a hint, or no segment ever is, or through the pinhole a hint "
+            "there could not choose between the segment's two readings)"
         )
     for r in requests:
         why = ", its sign carried across a plane passing judged on weak evidence" if r.weak else ""
