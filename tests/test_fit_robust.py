@@ -8,6 +8,7 @@ import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+import posefit.solvers.fit as fit_module
 from posefit.model import Tracks
 from posefit.skeleton import segment_vectors
 from posefit.solvers.fit import solve_fit
@@ -135,8 +136,9 @@ def corrupt(tracks, marker, frames, offset=40.0):
 
 
 def test_per_point_weights_discount_bad_detections():
+    # two frames off together: not a one-frame spike, which the fit leaves out by itself
     tracks, config, xyz, _ = scene(ARM, F=120, noise=0.3)
-    frames = np.arange(10, 120, 7)
+    frames = np.concatenate([np.arange(10, 118, 7), np.arange(11, 119, 7)])
     bad = corrupt(tracks, 2, frames)
     plain = solve_fit(bad, hinted(config, xyz))
     bad.weight[frames, 2] = 1e-4
@@ -145,13 +147,16 @@ def test_per_point_weights_discount_bad_detections():
     assert mpjpe(weighted.poses.xyz, xyz) < 0.02
 
 
-def test_robust_loss_resists_outliers_in_the_refinement():
+def test_robust_loss_resists_outliers_in_the_refinement(monkeypatch):
     """Outliers pull an L2 fit off the good points; the pseudo-Huber fit stays on them.
 
     (The sign selection is not robust to such outliers: see the report.)"""
     tracks, config, xyz, _ = scene(ARM, F=120, noise=0.3)
+    # every 7th frame alone: the fit drops such one-frame spikes before the refinement
+    # sees them (test below), so here the spike rule is off to test the loss itself
     frames = np.arange(10, 120, 7)
     bad = corrupt(tracks, 2, frames)
+    monkeypatch.setattr(fit_module, "spikes", lambda uv, frames: np.zeros(uv.shape[:2], bool))
     clean = np.ones(tracks.weight.shape, dtype=bool)
     clean[frames, 2] = False
 
@@ -205,3 +210,27 @@ def test_lengths_are_exact_whatever_the_data(seed, noise, scale_factor):
     lengths = np.linalg.norm(segment_vectors(config.skeleton, result.poses.xyz), axis=-1)
     assert np.allclose(lengths, config.skeleton.lengths, atol=1e-9)
     assert np.allclose(result.poses.xyz[:, 0], 0.0)
+
+
+def test_a_one_frame_spike_is_left_out_and_reported_but_a_sharp_turn_is_not():
+    # one detection 30 px off its course and back: no evidence of depth (at a pendulum's
+    # turning point such a jump mirrored the next half swings); a marker that stops dead
+    # (a foot landing) changes its second difference at one frame too, but not its
+    # neighbours' back the other way
+    tracks, config, xyz, _ = scene(ARM, F=120, noise=0.3)
+    bad = corrupt(tracks, 2, np.array([40, 80]), offset=30.0)
+    result = solve_fit(bad, hinted(config, xyz))
+    assert {(d["frame"], d["marker"]) for d in result.info["gross_outliers"]} == {
+        (40, "wrist"),
+        (80, "wrist"),
+    }
+    assert any("jumps off its marker's course" in w for w in result.warnings)
+    assert mpjpe(result.poses.xyz, xyz) < 0.02
+    from posefit.solvers.outliers import spikes
+
+    t = np.arange(60.0)
+    x = np.where(t < 30, 20.0 * t, 600.0)  # 20 px a frame, then still
+    uv = np.stack([x, 0 * t], 1)[:, None, :]
+    assert not spikes(uv, np.arange(60)).any()
+    uv[45, 0, 1] += 30.0
+    assert np.flatnonzero(spikes(uv, np.arange(60))[:, 0]).tolist() == [45]

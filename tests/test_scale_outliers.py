@@ -8,6 +8,7 @@ import dataclasses
 import numpy as np
 import pytest
 
+import posefit.solvers.fit as fit_module
 from posefit import solve
 from posefit.model import Camera, ScaleSpec
 from posefit.solvers.outliers import gross_outliers
@@ -49,11 +50,17 @@ def arm_min_feasible(loss: str):
 
 
 @pytest.mark.parametrize("loss", ["l2", "huber"])
-def test_a_120_px_outlier_leaves_the_min_feasible_scale(loss):
+def test_a_120_px_outlier_leaves_the_min_feasible_scale(loss, monkeypatch):
     # the forearm (100 px) then looks 1.6 times its length elsewhere: a spike for the scale,
-    # not so far that no pose could explain it, so the fit still sees it
+    # not so far that no pose could explain it. By default the fit leaves such a one-frame
+    # jump out before the scale is read (a spike of the wrist's track); with that rule off
+    # the scale rule must still not take it
     tracks, config, xyz = arm_min_feasible(loss)
     clean = solve(tracks, config)
+    dropped = solve(outlier(tracks, px=120.0), config)
+    assert dropped.info["gross_outliers"] == [{"frame": 40, "marker": "wrist"}]
+    assert dropped.scale == pytest.approx(clean.scale, rel=0.01)
+    monkeypatch.setattr(fit_module, "spikes", lambda uv, frames: np.zeros(uv.shape[:2], bool))
     dirty = solve(outlier(tracks, px=120.0), config)
     assert dirty.scale == pytest.approx(clean.scale, rel=0.01)
     assert dirty.info["scale"]["length_spikes_dropped"] == 1

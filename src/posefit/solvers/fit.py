@@ -63,7 +63,7 @@ from .init import (
     segment_vectors_of,
 )
 from .limits import Distance, parse_limits
-from .outliers import gross_outliers
+from .outliers import gross_outliers, spikes
 from .refine import refine_windows
 from .sign_repair import Flip, Solution, repair_signs
 
@@ -558,7 +558,9 @@ def _without_gross_outliers(
 ) -> tuple[Tracks, list[str], list[dict]]:
     """``tracks`` with the detections :func:`posefit.solvers.outliers.gross_outliers` blames
     made missing, the warning that names them, and which they are (frame number, marker)."""
-    gross = gross_outliers(tracks.uv, skeleton.parents) & tracks.observed
+    long = gross_outliers(tracks.uv, skeleton.parents) & tracks.observed
+    jump = spikes(np.where(tracks.observed[..., None], tracks.uv, np.nan), tracks.frames) & ~long
+    gross = long | jump
     n = int(gross.sum())
     if not n:
         return tracks, [], []
@@ -569,10 +571,14 @@ def _without_gross_outliers(
     pairs = zip(f[:3], m[:3], strict=True)
     named = ", ".join(f"{skeleton.markers[j]} at frame {int(tracks.frames[i])}" for i, j in pairs)
     more = f" and {n - 3} more" if n > 3 else ""
+    why = []
+    if long.any():
+        why.append("makes a segment look at least twice as long as in any other frame")
+    if jump.any():
+        why.append("jumps off its marker's course for one frame and back")
     warning = (
-        f"{n} detection(s) left out as missing ({named}{more}): each makes a segment look at "
-        "least twice as long as in any other frame, so no pose explains it; check the tracks "
-        "there"
+        f"{n} detection(s) left out as missing ({named}{more}): each {' or '.join(why)}, so "
+        "no pose explains it; check the tracks there"
     )
     out = dataclasses.replace(tracks, uv=uv, weight=weight)
     which = [

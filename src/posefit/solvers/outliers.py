@@ -52,4 +52,66 @@ def gross_outliers(uv: np.ndarray, parents: np.ndarray, half: int = SPIKE_HALF) 
     return out
 
 
-__all__ = ["GROSS_REL", "gross_outliers"]
+# A one-frame spike: the detection's second difference this many times both the noise's
+# (SPIKE_NOISE sigmas of it) and the marker's own nearby, its two neighbours' pointing back
+SPIKE_BACKGROUND = 6.0
+SPIKE_NOISE = 8.0
+SPIKE_HALF = 6  # frames either side whose second differences are the marker's background
+
+
+def spikes(uv: np.ndarray, frames: np.ndarray) -> np.ndarray:
+    """(F, M) bool: detections of ``uv`` (F, M, 2) px that jump off their marker's course
+    for one frame and back (``frames`` (F,) numbers: only three consecutive frames count).
+
+    An isolated glitch of e px makes the second difference 2e at its frame and e, pointing
+    the other way, at both neighbours; a real change of motion (a foot landing, a swing
+    turning) raises one frame's, or several frames' alike. A spike's second difference
+    stands ``SPIKE_BACKGROUND`` times above the marker's own within ``SPIKE_HALF`` frames
+    (outside the three it touches) and ``SPIKE_NOISE`` noise sigmas above the noise's (the
+    median absolute deviation of all second differences). One 30 px jump at a pendulum's
+    turning point, at the edge of two plane passings' windows, had the rest of the swing
+    mirrored (336 mm against 7.9 with it left out)."""
+    F, M = uv.shape[:2]
+    out = np.zeros((F, M), dtype=bool)
+    if F < 5:
+        return out
+    step = np.diff(frames)
+    run = np.zeros(F, dtype=bool)
+    run[1:-1] = (step[:-1] == 1) & (step[1:] == 1)
+    d2 = np.full((F, M, 2), np.nan)
+    d2[1:-1] = uv[:-2] - 2 * uv[1:-1] + uv[2:]
+    d2[~run] = np.nan
+    size = np.linalg.norm(d2, axis=-1)  # (F, M) px
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        comp = d2[np.isfinite(d2)]
+        if comp.size < 8:
+            return out
+        sigma = 1.4826 * float(np.median(np.abs(comp - np.median(comp)))) / np.sqrt(6.0)
+        floor = SPIKE_NOISE * np.sqrt(6.0) * max(sigma, 0.05)
+        for t in np.flatnonzero(np.nanmax(np.where(np.isfinite(size), size, -1), axis=1) > floor):
+            for m in np.flatnonzero(size[t] > floor):
+                if (
+                    t < 1
+                    or t > F - 2
+                    or not (np.isfinite(size[t - 1, m]) and np.isfinite(size[t + 1, m]))
+                ):
+                    continue
+                back = [
+                    *range(max(0, t - SPIKE_HALF), t - 1),
+                    *range(t + 2, min(F, t + SPIKE_HALF + 1)),
+                ]
+                near = size[back, m]
+                near = near[np.isfinite(near)]
+                if near.size < 4 or size[t, m] < SPIKE_BACKGROUND * float(np.median(near)):
+                    continue
+                # both neighbours raised about half as much, pointing back: a spike, not a turn
+                if all(
+                    size[u, m] > 0.3 * size[t, m] and float(d2[u, m] @ d2[t, m]) < 0
+                    for u in (t - 1, t + 1)
+                ):
+                    out[t, m] = True
+    return out
+
+
+__all__ = ["GROSS_REL", "gross_outliers", "spikes"]
