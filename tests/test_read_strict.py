@@ -285,3 +285,17 @@ def test_a_root_without_rows_or_only_weight_0_rows_gets_its_own_message(tmp_path
                      str(tmp_path / "o.csv")])  # fmt: skip
         err = capsys.readouterr().err.strip().splitlines()
         assert code == 2 and len(err) == 1 and says in err[0], err
+
+
+def test_the_poses_reader_refuses_an_empty_marker_and_part_of_a_point(tmp_path):
+    path = tmp_path / "truth.csv"
+    for body, says in (
+        ("0,,0,0,0\n", "truth.csv:2: marker: empty name"),
+        ("0,s,0,0,0\n0,e,0.1,,0.2\n", "truth.csv:3: Y: missing where the others are given"),
+    ):
+        path.write_text("frame,marker,X,Y,Z\n" + body)
+        with pytest.raises(InputError) as err:
+            read_poses(path)
+        assert says in str(err.value)
+    path.write_text("frame,marker,X,Y,Z\n0,s,0,0,0\n0,e,,,\n")  # not reconstructed: fine
+    assert np.isnan(read_poses(path).xyz[0, 1]).all()

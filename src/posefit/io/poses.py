@@ -55,14 +55,24 @@ def read_poses(path: str | Path) -> Poses:
     for n, row in _data_rows(path, rows[top + 1 :], len(header), start=top + 2):
         f = _frame(row[i_f], path, n)
         name = row[i_m].strip()
+        if not name:
+            raise InputError("marker: empty name", path=path, where=str(n))
         if name not in markers:
             markers.append(name)
         if (f, name) in values:
             # as the tracks reader: which of two rows is the truth is not the reader's guess
             raise InputError(f"marker {name!r} appears twice in frame {f}", path=path, where=str(n))
-        values[(f, name)] = tuple(
-            _float(row[i], path, n, c) for i, c in ((i_x, "X"), (i_y, "Y"), (i_z, "Z"))
-        )
+        point = tuple(_float(row[i], path, n, c) for i, c in ((i_x, "X"), (i_y, "Y"), (i_z, "Z")))
+        missing = [c for c, v in zip("XYZ", point, strict=True) if np.isnan(v)]
+        if missing and len(missing) < 3:
+            # a point is all three or none (not reconstructed): part of one is a cut-off row
+            raise InputError(
+                f"{', '.join(missing)}: missing where the others are given (a point needs all "
+                "three, or none where it was not reconstructed)",
+                path=path,
+                where=str(n),
+            )
+        values[(f, name)] = point
     if not values:
         raise InputError("no data rows", path=path)
     frames = np.array(sorted({f for f, _ in values}), dtype=int)
