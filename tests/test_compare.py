@@ -283,3 +283,18 @@ def test_check_truth_warns_of_a_truth_that_cannot_score_the_whole_take(
     with caplog.at_level("WARNING", logger="posefit"):
         check_truth(whole, config, read_tracks(tracks_path), path="gt.csv")
     assert not caplog.records
+
+
+def test_compare_says_how_much_of_the_truth_the_scores_cover():
+    # the MPJPE is over the marker-frames a result places: a result placing few of them
+    # must not read as the better one
+    from posefit import solve
+    from posefit.compare import truth_summary
+    from scenes import ARM, scene
+
+    tracks, config, xyz, _ = scene(ARM, F=20, noise=0.3)
+    result = solve(tracks, config)
+    truth = Poses(config.skeleton.markers, tracks.frames, xyz)
+    assert truth_summary(config, result, truth)["placed_percent"] == pytest.approx(100.0)
+    result.poses.xyz[5:, 2] = np.nan
+    assert truth_summary(config, result, truth)["placed_percent"] == pytest.approx(62.5)

@@ -130,7 +130,12 @@ def truth_summary(config: Config, result: Result, truth: Poses) -> dict[str, Any
     scores = score(a.truth, a.estimate, config.skeleton.parents)
     per_marker = mpjpe_per_marker_mm(a.truth, a.estimate)
     fraction = scores["wrong_sign_fraction"]
+    # MPJPE is over what the result places: beside it, how much of the truth that is (a
+    # track lost after frame 1 scored 0.05 mm over 1 of 60 frames, read as the better one)
+    known = np.isfinite(a.truth[:, 1:, 0])
+    placed = known & np.isfinite(a.estimate[:, 1:, 0])
     return {
+        "placed_percent": 100.0 * float(placed.sum()) / max(int(known.sum()), 1),
         "mpjpe_mm": scores["mpjpe_mm"],
         "mpjpe_reflected_mm": scores["mpjpe_reflected_mm"],
         "mpjpe_mm_per_marker": {m: per_marker[j] for j, m in enumerate(a.markers) if j > 0},
@@ -274,6 +279,10 @@ def format_table(comparison: dict[str, Any]) -> str:
     ]
     if all("truth" in c for c in cols) and cols:
         rows += [
+            (
+                "placed (% of the truth's)",
+                [_fmt(c["truth"]["placed_percent"], ".1f") for c in cols],
+            ),
             ("MPJPE (mm)", [_fmt(c["truth"]["mpjpe_mm"], ".1f") for c in cols]),
             (
                 "MPJPE, one Z mirror (mm)",
