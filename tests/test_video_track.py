@@ -311,3 +311,20 @@ def test_a_blob_two_lost_markers_could_be_is_left_unnamed():
     labels = Tracks(skeleton.markers, np.array([0]), pts[:1], np.ones((1, 3)))
     tracks, _ = associate(dets, skeleton, labels=labels)
     assert np.isnan(tracks.uv[10:, 1:, 0]).all()
+
+
+def test_labels_that_match_no_blob_share_a_spot_or_name_unknown_markers_are_warned(caplog):
+    skeleton, pts = _swinging_arm(10)
+    dets = [_dets(p) for p in pts]
+    uv = pts[:1].copy()
+    uv[0, 1] = (5000.0, 5000.0)  # off the image: a slip
+    uv[0, 2] = uv[0, 0]  # on the shoulder's spot
+    labels = Tracks(
+        (*skeleton.markers, "knee"), np.array([0]), np.concatenate([uv, [[[1.0, 1.0]]]], 1),
+        np.ones((1, 4)),
+    )  # fmt: skip
+    with caplog.at_level("WARNING", logger="posefit"):
+        associate(dets, skeleton, labels=labels)
+    assert "not in the config, ignored: knee" in caplog.text
+    assert "labels at frame 0: elbow matched no blob within 30 px (5000,5000)" in caplog.text
+    assert "put shoulder and wrist on one spot" in caplog.text

@@ -386,6 +386,9 @@ def _init_from_labels(
             f"(they name: {', '.join(labels.markers)})",
             path=labels.source,
         )
+    unused = [m for m in labels.markers if m not in markers]
+    if unused:
+        log.warning("the labels name marker(s) not in the config, ignored: %s", ", ".join(unused))
     sel = labels.select(markers)
     seen = sel.observed
     rows = np.flatnonzero(seen.any(axis=1))
@@ -429,6 +432,35 @@ def _init_from_labels(
             for m, k in zip(r, c, strict=True):
                 if cost[m, k] <= opts.gate:
                     start[m] = d.xy[k]
+        snapped = np.zeros(len(markers), dtype=bool)
+        if len(d):
+            snapped = (np.abs(start[:, None] - d.xy[None]).max(axis=-1) < 1e-9).any(axis=1)
+        loose = [m for m in range(len(markers)) if seen[row, m] and not snapped[m]]
+        if loose:
+            # right for a marker hidden there; a slip (a label off the image, or on another
+            # marker's blob) leaves that marker missing until it is found near the spot
+            log.warning(
+                "labels at frame %d: %s matched no blob within %g px (%s): started there as "
+                "missing, which is right only for a marker hidden in that frame",
+                f,
+                ", ".join(markers[m] for m in loose),
+                opts.gate,
+                ", ".join(f"{sel.uv[row, m, 0]:.0f},{sel.uv[row, m, 1]:.0f}" for m in loose),
+            )
+        close = [
+            (markers[a], markers[b])
+            for a in range(len(markers))
+            for b in range(a + 1, len(markers))
+            if seen[row, a]
+            and seen[row, b]
+            and np.linalg.norm(sel.uv[row, a] - sel.uv[row, b]) < 1.0
+        ]
+        if close:
+            log.warning(
+                "labels at frame %d put %s on one spot: which is which is then a guess",
+                f,
+                "; ".join(f"{a} and {b}" for a, b in close),
+            )
         anchors.append((f, start))
     how = "the labels file"
     if len(anchors) > 1:
