@@ -230,20 +230,26 @@ def test_the_fit_s_own_readings_given_back_change_nothing():
     assert again.poses.xyz == pytest.approx(first.poses.xyz, abs=1e-9)
 
 
-def test_a_run_carried_across_a_weakly_judged_passing_is_asked_about():
-    # one segment tilted in two runs; the fit's report says the second run's sign was
-    # carried across a plane passing judged on 0.5 (weak) or 10 (clear): only the weak one
-    # gets a request of its own (the per-150-frame one is the first run's most tilted frame)
+def _upper_arm_crossing_at_50():
+    """An arm whose upper arm is out of the image plane but for crossings at frames 50 and
+    100 (150 frames; the forearm in the plane): skeleton and poses."""
     sk = make_skeleton(
         "shoulder", [Segment("shoulder", "elbow", 0.30), Segment("elbow", "wrist", 0.25)]
     )
     F = 150
     t = np.arange(F)
-    z = 0.8 * np.sin(2 * np.pi * t / 100)  # out of the plane, crossing it at frame 50
+    z = 0.8 * np.sin(2 * np.pi * t / 100)
     xyz = np.zeros((F, 3, 3))
     xyz[:, 1] = np.stack([np.sqrt(1 - z**2), 0 * t, z], 1) * 0.30
     xyz[:, 2] = xyz[:, 1] + [0.25, 0.0, 0.0]
-    poses = Poses(sk.markers, t, xyz)
+    return sk, Poses(sk.markers, t, xyz)
+
+
+def test_a_run_carried_across_a_weakly_judged_passing_is_asked_about():
+    # one segment tilted in two runs; the fit's report says the second run's sign was
+    # carried across a plane passing judged on 0.5 (weak) or 10 (clear): only the weak one
+    # gets a request of its own (the per-150-frame one is the first run's most tilted frame)
+    sk, poses = _upper_arm_crossing_at_50()
     for evidence, asked in ((0.5, True), (10.0, False)):
         report = {
             "shoulder-elbow": {"runs": [
@@ -263,16 +269,7 @@ def test_either_side_of_a_passing_judged_unseen_is_asked_about_whatever_its_marg
     # one segment out of the plane but for a passing at frame 50, judged on a clear margin
     # and no crossing (one run, its sign the hint's at frame 25), but where the segment was
     # unseen for 24 frames: the prior alone judged it, so the far side of it is asked about
-    sk = make_skeleton(
-        "shoulder", [Segment("shoulder", "elbow", 0.30), Segment("elbow", "wrist", 0.25)]
-    )
-    F = 150
-    t = np.arange(F)
-    z = 0.8 * np.sin(2 * np.pi * t / 100)
-    xyz = np.zeros((F, 3, 3))
-    xyz[:, 1] = np.stack([np.sqrt(1 - z**2), 0 * t, z], 1) * 0.30
-    xyz[:, 2] = xyz[:, 1] + [0.25, 0.0, 0.0]
-    poses = Poses(sk.markers, t, xyz)
+    sk, poses = _upper_arm_crossing_at_50()
     for unseen, asked in ((24, True), (3, False)):
         report = {
             "shoulder-elbow": {

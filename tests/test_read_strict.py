@@ -14,6 +14,7 @@ from posefit.errors import ConfigError, InputError
 from posefit.io import read_poses, read_tracks
 from posefit.solvers.fit import FitOptions
 from posefit.video.track import TrackOptions
+from test_cli_errors import ARM
 
 
 def write(tmp_path, text, name="t.csv"):
@@ -124,16 +125,6 @@ def test_wide_markers_differing_in_case_are_two_markers(tmp_path):
 # --- option tables: numbers must be finite, integers integers --------------------------------
 
 
-ARM = """root = "s"
-[[segments]]
-parent = "s"
-child = "e"
-length = 0.3
-[[segments]]
-parent = "e"
-child = "w"
-length = 0.25
-"""
 TRACKS = "frame,marker,x,y\n0,s,100,100\n0,e,100,160\n0,w,130,200\n"
 
 
