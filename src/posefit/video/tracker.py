@@ -6,10 +6,10 @@ gate, never farther from their parent than their segment can reach in the image,
 coloured one lost long looked for beside its parent), let a lost marker take the one free
 blob within its segment's reach of its parent that no other missing marker could be, and
 coloured markers no label placed a blob of their colour within reach of their parent, then
-update. A coloured marker
-found again far from its prediction, or placed for the first time, leaves the blob unnamed
-where another marker of its colour not found this frame could be there too: a far hip
-hidden behind the body does not take the wrist of its side swinging past. The cost of giving
+update. A coloured marker found again far from its prediction, or placed for the first
+time, leaves the blob unnamed where another marker of its colour not found this frame could
+be there too: a far hip hidden behind the body does not take the wrist of its side swinging
+past. The cost of giving
 detection k to marker m is its distance to m's prediction plus ``length_weight`` times the
 change it would make to m's distance from its parent in the image (segments turn about
 their parent far more than they change length).
@@ -276,11 +276,13 @@ class Tracker:
                 matched[m], taken[k] = -1, False
 
     def _acquire(self, st, found, blob_cls, matched, taken, fixed, pred, gates) -> None:
-        """Coloured markers not placed yet (no labelled frame places them: the far hip of a
-        walk filmed side-on) take a free blob of their colour within their segment's reach
-        of their parent, where it was found this frame, nearest the parent first; markers
-        alike cannot be told from the blobs around them, so they wait for a label
-        (in place: ``matched``, ``taken``). ``found``: (N, 2) px, this frame's detections."""
+        """Markers the assignment left unmatched, whose parent it matched: a lost one takes
+        the one blob it can be (:meth:`_only_candidate`); a coloured one not placed yet (no
+        labelled frame places it: the far hip of a walk filmed side-on) takes a free blob of
+        its colour within its segment's reach of its parent, nearest the parent first;
+        markers alike never placed cannot be told from the blobs around them, so they wait
+        for a label (in place: ``matched``, ``taken``). ``found``: (N, 2) px, this frame's
+        detections."""
         reach = st.reach if np.isfinite(st.reach) else self._reach_now(found, matched)
         if not np.isfinite(reach):
             return
