@@ -50,6 +50,16 @@ def backproject_pinhole(uv: np.ndarray, depth: np.ndarray, camera: Camera) -> np
     return np.stack([x, y, z], axis=-1)
 
 
+def ray_distance(points: np.ndarray, uv: np.ndarray, camera: Camera) -> np.ndarray:
+    """(...) m: the distance of each camera-frame point ``points`` (..., 3) m from the ray
+    of its pixel ``uv`` (..., 2) px, undistorted (shapes broadcast): how far in the image
+    plane a marker on that ray must be from the point, whatever its depth."""
+    ray = backproject_pinhole(uv, 1.0, camera)
+    ray = ray / np.linalg.norm(ray, axis=-1, keepdims=True)
+    along = np.sum(points * ray, axis=-1, keepdims=True)
+    return np.linalg.norm(points - along * ray, axis=-1)
+
+
 UNDISTORT_ITERATIONS = 100
 
 

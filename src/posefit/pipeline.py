@@ -8,7 +8,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from .camera import backproject_pinhole, distort_points, undistort_points
+from .camera import backproject_pinhole, distort_points, ray_distance, undistort_points
 from .errors import InputError, SolveError
 from .model import Config, Result, Tracks
 from .scale import focal_px, stated_depth
@@ -295,10 +295,7 @@ def _long_segment_warnings(prepared: Tracks, config: Config, result: Result) -> 
             return []
         root = backproject_pinhole(uv[:, 0], np.asarray(result.root_depth, float), cam)
         parent = result.poses.xyz[:, sk.parents] + root[:, None, :]  # (F, K, 3) m
-        ray = backproject_pinhole(uv[:, 1:], 1.0, cam)
-        ray /= np.linalg.norm(ray, axis=-1, keepdims=True)
-        along = np.sum(parent * ray, axis=-1, keepdims=True)
-        reach = np.linalg.norm(parent - along * ray, axis=-1)  # m
+        reach = ray_distance(parent, uv[:, 1:], cam)  # (F, K) m
         px_per_m = focal_px(cam) / parent[..., 2]
     else:
         if result.scale is None:

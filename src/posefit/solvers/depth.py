@@ -32,7 +32,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..camera import backproject_pinhole
+from ..camera import backproject_pinhole, ray_distance
 from ..model import Camera, Tracks
 from .init import NOISE_MARGIN, smoothed_segment_vectors
 from .scale_estimate import length_spikes
@@ -96,11 +96,8 @@ def beyond_reach(
     px, undistorted; the distance is the root's from the marker's pixel ray, a lower bound
     on their distance whatever the marker's depth; ``noise_px`` widens the tolerance."""
     reach = reach_of(parents, lengths)
-    rays = backproject_pinhole(uv, 1.0, camera)  # (F, M, 3), at depth 1
-    root = rays[:, 0] * np.asarray(depth, dtype=float)[:, None]  # (F, 3) m
-    unit = rays[:, 1:] / np.linalg.norm(rays[:, 1:], axis=-1, keepdims=True)
-    along = np.einsum("fmi,fi->fm", unit, root)
-    dist = np.linalg.norm(root[:, None] - along[..., None] * unit, axis=-1)  # (F, K) m
+    root = backproject_pinhole(uv[:, 0], np.asarray(depth, dtype=float), camera)  # (F, 3) m
+    dist = ray_distance(root[:, None], uv[:, 1:], camera)  # (F, K) m
     metres_per_px = np.asarray(depth, dtype=float)[:, None] / np.sqrt(camera.fx * camera.fy)
     return over_reach(dist, reach[1:], noise_px, metres_per_px)
 

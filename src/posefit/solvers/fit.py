@@ -33,7 +33,7 @@ from typing import Any
 
 import numpy as np
 
-from ..camera import backproject_pinhole, project_orthographic, project_pinhole
+from ..camera import backproject_pinhole, project_orthographic, project_pinhole, ray_distance
 from ..config import parse_options
 from ..errors import ConfigError, SolveError
 from ..model import Config, Poses, Result, Skeleton, Tracks
@@ -616,10 +616,7 @@ def _ray_depth(uv, pts, parents, camera) -> np.ndarray:
     """(n, K) m: the depth at which weak perspective gives each segment its exact in-plane
     length, the distance of its parent (first-pass positions ``pts`` (n, M, 3) m, camera
     frame) from the ray of its child's pixel ``uv`` (n, M, 2) px."""
-    P = pts[:, parents]
-    ray = backproject_pinhole(uv[:, 1:], 1.0, camera)
-    ray /= np.linalg.norm(ray, axis=-1, keepdims=True)
-    d_perp = np.linalg.norm(P - np.sum(P * ray, axis=-1, keepdims=True) * ray, axis=-1)
+    d_perp = ray_distance(pts[:, parents], uv[:, 1:], camera)
     seg_px = np.linalg.norm(segment_vectors_of(uv, parents), axis=-1)
     return np.maximum(d_perp, 1e-9) * focal_px(camera) / np.maximum(seg_px, 1e-9)
 
