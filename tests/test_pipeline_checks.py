@@ -143,6 +143,6 @@ def test_a_segment_a_few_percent_longer_in_the_image_than_its_length_is_warned_a
     wrong = dataclasses.replace(
         config, skeleton=dataclasses.replace(config.skeleton, segments=tuple(short))
     )
-    said = [w for w in solve(tracks, wrong).warnings if "looks longer in the image" in w]
+    said = [w for w in solve(tracks, wrong).warnings if "looking longer in the image" in w]
     assert said and not any("do not fit" in w for w in solve(tracks, wrong).warnings)
-    assert not any("looks longer" in w for w in solve(tracks, config).warnings)
+    assert not any("looking longer" in w for w in solve(tracks, config).warnings)

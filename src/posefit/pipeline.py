@@ -307,19 +307,24 @@ def _long_segment_warnings(prepared: Tracks, config: Config, result: Result) -> 
         long = (excess * L * px_per_m > LONG_SIGMAS * np.sqrt(2) * max(noise, 0.1)) & (
             excess > 0.005
         )
-    out = []
+    named = []
     seen = np.isfinite(reach)
     for k, seg in enumerate(sk.segments):
         n, of = int(long[:, k].sum()), int(seen[:, k].sum())
         if n >= max(3, LONG_SHARE * of):
             top = float(np.nanmax(np.where(long[:, k], excess[:, k], np.nan)))
-            out.append(
-                f"{seg.parent}-{seg.child} looks longer in the image than its length "
-                f"({seg.length:g} m) allows in {n} of {of} frames (by up to {100 * top:.1f} %): "
-                "its length, or the scale or root depth, is too small; the fit lays it in "
-                "the image plane there and its depth signs near the plane are unreliable"
+            named.append(
+                f"{seg.parent}-{seg.child} ({seg.length:g} m) in {n} of {of} frames, by up to "
+                f"{100 * top:.1f} %"
             )
-    return out
+    if not named:
+        return []
+    # one line for all: through a pinhole a wrong depth makes many segments look long at once
+    return [
+        f"segment(s) looking longer in the image than their lengths allow: {'; '.join(named)}. "
+        "Their lengths, or the scale or root depth, are too small there; the fit lays them in "
+        "the image plane and their depth signs near the plane are unreliable"
+    ]
 
 
 def _reach_warning(prepared: Tracks, config: Config, result: Result) -> str | None:
