@@ -76,3 +76,24 @@ def test_rejects_lines_specks_and_blank_frames():
 @pytest.mark.parametrize("value", [0, 255])
 def test_saturated_frames_give_no_markers(value):
     assert len(detect_markers(np.full((50, 60), value, np.uint8))) == 0
+
+
+def test_heavy_grain_is_cleared_before_the_blobs_are_read_and_they_stay_the_same(monkeypatch):
+    # grain of 25 grey levels against the threshold of 40: tens of thousands of specks;
+    # clearing those smaller than a marker first must leave every detection as it was
+    import posefit.video.detect as detect
+
+    cam = Camera("pinhole", fx=800.0, fy=800.0, cx=320.0, cy=240.0)
+    pts = np.array([[[0.0, 0.0, 2.0], [0.2, 0.1, 2.0], [-0.2, 0.15, 2.0]]])
+    frame = next(iter(render_markers(pts, cam, (640, 480), 0.02, noise=25.0, seed=3)))
+    calls = []
+    clear = detect._without_specks
+    monkeypatch.setattr(detect, "_without_specks", lambda *a: calls.append(1) or clear(*a))
+    cleaned = detect_markers(frame)
+    assert calls  # the grain did trigger the clearing
+    monkeypatch.setattr(detect, "SPECKLE_SHARE", 2.0)
+    plain = detect_markers(frame)
+    assert len(cleaned) == len(plain) == 3
+    order = np.lexsort(cleaned.xy.T), np.lexsort(plain.xy.T)
+    for field in ("xy", "area", "roundness", "contrast", "quality"):
+        assert np.allclose(getattr(cleaned, field)[order[0]], getattr(plain, field)[order[1]])

@@ -109,6 +109,8 @@ def _detect_one(
         return empty
     kind = cv2.THRESH_BINARY_INV if dark else cv2.THRESH_BINARY
     _, mask = cv2.threshold(gray, level, 1, kind)
+    if np.count_nonzero(mask[::4, ::4]) > SPECKLE_SHARE * mask[::4, ::4].size:
+        mask = _without_specks(mask, opts.min_area)
     # Outer contours are some 20 times faster than labelling every pixel of a 1280x720 frame
     # (connectedComponentsWithStats), and filling one gives the blob with its holes closed.
     contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
@@ -169,6 +171,22 @@ def _detect_one(
         a[:, 6:9].copy(),
         np.array(colors, float) if color is not None else None,
     )
+
+
+# A mask with more than this share of its pixels set is mostly noise past the threshold
+# (grain of 20 grey levels against a threshold of 40: some 57,000 specks a 1280x720 frame,
+# each a contour the loop below visited: 9 frames/s). Its specks smaller than a marker can
+# be are cleared first, by connected components in C.
+SPECKLE_SHARE = 0.01
+
+
+def _without_specks(mask: np.ndarray, min_area: float) -> np.ndarray:
+    """``mask`` (H, W) uint8 0/1 with its 8-connected components under ``min_area`` px
+    cleared (a marker's blob is never that small, so the blobs kept are unchanged)."""
+    _, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
+    keep = (stats[:, cv2.CC_STAT_AREA] >= min_area).astype(np.uint8)
+    keep[0] = 0
+    return keep[labels]
 
 
 def _holes_weight(blob: np.ndarray, weight: np.ndarray, peak: float) -> np.ndarray:
