@@ -23,9 +23,11 @@ from typing import Literal
 
 import numpy as np
 
+from .camera import backproject_pinhole
 from .model import Config, Hint, Poses, Result, Skeleton
 from .skeleton import segment_name, segment_vectors
 from .solvers.fit import GAP_FRAMES
+from .solvers.hints import uninformative_hints
 
 EVERY = 150  # frames: one request per segment per this many frames (5 s at 30 fps)
 MIN_TILT = 0.25  # |ΔZ| / L below which a user cannot tell the way a segment points (~15°)
@@ -149,9 +151,6 @@ def usable_frames(result: Result, config: Config) -> np.ndarray | None:
     for it wasted the user's look (a side-on pendulum at 3 m: 4 requests, all dropped)."""
     if config.camera.model != "pinhole" or result.root_depth is None:
         return None
-    from .camera import backproject_pinhole
-    from .solvers.hints import uninformative_hints
-
     sk = config.skeleton
     uv = result.uv_fit
     root = backproject_pinhole(uv[:, 0], np.asarray(result.root_depth, float), config.camera)

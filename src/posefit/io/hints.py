@@ -31,8 +31,8 @@ def hint_requests_toml(requests: Sequence[HintRequest], name: str = "THIS_FILE")
             "there could not choose between the segment's two readings)"
         )
     for r in requests:
-        why = ", its sign carried across a plane passing judged on weak evidence" if r.weak else ""
         # (weak evidence includes a passing judged where the segment was unseen: the prior's)
+        why = ", its sign carried across a plane passing judged on weak evidence" if r.weak else ""
         lines += [
             "",
             "[[hints]]",

@@ -82,35 +82,25 @@ def spikes(uv: np.ndarray, frames: np.ndarray) -> np.ndarray:
     d2[1:-1] = uv[:-2] - 2 * uv[1:-1] + uv[2:]
     d2[~run] = np.nan
     size = np.linalg.norm(d2, axis=-1)  # (F, M) px
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)
-        comp = d2[np.isfinite(d2)]
-        if comp.size < 8:
-            return out
-        sigma = 1.4826 * float(np.median(np.abs(comp - np.median(comp)))) / np.sqrt(6.0)
-        floor = SPIKE_NOISE * np.sqrt(6.0) * max(sigma, 0.05)
-        for t in np.flatnonzero(np.nanmax(np.where(np.isfinite(size), size, -1), axis=1) > floor):
-            for m in np.flatnonzero(size[t] > floor):
-                if (
-                    t < 1
-                    or t > F - 2
-                    or not (np.isfinite(size[t - 1, m]) and np.isfinite(size[t + 1, m]))
-                ):
-                    continue
-                back = [
-                    *range(max(0, t - SPIKE_HALF), t - 1),
-                    *range(t + 2, min(F, t + SPIKE_HALF + 1)),
-                ]
-                near = size[back, m]
-                near = near[np.isfinite(near)]
-                if near.size < 4 or size[t, m] < SPIKE_BACKGROUND * float(np.median(near)):
-                    continue
-                # both neighbours raised about half as much, pointing back: a spike, not a turn
-                if all(
-                    size[u, m] > 0.3 * size[t, m] and float(d2[u, m] @ d2[t, m]) < 0
-                    for u in (t - 1, t + 1)
-                ):
-                    out[t, m] = True
+    comp = d2[np.isfinite(d2)]
+    if comp.size < 8:
+        return out
+    sigma = 1.4826 * float(np.median(np.abs(comp - np.median(comp)))) / np.sqrt(6.0)
+    floor = SPIKE_NOISE * np.sqrt(6.0) * max(sigma, 0.05)
+    # frames 0 and F-1, and frames off a run of three, have no second difference (NaN)
+    for t, m in np.argwhere(np.nan_to_num(size, nan=-1.0) > floor):
+        if not (np.isfinite(size[t - 1, m]) and np.isfinite(size[t + 1, m])):
+            continue
+        back = [*range(max(0, t - SPIKE_HALF), t - 1), *range(t + 2, min(F, t + SPIKE_HALF + 1))]
+        near = size[back, m]
+        near = near[np.isfinite(near)]
+        if near.size < 4 or size[t, m] < SPIKE_BACKGROUND * float(np.median(near)):
+            continue
+        # both neighbours raised about half as much, pointing back: a spike, not a turn
+        if all(
+            size[u, m] > 0.3 * size[t, m] and float(d2[u, m] @ d2[t, m]) < 0 for u in (t - 1, t + 1)
+        ):
+            out[t, m] = True
     return out
 
 
