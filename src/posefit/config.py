@@ -6,8 +6,11 @@ import dataclasses
 import logging
 import math
 import tomllib
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, TypeVar
+
+import numpy as np
 
 from .errors import ConfigError
 from .io.files import read_input
@@ -62,14 +65,16 @@ def add_hints_file(config: Config, path: str | Path) -> Config:
         raise fail(unknown[0], "unknown key; a hints file holds only [[hints]] tables")
     markers, root = config.skeleton.markers, config.skeleton.root
     added = _hints(data.get("hints", []), markers, root, fail)
-    have = {(h.frame, h.child): h.depth for h in config.hints}
-    for k, h in enumerate(added):
-        if have.get((h.frame, h.child), h.depth) != h.depth:
-            src = config.source or "the config"
-            raise fail(
-                f"hints[{k + 1}]",
-                f"contradicts {src}'s hint at frame {h.frame} for {h.child!r}",
-            )
+    # each list is consistent on its own: a contradiction pairs one of each
+    clash = first_contradiction(config.hints + added)
+    if clash is not None:
+        a, b, frame = clash
+        src = config.source or "the config"
+        raise fail(
+            f"hints[{b - len(config.hints) + 1}]",
+            f"contradicts {src}'s hint at {config.hints[a].describe()} for "
+            f"{added[b - len(config.hints)].child!r} (frame {frame})",
+        )
     return dataclasses.replace(config, hints=config.hints + added)
 
 
@@ -287,27 +292,73 @@ def _hints(items: Any, markers: tuple[str, ...], root: str, fail) -> tuple[Hint,
     if not isinstance(items, list):
         raise fail("hints", "must be an array of tables ([[hints]])")
     hints: list[Hint] = []
-    first: dict[tuple[int, str], int] = {}  # (frame, child) -> index of its first hint
     for k, h in enumerate(items):
         where = f"hints[{k + 1}]"
         if not isinstance(h, dict):
-            raise fail(where, "must be a table with frame, child, depth")
-        unknown = sorted(set(h) - {"frame", "child", "depth"})
+            raise fail(where, "must be a table with frame (or frames), child, depth")
+        unknown = sorted(set(h) - {"frame", "frames", "child", "depth"})
         if unknown:
-            raise fail(f"{where}.{unknown[0]}", "unknown key; expected frame, child, depth")
-        f = h.get("frame")
-        if isinstance(f, bool) or not isinstance(f, int) or f < 0:
-            raise fail(f"{where}.frame", f"must be a frame number (integer >= 0), got {f!r}")
+            raise fail(
+                f"{where}.{unknown[0]}", "unknown key; expected frame (or frames), child, depth"
+            )
+        if "frame" in h and "frames" in h:
+            raise fail(where, "give frame (one frame) or frames = [first, last], not both")
+        last = None
+        if "frames" in h:
+            span = h["frames"]
+            ok = (
+                isinstance(span, list)
+                and len(span) == 2
+                and all(isinstance(v, int) and not isinstance(v, bool) and v >= 0 for v in span)
+                and span[0] <= span[1]
+            )
+            if not ok:
+                raise fail(
+                    f"{where}.frames",
+                    "must be [first, last]: two frame numbers (integers >= 0), first <= last, "
+                    f"got {span!r}",
+                )
+            f, last = span
+        else:
+            f = h.get("frame")
+            if isinstance(f, bool) or not isinstance(f, int) or f < 0:
+                raise fail(f"{where}.frame", f"must be a frame number (integer >= 0), got {f!r}")
         child = h.get("child")
         if child not in markers or child == root:
             raise fail(f"{where}.child", f"{child!r} is not the child of any segment")
         if h.get("depth") not in ("toward", "away"):
             raise fail(f"{where}.depth", 'must be "toward" or "away"')
-        j = first.setdefault((f, child), k)
-        if j < k and hints[j].depth != h["depth"]:
-            raise fail(where, f"contradicts hints[{j + 1}] (frame {f}, child {child!r})")
-        hints.append(Hint(f, child, h["depth"]))
+        hints.append(Hint(f, child, h["depth"], last))
+    clash = first_contradiction(hints)
+    if clash is not None:
+        a, b, frame = clash
+        child = hints[b].child
+        raise fail(
+            f"hints[{b + 1}]", f"contradicts hints[{a + 1}] (frame {frame}, child {child!r})"
+        )
     return tuple(hints)
+
+
+def first_contradiction(hints: Sequence[Hint]) -> tuple[int, int, int] | None:
+    """``(a, b, frame)``, ``a < b``: two of ``hints`` that give one segment both depths at
+    ``frame`` (the first frame they share), or None. One sweep per child over the hints
+    sorted by their first frame: of the earlier hints of the other depth, the one reaching
+    farthest overlaps the new one if any does."""
+    by_child: dict[str, list[int]] = {}
+    for j, h in enumerate(hints):
+        by_child.setdefault(h.child, []).append(j)
+    found = []
+    for idx in by_child.values():
+        reach: dict[str, tuple[int, int]] = {}  # depth -> (farthest end so far, its hint)
+        for j in sorted(idx, key=lambda j: (hints[j].frame, j)):
+            h = hints[j]
+            other = reach.get("away" if h.depth == "toward" else "toward")
+            if other is not None and other[0] >= h.frame:
+                found.append((min(j, other[1]), max(j, other[1]), h.frame))
+            mine = reach.get(h.depth)
+            if mine is None or h.end > mine[0]:
+                reach[h.depth] = (h.end, j)
+    return min(found, key=lambda c: (c[1], c[0])) if found else None
 
 
 T = TypeVar("T")
@@ -369,9 +420,12 @@ def _option_number(default: Any, value: Any) -> str | None:
 def hints_without_data(config: Config, frames: Any) -> list[str]:
     """Warnings for the config's hints at frames that ``frames`` (the tracks' frame numbers)
     lack: most often a typo or a trimmed clip. Both methods say so."""
-    have = {int(f) for f in frames}
-    return [
-        f"hint at frame {h.frame} ({h.child}): no such frame with data"
-        for h in config.hints
-        if h.frame not in have
-    ]
+    have = np.unique(np.asarray(frames, dtype=int))
+    out = []
+    for h in config.hints:
+        # frames with data from h.frame on: the first of them must lie within the hint
+        i = int(np.searchsorted(have, h.frame))
+        if i == have.size or have[i] > h.end:
+            what = "no such frame" if h.last is None else "none of them a frame"
+            out.append(f"hint at {h.describe()} ({h.child}): {what} with data")
+    return out

@@ -84,7 +84,7 @@ def hint_requests(
     if usable is not None:
         tilt = np.where(usable, tilt, -1.0)
     row = {int(f): i for i, f in enumerate(poses.frames)}
-    hinted = {(row[h.frame], h.child) for h in hints if h.frame in row}
+    hinted = {(row[f], h.child) for h in hints for f in _covered(h, poses.frames) if f in row}
     out = []
     for k, seg in enumerate(skeleton.segments):
         mine = [i for i, child in hinted if child == seg.child]
@@ -130,6 +130,15 @@ def hint_requests(
                 )
             )
     return sorted(out, key=lambda r: (r.frame, skeleton.markers.index(r.child)))
+
+
+def _covered(hint: Hint, frames: np.ndarray) -> list[int]:
+    """The frame numbers of ``frames`` (increasing) that ``hint`` covers."""
+    if hint.last is None:
+        return [hint.frame]
+    lo = int(np.searchsorted(frames, hint.frame))
+    hi = int(np.searchsorted(frames, hint.last, side="right"))
+    return [int(f) for f in frames[lo:hi]]
 
 
 def result_hint_requests(result: Result, config: Config) -> list[HintRequest]:

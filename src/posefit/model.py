@@ -128,12 +128,22 @@ class ScaleSpec:
 
 @dataclass(frozen=True)
 class Hint:
-    """At ``frame``, the segment ending at ``child`` points ``toward`` or ``away`` from the
-    camera."""
+    """At ``frame`` (through ``last``, inclusive, when given: every frame of that stretch),
+    the segment ending at ``child`` points ``toward`` or ``away`` from the camera."""
 
     frame: int
     child: str
     depth: Literal["toward", "away"]
+    last: int | None = None
+
+    @property
+    def end(self) -> int:
+        """The hint's last frame (``frame`` for a hint at one frame)."""
+        return self.frame if self.last is None else self.last
+
+    def describe(self) -> str:
+        """ "frame 12" or "frames 0..239", as messages name it."""
+        return f"frame {self.frame}" if self.last is None else f"frames {self.frame}..{self.last}"
 
 
 @dataclass(frozen=True)

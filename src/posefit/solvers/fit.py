@@ -50,7 +50,7 @@ from .depth import (
 from .hints import (
     hint_indices,
     uninformative_hints,
-    vague_hint_warning,
+    vague_hint_warnings,
     weak_hint_warnings,
 )
 from .init import (
@@ -250,7 +250,7 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
     pins = held_by_distance(seen, held, skeleton)
     evidence = _mirrored(sub, pins, skeleton)
     uv_f = fill_tracks(evidence, parents)
-    hints, hint_warn = hint_indices(config, sub.frames, skeleton)
+    hints, origin, hint_warn = hint_indices(config, sub.frames, skeleton)
     warnings += hint_warn
     K = len(parents)
     zp = wp = None
@@ -357,11 +357,8 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
                 # a hint both readings satisfy cannot choose between them: not used (body17
                 # at 3 m, 1 px, 6 seeds 44.5 -> 27.5 mm; bench/windows.py's pinhole 70.1 -> 67.9)
                 vague = uninformative_hints(hints, uv_f, seen, pts, skeleton, camera)
-                warnings += [
-                    vague_hint_warning(h, skeleton, sub.frames, v)
-                    for h, v in zip(hints, vague, strict=True)
-                    if v
-                ]
+                warnings += vague_hint_warnings(hints, origin, vague, config, sub.frames)
+                origin = [j for j, v in zip(origin, vague, strict=True) if not v]
                 hints = [h for h, v in zip(hints, vague, strict=True) if not v]
             curved = free_depth or (anchor is not None and anchor.any())
             if curved and pass_no == 0 and opts.depth_smoothing > 0:
@@ -387,7 +384,7 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
             at_root = pts - pts[:, :1] + root0[:, None, :]  # root0 may have moved
             z_parent = _ray_depth(uv_f, at_root, parents, camera)
 
-    warnings += weak_hint_warnings(hints, mag, tau, sub.frames, skeleton)
+    warnings += weak_hint_warnings(hints, origin, config, mag, tau, sub.frames)
     windows_info: list[dict] = []
     status = np.array(["ok"] * n, dtype=object)
     flips: list[Flip] = []

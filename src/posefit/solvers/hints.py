@@ -19,6 +19,8 @@ used.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 
 from ..config import hints_without_data
@@ -103,46 +105,133 @@ def _other_reading(uv_parent, P, points, parent: int, skeleton: Skeleton, camera
 
 def hint_indices(
     config: Config, frames: np.ndarray, skeleton: Skeleton
-) -> tuple[list[tuple[int, int, int]], list[str]]:
+) -> tuple[list[tuple[int, int, int]], list[int], list[str]]:
     """The config's hints as (frame index, segment, sign +1 toward) on ``frames`` (the frame
-    numbers with data), and warnings for those at frames without data."""
+    numbers with data, increasing): one entry per frame with data that a hint covers (a hint
+    over ``frames = [first, last]`` gives one per such frame, a frame two hints name gives
+    one); with ``origin``, per entry the index of its hint in ``config.hints``, and warnings
+    for hints at frames without data."""
+    frames = np.asarray(frames)
     index = {int(f): i for i, f in enumerate(frames)}
-    out = [
-        (index[h.frame], skeleton.segment_of(h.child), 1 if h.depth == "toward" else -1)
-        for h in config.hints
-        if h.frame in index
-    ]
-    return out, hints_without_data(config, frames)
+    out, origin, taken = [], [], set()
+    for j, h in enumerate(config.hints):
+        k = skeleton.segment_of(h.child)
+        sign = 1 if h.depth == "toward" else -1
+        if h.last is None:
+            rows = [index[h.frame]] if h.frame in index else []
+        else:
+            lo = int(np.searchsorted(frames, h.frame))
+            rows = range(lo, int(np.searchsorted(frames, h.last, side="right")))
+        for i in rows:
+            if (i, k) not in taken:
+                taken.add((i, k))
+                out.append((int(i), k, sign))
+                origin.append(j)
+    return out, origin, hints_without_data(config, frames)
+
+
+def frame_list(frames: Sequence[int], most: int = 6) -> str:
+    """Frame numbers as a short text: runs of consecutive ones as ``a..b``, at most
+    ``most`` pieces (then how many more frames)."""
+    pieces: list[list[int]] = []
+    for f in sorted(set(int(v) for v in frames)):
+        if pieces and f == pieces[-1][1] + 1:
+            pieces[-1][1] = f
+        else:
+            pieces.append([f, f])
+    text = [str(a) if a == b else f"{a}..{b}" for a, b in pieces[:most]]
+    rest = sum(b - a + 1 for a, b in pieces[most:])
+    return ", ".join(text) + (f" and {rest} more" if rest else "")
 
 
 def weak_hint_warnings(
     hints: list[tuple[int, int, int]],
+    origin: list[int],
+    config: Config,
     mag: np.ndarray,
     tau: np.ndarray,
     frames: np.ndarray,
-    skeleton: Skeleton,
 ) -> list[str]:
     """Warnings for hints at frames where their segment lies within the plane band: there
     the image hardly tells toward from away (and, with a pinhole camera off the axis, both
-    mirror points can be nearer than the parent), so a hint may mislead the whole run."""
+    mirror points can be nearer than the parent), so a hint may mislead the whole run. One
+    line per segment for its one-frame hints; a hint over a stretch of frames only where
+    the segment lies in the band in every frame of it (a stretch stating the kind of motion
+    has its near-plane frames, where the sign hardly matters, and its tilted ones)."""
+    skeleton = config.skeleton
+    near_single: dict[int, list[int]] = {}
+    span_rows: dict[int, list[bool]] = {}
+    for (i, k, _), j in zip(hints, origin, strict=True):
+        inside = bool(mag[i, k] < tau[k])
+        if config.hints[j].last is None:
+            if inside:
+                near_single.setdefault(k, []).append(i)
+        else:
+            span_rows.setdefault(j, []).append(inside)
     out = []
-    for i, k, _ in hints:
-        if mag[i, k] < tau[k]:
-            seg = skeleton.segments[k]
+    for k, rows in near_single.items():
+        seg = skeleton.segments[k]
+        if len(rows) == 1:
+            where = f"hint at frame {int(frames[rows[0]])} ({seg.child})"
+            tilt = f"tilt about {mag[rows[0], k]:.2f} of its length"
+        else:
+            where = f"hints at {len(rows)} frames ({seg.child}: {frame_list(frames[rows])})"
+            tilt = f"tilt at most {mag[rows, k].max():.2f} of its length"
+        out.append(
+            f"{where}: {seg.parent}-{seg.child} is nearly in the image plane there ({tilt}): "
+            "a hint where it is clearly tilted is safer"
+        )
+    for j, inside in span_rows.items():
+        if all(inside):
+            h = config.hints[j]
+            seg = skeleton.segments[skeleton.segment_of(h.child)]
             out.append(
-                f"hint at frame {int(frames[i])} ({seg.child}): {seg.parent}-{seg.child} is "
-                f"nearly in the image plane there (tilt about {mag[i, k]:.2f} of its length): "
-                "a hint where it is clearly tilted is safer"
+                f"hint at {h.describe()} ({h.child}): {seg.parent}-{seg.child} is nearly in "
+                "the image plane in every frame of it: a hint where it is clearly tilted is "
+                "safer"
             )
     return out
 
 
-def vague_hint_warning(
-    hint: tuple[int, int, int], skeleton: Skeleton, frames: np.ndarray, why: str = "both"
-) -> str:
-    """The warning for a hint :func:`uninformative_hints` leaves out, for its reason
-    ``why``."""
-    i, k, sign = hint
+def vague_hint_warnings(
+    hints: list[tuple[int, int, int]],
+    origin: list[int],
+    vague: list[str],
+    config: Config,
+    frames: np.ndarray,
+) -> list[str]:
+    """Warnings for the hints :func:`uninformative_hints` leaves out (``vague``: its reasons,
+    per entry of ``hints``): one line per segment and reason for one-frame hints; a hint
+    over a stretch of frames only where none of its frames is used (a stretch loses its
+    frames where a hint cannot choose, and keeps the others)."""
+    skeleton = config.skeleton
+    single: dict[tuple[int, int, str], list[int]] = {}
+    span: dict[int, list[str]] = {}
+    for (i, k, sign), j, why in zip(hints, origin, vague, strict=True):
+        if config.hints[j].last is None:
+            if why:
+                single.setdefault((k, sign, why), []).append(i)
+        else:
+            span.setdefault(j, []).append(why)
+    out = []
+    for (k, sign, why), rows in single.items():
+        child = skeleton.segments[k].child
+        if len(rows) == 1:
+            where = f"hint at frame {int(frames[rows[0]])} ({child})"
+        else:
+            where = f"hints at {len(rows)} frames ({child}: {frame_list(frames[rows])})"
+        out.append(_vague_text(where, k, sign, why, skeleton, len(rows) > 1))
+    for j, whys in span.items():
+        if all(whys):
+            h = config.hints[j]
+            k = skeleton.segment_of(h.child)
+            sign = 1 if h.depth == "toward" else -1
+            where = f"hint at {h.describe()} ({h.child})"
+            out.append(_vague_text(where, k, sign, whys[0], skeleton, False))
+    return out
+
+
+def _vague_text(where: str, k: int, sign: int, why: str, skeleton: Skeleton, many: bool) -> str:
     seg = skeleton.segments[k]
     side = "nearer the camera than" if sign > 0 else "farther from the camera than"
     if why == "one":
@@ -161,8 +250,8 @@ def vague_hint_warning(
             f"both readings of {seg.parent}-{seg.child} there put {seg.child} {side} "
             f"{seg.parent}: the hint cannot choose between them"
         )
+    verb = "they are" if many else "it is"
     return (
-        f"hint at frame {int(frames[i])} ({seg.child}): through the pinhole {reading}, so it "
-        "is not used; give one where the segment is clearly tilted (posefit solve "
-        "--suggest-hints lists such frames)"
+        f"{where}: through the pinhole {reading}, so {verb} not used; give one "
+        "where the segment is clearly tilted (posefit solve --suggest-hints lists such frames)"
     )

@@ -1,0 +1,173 @@
+"""Hints over a stretch of frames (``frames = [first, last]``): the seed's precondition 2,
+the kind of motion known, for the fit as for the closed form."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from posefit.config import add_hints_file, hints_without_data, parse_config
+from posefit.errors import ConfigError
+from posefit.hint_requests import result_hint_requests
+from posefit.model import Hint
+from posefit.solvers.fit import solve_fit
+from posefit.solvers.naive import default_signs, solve_naive
+from scenes import ARM, TREE, mpjpe, scene, signs_of
+
+DOC = {
+    "root": "shoulder",
+    "segments": [
+        {"parent": "shoulder", "child": "elbow", "length": 0.3},
+        {"parent": "elbow", "child": "wrist", "length": 0.25},
+    ],
+}
+
+
+def reach(F: int = 240, fps: float = 30.0) -> np.ndarray:
+    """(F, 2, 3) unit directions of an arm reaching from hanging in the image plane to
+    pointing away from the camera and back, at rest at each end (0.5 Hz): the upper arm
+    touches the image plane at frames 0, 60, 120, 180 and never crosses it; the forearm
+    stays on the far side."""
+    t = np.arange(F) / fps
+    s = 0.5 - 0.5 * np.cos(2 * np.pi * 0.5 * t)
+    up = s * 1.6
+    fore = up + 1.4 * np.sin(np.pi * s) + 0.1
+    u = np.stack([0.1 * np.sin(up), np.cos(up), np.sin(up)], -1)
+    w = np.stack([-0.2 * np.sin(np.pi * s), np.cos(fore), np.sin(fore)], -1)
+    return np.stack([u, w], 1) / np.linalg.norm(np.stack([u, w], 1), axis=-1, keepdims=True)
+
+
+def test_a_stretch_hint_parses_and_is_checked():
+    doc = {**DOC, "hints": [{"frames": [0, 239], "child": "elbow", "depth": "away"}]}
+    (h,) = parse_config(doc).hints
+    assert (h.frame, h.last, h.end, h.describe()) == (0, 239, 239, "frames 0..239")
+    bad = [
+        ({"frames": [5, 2], "child": "elbow", "depth": "away"}, "hints[1].frames"),
+        ({"frames": [3], "child": "elbow", "depth": "away"}, "hints[1].frames"),
+        ({"frames": [0, True], "child": "elbow", "depth": "away"}, "hints[1].frames"),
+        ({"frames": [-1, 4], "child": "elbow", "depth": "away"}, "hints[1].frames"),
+        ({"frame": 0, "frames": [0, 4], "child": "elbow", "depth": "away"}, "not both"),
+    ]
+    for hint, said in bad:
+        with pytest.raises(ConfigError, match=said.replace("[", r"\[").replace("]", r"\]")):
+            parse_config({**DOC, "hints": [hint]})
+
+
+def test_a_hint_inside_a_stretch_of_the_other_depth_is_refused():
+    doc = {
+        **DOC,
+        "hints": [
+            {"frames": [10, 200], "child": "elbow", "depth": "away"},
+            {"frame": 4, "child": "elbow", "depth": "toward"},  # before it: fine
+            {"frames": [0, 3], "child": "wrist", "depth": "toward"},  # another segment
+            {"frame": 120, "child": "elbow", "depth": "toward"},
+        ],
+    }
+    with pytest.raises(ConfigError, match=r"hints\[4\].*contradicts hints\[1\] \(frame 120"):
+        parse_config(doc)
+    doc["hints"][3] = {"frames": [150, 300], "child": "elbow", "depth": "toward"}
+    with pytest.raises(ConfigError, match=r"hints\[4\].*contradicts hints\[1\] \(frame 150"):
+        parse_config(doc)
+    doc["hints"][3] = {"frames": [50, 60], "child": "elbow", "depth": "away"}  # agrees
+    assert len(parse_config(doc).hints) == 4
+
+
+def test_a_hints_file_contradicting_a_stretch_of_the_config_is_refused(tmp_path):
+    config = parse_config(
+        {**DOC, "hints": [{"frames": [0, 99], "child": "elbow", "depth": "away"}]}, source="c"
+    )
+    path = tmp_path / "asked.toml"
+    path.write_text('[[hints]]\nframe = 50\nchild = "elbow"\ndepth = "toward"\n')
+    with pytest.raises(ConfigError, match=r"contradicts c's hint at frames 0\.\.99"):
+        add_hints_file(config, path)
+    path.write_text('[[hints]]\nframes = [100, 120]\nchild = "elbow"\ndepth = "toward"\n')
+    assert add_hints_file(config, path).hints[-1] == Hint(100, "elbow", "toward", 120)
+
+
+def test_a_stretch_without_data_is_warned_about_once_a_stretch_with_gaps_not_at_all():
+    config = parse_config(
+        {
+            **DOC,
+            "hints": [
+                {"frames": [0, 99], "child": "elbow", "depth": "away"},  # gaps: fine
+                {"frames": [300, 400], "child": "wrist", "depth": "away"},  # beyond the data
+            ],
+        }
+    )
+    frames = np.array([0, 1, 2, 50, 51, 52, 200])
+    assert hints_without_data(config, frames) == [
+        "hint at frames 300..400 (wrist): none of them a frame with data"
+    ]
+
+
+def test_the_closed_form_reads_a_stretch_as_hints_at_each_of_its_frames():
+    config = parse_config(
+        {**DOC, "hints": [{"frames": [20, 30], "child": "elbow", "depth": "away"}]}
+    )
+    per_frame = dataclasses.replace(
+        config, hints=tuple(Hint(f, "elbow", "away") for f in range(20, 31))
+    )
+    frames = np.arange(60)
+    assert np.array_equal(default_signs(config, frames), default_signs(per_frame, frames))
+
+
+@pytest.mark.parametrize("noise", [0.0, 1.0])
+def test_an_arm_touching_the_plane_is_exact_with_its_side_stated_over_the_clip(noise):
+    # the seed's arm experiment: from hanging in the image plane the arm reaches away from
+    # the camera and back, at rest at each touch. Near the plane the image cannot tell a
+    # touch from a crossing, and the smoothness prior takes the straight crossing: with a
+    # hint at frame 0 the fit mirrors the reaches (about 180 mm noise-free), while the
+    # closed form, one sign throughout, is exact. The same statement as a stretch hint
+    # gives the fit what the closed form assumes.
+    tracks, config, xyz, _ = scene(ARM, F=240, d=reach(), noise=noise, scale=200.0)
+    sk = config.skeleton
+    truth = signs_of(xyz, sk)
+    assert (truth[:, 0] == -1).mean() > 0.9 and (truth[:, 1] == -1).all()  # away, touching
+    at0 = tuple(Hint(0, s.child, "away") for s in sk.segments)
+    clip = tuple(Hint(0, s.child, "away", 239) for s in sk.segments)
+    once = solve_fit(tracks, dataclasses.replace(config, hints=at0))
+    stated = solve_fit(tracks, dataclasses.replace(config, hints=clip))
+    naive = solve_naive(tracks, dataclasses.replace(config, hints=at0))
+    assert mpjpe(once.poses.xyz, xyz) > 0.1  # the failure this exists for
+    tol = 0.002 if noise == 0 else 0.015
+    assert mpjpe(stated.poses.xyz, xyz) < tol
+    assert mpjpe(stated.poses.xyz, xyz) <= mpjpe(naive.poses.xyz, xyz) + 0.001
+    # near-plane frames inside a stretch are expected: no warning for them
+    assert not any("image plane" in w for w in stated.warnings)
+    # and nothing left to ask about the stated segments
+    assert not result_hint_requests(stated, dataclasses.replace(config, hints=clip))
+
+
+def test_hints_at_many_near_plane_frames_are_one_warning_per_segment():
+    tracks, config, xyz, _ = scene(ARM, F=240, d=reach(), scale=200.0)
+    sk = config.skeleton
+    every = tuple(Hint(f, s.child, "away") for s in sk.segments for f in range(240))
+    result = solve_fit(tracks, dataclasses.replace(config, hints=every))
+    near = [w for w in result.warnings if "nearly in the image plane" in w]
+    assert len(near) == 2  # the upper arm's and the forearm's, each naming its frames
+    assert near[0].startswith("hints at ") and "(elbow: 0.." in near[0]
+    assert mpjpe(result.poses.xyz, xyz) < 0.002
+
+
+def test_pinhole_hints_that_cannot_choose_are_one_warning_per_segment():
+    # test_fit's tree at 3 m, seed 4: at frames 0 and 1 both readings of the neck lie
+    # nearer the camera than the pelvis, so hints there are not used; a hint at each of
+    # frames 0..11 is one line naming those two frames; a stretch hint over the frames
+    # after them, where a hint can choose, says nothing
+    from test_fit import _pinhole_scene
+
+    tracks, config, xyz = _pinhole_scene(TREE, 4, 0.0)
+    sk = config.skeleton
+    k = sk.segment_of("neck")
+    truth = signs_of(xyz, sk)[:, k]
+    assert (truth[:2] == 1).all() and (truth[2:12] == -1).all()
+    others = tuple(h for h in config.hints if h.child != "neck")
+    each = tuple(Hint(f, "neck", "toward" if truth[f] > 0 else "away") for f in range(12))
+    result = solve_fit(tracks, dataclasses.replace(config, hints=others + each))
+    vague = [w for w in result.warnings if "(neck" in w and "cannot choose" in w]
+    assert len(vague) == 1 and vague[0].startswith("hints at 2 frames (neck: 0..1)")
+    span = (Hint(2, "neck", "away", 11),)
+    result = solve_fit(tracks, dataclasses.replace(config, hints=others + span))
+    assert not any("(neck" in w for w in result.warnings)
