@@ -597,12 +597,13 @@ def choose_branches(
     signs = signs_of(g)
     out_runs = []
     for k in range(K):
-        hint_frames = [i for i, kk, _ in hints if kk == k]
+        hinted_at = np.zeros(F + 1, dtype=int)  # hinted frames before each frame index
+        hinted_at[1:] = np.cumsum(np.isin(np.arange(F), [i for i, kk, _ in hints if kk == k]))
         items = []
         for a, b in sign_stretches(signs[:, k]):
             by = decided[k]
             if by == "hint":
-                by = "hint" if any(a <= i <= b for i in hint_frames) else "continuity"
+                by = "hint" if hinted_at[b + 1] > hinted_at[a] else "continuity"
             set_by = [swept[k][r] for r in np.unique(runs[k].owner[a : b + 1]) if r in swept[k]]
             if set_by and by != "hint":
                 by = set_by[0]
