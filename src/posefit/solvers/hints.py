@@ -179,7 +179,8 @@ def weak_hint_warnings(
             tilt = f"tilt at most {mag[rows, k].max():.2f} of its length"
         out.append(
             f"{where}: {seg.parent}-{seg.child} is nearly in the image plane there ({tilt}): "
-            "a hint where it is clearly tilted is safer"
+            "a hint where it is clearly tilted is safer (or, if it keeps to that side of "
+            "the plane, frames = [first, last] for the stretch)"
         )
     for j, inside in span_rows.items():
         if all(inside):
