@@ -250,7 +250,8 @@ def test_a_run_carried_across_a_weakly_judged_passing_is_asked_about():
     # carried across a plane passing judged on 0.5 (weak) or 10 (clear): only the weak one
     # gets a request of its own (the per-150-frame one is the first run's most tilted frame)
     sk, poses = _upper_arm_crossing_at_50()
-    for evidence, asked in ((0.5, True), (10.0, False)):
+    # exactly flip_cost (3): the data said nothing, the prior alone kept or crossed
+    for evidence, asked in ((0.5, True), (3.0, True), (3.01, False), (10.0, False)):
         report = {
             "shoulder-elbow": {"runs": [
                 {"first": 0, "last": 49, "by": "hint", "evidence": 0.0},

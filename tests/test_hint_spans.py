@@ -171,3 +171,22 @@ def test_pinhole_hints_that_cannot_choose_are_one_warning_per_segment():
     span = (Hint(2, "neck", "away", 11),)
     result = solve_fit(tracks, dataclasses.replace(config, hints=others + span))
     assert not any("(neck" in w for w in result.warnings)
+
+
+def test_the_passings_report_the_sign_changes_the_frames_show():
+    # a hint at frame 0, where the arm hangs in the image plane, holds frame 0 alone: the
+    # sequence's opening stretch may cross unpaid, and here it does (the frames after take
+    # the other side). The passing there was reported "not crossed" (the runs' signs, the
+    # one before the stretch bookkeeping), at the stretch's start, not where the sign changes
+    tracks, config, _, _ = scene(ARM, F=240, d=reach(), noise=1.0, scale=200.0)
+    sk = config.skeleton
+    wrong = tuple(Hint(0, s.child, "toward") for s in sk.segments)
+    result = solve_fit(tracks, dataclasses.replace(config, hints=wrong))
+    for seg in sk.segments:
+        report = result.info["signs"][f"{seg.parent}-{seg.child}"]
+        changes = {run["first"] for run in report["runs"][1:]}  # the sign stage's changes
+        crossed = [p["frame"] for p in report["passings"] if p["crossed"]]
+        assert set(crossed) <= changes  # each crossing is reported where its runs change
+        first = report["runs"][0]
+        if first["by"] == "hint" and len(report["runs"]) > 1:
+            assert first["last"] + 1 in crossed  # the opening stretch's crossing

@@ -31,8 +31,9 @@ from .solvers.hints import uninformative_hints
 
 EVERY = 150  # frames: one request per segment per this many frames (5 s at 30 fps)
 MIN_TILT = 0.25  # |ΔZ| / L below which a user cannot tell the way a segment points (~15°)
-# a run whose sign rests on a plane passing decided by less than this (the events' chi²
-# units, the default flip_cost: the prior alone) is asked about too; shorter runs are not
+# a run whose sign rests on a plane passing decided by this or less (the events' chi²
+# units, the default flip_cost: the prior alone, the data saying nothing) is asked about
+# too; shorter runs are not
 WEAK_EVIDENCE = 3.0
 MIN_WEAK_RUN = 5  # frames
 
@@ -69,10 +70,10 @@ def hint_requests(
     holding a hint for the segment at a frame where it is tilted at least half as much is
     skipped: that hint already pins it. With ``runs`` (the fit's sign report,
     ``Result.info["signs"]``), also the most tilted frame of every run of ``MIN_WEAK_RUN``
-    frames or more that holds no hint and starts at a plane passing judged on less than
-    ``WEAK_EVIDENCE`` or across ``GAP_FRAMES`` unseen frames or more (``weak``), unless
-    a hint or request already stands in it at a frame
-    tilted half as much. ``usable`` (F, K) bool: the frames where a hint could choose the
+    frames or more that holds no hint and starts at a plane passing judged on
+    ``WEAK_EVIDENCE`` or less (exactly that: the prior alone) or across ``GAP_FRAMES``
+    unseen frames or more (``weak``), unless a hint or request already stands in it at a
+    frame tilted half as much. ``usable`` (F, K) bool: the frames where a hint could choose the
     segment's reading (a pinhole's two readings on either side of the parent; all where
     None); no request names another. Sorted by frame, then by skeleton order."""
     if every < 1:
@@ -103,7 +104,7 @@ def hint_requests(
         weak = [
             (row[run["first"]], row[run["last"]] + 1)
             for run in report.get("runs", [])
-            if run["by"] != "hint" and run["evidence"] < WEAK_EVIDENCE
+            if run["by"] != "hint" and run["evidence"] <= WEAK_EVIDENCE + 1e-9
             and run["first"] in row and run["last"] in row
         ]  # fmt: skip
         # either side of a passing judged where the segment was unseen: the prior alone

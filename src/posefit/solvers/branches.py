@@ -614,14 +614,28 @@ def choose_branches(
             items.append((int(a), int(b), int(signs[a, k]), by, margin))
         out_runs.append(items)
     passings = [
-        [
-            (int(rk.spans[r + 1, 0]), bool(g[k][r] != g[k][r + 1]),
-             float(abs(np.diff(rk.events[r])[0])), np.flatnonzero(rk.in_band == r))
-            for r in range(len(rk.events))
-        ]
-        for k, rk in enumerate(runs)
-    ]  # fmt: skip
+        [_passing(rk, r, signs[:, k]) for r in range(len(rk.events))] for k, rk in enumerate(runs)
+    ]
     return Branches(signs, decided, out_runs, cost, passings)
+
+
+def _passing(runs: Runs, r: int, signs: np.ndarray) -> tuple[int, bool, float, np.ndarray]:
+    """(frame, crossed, margin, near-plane frames) of plane passing ``r``, from the frame
+    signs ``signs`` (F,) either side of its near-plane stretch: where the stretch opens or
+    ends the sequence, its run there is bookkeeping, and a hinted frame inside it may hold
+    the other side (a hint at frame 0 where the segment lies in the plane, the next run on
+    the other side: reported "not crossed" from the runs' signs while the frames' changed);
+    the frame is the first sign change inside, if any, else the start of the next run."""
+    near = np.flatnonzero(runs.in_band == r)
+    F = signs.size
+    lo = max(int(near[0]) - 1, 0) if near.size else int(runs.spans[r, 1])
+    hi = min(int(near[-1]) + 1, F - 1) if near.size else int(runs.spans[r + 1, 0])
+    crossed = bool(signs[lo] != signs[hi])
+    frame = int(runs.spans[r + 1, 0])
+    change = np.flatnonzero(np.diff(signs[lo : hi + 1]))
+    if crossed and change.size and (frame <= 0 or frame >= F or signs[frame - 1] == signs[frame]):
+        frame = lo + int(change[0]) + 1
+    return frame, crossed, float(abs(np.diff(runs.events[r])[0])), near
 
 
 def sign_stretches(signs: np.ndarray) -> list[tuple[int, int]]:
