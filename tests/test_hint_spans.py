@@ -190,3 +190,23 @@ def test_the_passings_report_the_sign_changes_the_frames_show():
         first = report["runs"][0]
         if first["by"] == "hint" and len(report["runs"]) > 1:
             assert first["last"] + 1 in crossed  # the opening stretch's crossing
+
+
+def test_a_hint_in_the_plane_where_a_scale_rule_put_it_points_at_the_rule():
+    # a pendulum seen from above, 25 deg off the vertical at frame 0: segment_in_plane at
+    # frame 0 takes the string for lying in the image plane there, so the hint "away" at
+    # frame 0 reads as nearly in the plane; the warning must name the rule, not only the
+    # hint's frame (an outside tester: "tilt about 0.00", the string 62 deg out of the plane)
+    from posefit.model import ScaleSpec
+
+    t = np.arange(120)
+    theta = np.radians(25) * np.cos(2 * np.pi * t / 40)
+    d = np.stack([np.sin(theta), 0.2 * np.sin(theta), np.cos(theta)], -1)[:, None, :]
+    d /= np.linalg.norm(d, axis=-1, keepdims=True)
+    tracks, config, _, _ = scene([("anchor", "bob", 0.5)], F=120, d=d, noise=0.5)
+    rule = ScaleSpec("segment_in_plane", segment=("anchor", "bob"), frame=0)
+    hint = (Hint(0, "bob", "away"),)
+    ruled = solve_fit(tracks, dataclasses.replace(config, scale=rule, hints=hint))
+    assert any("the scale is wrong instead" in w for w in ruled.warnings)
+    given = solve_fit(tracks, dataclasses.replace(config, hints=hint))
+    assert not any("image plane" in w for w in given.warnings)

@@ -105,3 +105,23 @@ def test_a_segment_off_the_axis_is_read_on_its_childs_ray():
     truth = 1000.0 / z
     assert np.abs(exact / truth - 1).max() < 1e-3
     assert np.min(weak / truth) > 1.05  # 7-15 % here: the root that much too near
+
+
+@pytest.mark.parametrize(
+    "segment, warned", [(("elbow", "wrist"), True), (("shoulder", "elbow"), False)]
+)
+def test_a_pinhole_rule_on_a_segment_not_from_the_root_is_warned_about(segment, warned):
+    # the seed's arm experiment scaled by the forearm: through a pinhole the rule gives the
+    # elbow's depth and the root is put there (an outside tester's arm at 45 deg, 2.5 m:
+    # the shoulder 13 % too near, 122-134 mm, with no warning)
+    import dataclasses
+
+    from posefit.model import Camera, ScaleSpec
+    from posefit.tree_scenes import ARM, scene
+
+    cam = Camera("pinhole", fx=1000.0, fy=1000.0, cx=640, cy=360)
+    tracks, config, _, _ = scene(ARM, F=60, camera=cam, noise=0.5)
+    config = dataclasses.replace(config, scale=ScaleSpec("widest_segment", segment=segment))
+    result = posefit.solve(tracks, config)
+    said = [w for w in result.warnings if "does not start at the root" in w]
+    assert bool(said) == warned

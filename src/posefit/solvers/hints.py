@@ -27,6 +27,8 @@ from ..config import hints_without_data
 from ..model import Camera, Config, Skeleton
 from .init import ray_sphere
 
+RULE_FLAT = 0.05  # |z| / L below which a segment lies in the image plane as a scale rule has it
+
 
 def uninformative_hints(
     hints: list[tuple[int, int, int]],
@@ -177,11 +179,22 @@ def weak_hint_warnings(
         else:
             where = f"hints at {len(rows)} frames ({seg.child}: {frame_list(frames[rows])})"
             tilt = f"tilt at most {mag[rows, k].max():.2f} of its length"
-        out.append(
+        text = (
             f"{where}: {seg.parent}-{seg.child} is nearly in the image plane there ({tilt}): "
             "a hint where it is clearly tilted is safer (or, if it keeps to that side of "
             "the plane, frames = [first, last] for the stretch)"
         )
+        source = config.scale.source
+        if source != "given" and mag[rows, k].min() < RULE_FLAT:
+            # a scale the rule set lays its segment in the plane: a pendulum seen from above,
+            # 62 deg out of it, read "tilt 0.00" at its widest frame, the hint blamed
+            what = "root depth" if config.camera.model == "pinhole" else "scale"
+            text += (
+                f"; if it is clearly tilted there in the video, the {what} is wrong instead: "
+                f'[scale] source = "{source}" takes a segment to lie in the image plane, so '
+                f"give [camera] {'root_depth' if what == 'root depth' else 'scale'}"
+            )
+        out.append(text)
     for j, inside in span_rows.items():
         if all(inside):
             h = config.hints[j]

@@ -123,6 +123,21 @@ def estimate_scale(
     )
     warnings: list[str] = []
     facts: dict = {"rule": spec.source, "closed_form": est.scale, "detail": est.detail}
+    if (
+        config.camera.model == "pinhole"
+        and spec.source in ("segment_in_plane", "widest_segment")
+        and spec.segment is not None
+        and spec.segment[0] != skeleton.root
+    ):
+        # the root is put at the named segment's parent's depth (a forearm's elbow 0.3 m
+        # nearer than the shoulder at 2.5 m: the root depth 13 % short, 122-134 mm, silent)
+        p, c = spec.segment
+        warnings.append(
+            f"[scale] {spec.source} names {p}-{c}, which does not start at the root "
+            f"{skeleton.root}: through the pinhole the rule gives {p}'s depth and the root "
+            f"is put there, off by however much nearer or farther {p} is; name a segment "
+            "from the root, or give [camera] root_depth"
+        )
     smooth = half > 0 and tracks.n_frames >= 5
     if spec.source == "widest_segment" and smooth:
         est = _smoothed_widest(tracks, config, half, est, facts, bounds)
