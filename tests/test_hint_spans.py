@@ -210,3 +210,12 @@ def test_a_hint_in_the_plane_where_a_scale_rule_put_it_points_at_the_rule():
     assert any("the scale is wrong instead" in w for w in ruled.warnings)
     given = solve_fit(tracks, dataclasses.replace(config, hints=hint))
     assert not any("image plane" in w for w in given.warnings)
+
+
+def test_the_closed_form_warns_of_a_hint_where_the_segment_looks_its_full_length():
+    tracks, config, _, _ = scene(ARM, F=240, d=reach(), scale=200.0)
+    at0 = solve_naive(tracks, dataclasses.replace(config, hints=(Hint(0, "elbow", "away"),)))
+    said = [w for w in at0.warnings if "looks its full length" in w]
+    assert len(said) == 1 and said[0].startswith("hint at frame 0 (elbow)")
+    at30 = solve_naive(tracks, dataclasses.replace(config, hints=(Hint(30, "elbow", "away"),)))
+    assert not any("looks its full length" in w for w in at30.warnings)

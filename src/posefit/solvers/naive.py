@@ -26,6 +26,7 @@ from ..errors import SolveError
 from ..model import TOWARD, Config, Poses, Result, Tracks
 from ..scale import closed_form_scale, projected_lengths
 from ..skeleton import depths
+from .hints import frame_list
 
 _COS_TOLERANCE = 1e-9
 
@@ -129,6 +130,7 @@ def solve_naive(
             f"marker(s) never seen: {', '.join(never)}: left empty, with the markers beyond them"
         )
     warnings += hints_without_data(config, tracks.frames)
+    warnings += _flat_hint_warnings(config, tracks.frames, cos, estimate.frame)
     n_fail = int(failed.sum())
     if n_fail and not clamp:
         warnings.append(f"cos α > 1 in {n_fail} segment-frame(s): left empty (use --clamp)")
@@ -153,3 +155,40 @@ def solve_naive(
         warnings=warnings,
         info=info,
     )
+
+
+FLAT_COS = 0.99  # cos α from which a segment looks its full length (tilt under 0.14 L, 8 deg)
+
+
+def _flat_hint_warnings(
+    config: Config, frames: np.ndarray, cos: np.ndarray, rule_frame: int | None
+) -> list[str]:
+    """One line per segment for its one-frame hints where it looks its full length (cos α
+    from ``FLAT_COS`` to 1; above 1 the frame is a failure of its own): its depth there is
+    about 0 whichever the sign, yet the sign is carried to the next hint (a tester's truth
+    hint at an exactly in-plane frame 0 mirrored an arm's first 78 frames: 200 mm, with no
+    word). Not the scale rule's own segment at its frame (``rule_frame``), which the rule
+    lays in the plane (the seed's formula 1.2 at frame 0)."""
+    skeleton = config.skeleton
+    row = {int(f): i for i, f in enumerate(frames)}
+    ruled = config.scale.segment
+    flat: dict[int, list[int]] = {}
+    for h in config.hints:
+        k = skeleton.segment_of(h.child)
+        i = row.get(h.frame)
+        if h.last is not None or i is None or not FLAT_COS <= cos[i, k] <= 1 + _COS_TOLERANCE:
+            continue
+        seg = skeleton.segments[k]
+        if h.frame == rule_frame and ruled is not None and set(ruled) == {seg.parent, seg.child}:
+            continue
+        flat.setdefault(k, []).append(h.frame)
+    out = []
+    for k, at in flat.items():
+        seg = skeleton.segments[k]
+        where = f"hint at frame {at[0]}" if len(at) == 1 else f"hints at frames {frame_list(at)}"
+        out.append(
+            f"{where} ({seg.child}): {seg.parent}-{seg.child} looks its full length there "
+            "(in the image plane: its depth is about 0 either way), yet the sign is carried "
+            "to the next hint; give the hint where the segment is clearly tilted"
+        )
+    return out
