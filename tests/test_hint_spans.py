@@ -219,3 +219,27 @@ def test_the_closed_form_warns_of_a_hint_where_the_segment_looks_its_full_length
     assert len(said) == 1 and said[0].startswith("hint at frame 0 (elbow)")
     at30 = solve_naive(tracks, dataclasses.replace(config, hints=(Hint(30, "elbow", "away"),)))
     assert not any("looks its full length" in w for w in at30.warnings)
+
+
+def test_passings_the_data_did_not_decide_are_asked_about_either_side():
+    # the arm reaching from hanging, no hints: each touch is judged a crossing on a clear
+    # margin, but the margin is the prior's; the cosines alone tell the two hypotheses
+    # apart by almost nothing there (the report's data_margin), so the runs either side are
+    # asked about, and the answers (from the truth, where the arm is clearly tilted) settle
+    # the fit (answering the earlier requests left it 90 mm off)
+    tracks, config, xyz, _ = scene(ARM, F=240, d=reach(), scale=200.0)
+    sk = config.skeleton
+    first = solve_fit(tracks, config)
+    passings = first.info["signs"]["shoulder-elbow"]["passings"]
+    assert passings and all("data_margin" in p for p in passings)
+    assert min(p["data_margin"] for p in passings) < 1.5 < min(p["margin"] for p in passings)
+    truth = signs_of(xyz, sk)
+    v = xyz[:, 1:] - xyz[:, sk.parents]
+    tilt = np.abs(v[..., 2]) / np.linalg.norm(v, axis=-1)
+    answers = tuple(
+        Hint(r.frame, r.child, "toward" if truth[r.frame, sk.segment_of(r.child)] > 0 else "away")
+        for r in result_hint_requests(first, config)
+        if tilt[r.frame, sk.segment_of(r.child)] >= 0.2
+    )
+    again = solve_fit(tracks, dataclasses.replace(config, hints=answers))
+    assert mpjpe(again.poses.xyz, xyz) < 0.002

@@ -36,6 +36,13 @@ MIN_TILT = 0.25  # |ΔZ| / L below which a user cannot tell the way a segment po
 # too; shorter runs are not
 WEAK_EVIDENCE = 3.0
 MIN_WEAK_RUN = 5  # frames
+# a passing whose hypotheses the cosines themselves tell apart by less than this (the
+# events' chi² units, without the prior and flip_cost) was judged by the prior: either side
+# is asked about, crossing or not (an arm touching the image plane at rest, judged crossed
+# on the prior's margin of 4.8 with data margins of 0.0-1.4; bench/probe.py's hint loop:
+# the arm 91 -> 0.8 mm noise-free, the side-on pendulum at 15 fps 365 -> 8.8, through a
+# pinhole at 3 m 211 -> 6.0, no row worse; 1.0 caught fewer, 2.5 asked more for the same)
+DATA_WEAK = 1.5
 
 
 @dataclass(frozen=True)
@@ -71,8 +78,9 @@ def hint_requests(
     skipped: that hint already pins it. With ``runs`` (the fit's sign report,
     ``Result.info["signs"]``), also the most tilted frame of every run of ``MIN_WEAK_RUN``
     frames or more that holds no hint and starts at a plane passing judged on
-    ``WEAK_EVIDENCE`` or less (exactly that: the prior alone) or across ``GAP_FRAMES``
-    unseen frames or more (``weak``), unless a hint or request already stands in it at a
+    ``WEAK_EVIDENCE`` or less (exactly that: the prior alone), and of the runs either side
+    of a passing judged across ``GAP_FRAMES`` unseen frames or more or on a data margin
+    below ``DATA_WEAK`` (``weak``), unless a hint or request already stands in it at a
     frame tilted half as much. ``usable`` (F, K) bool: the frames where a hint could choose the
     segment's reading (a pinhole's two readings on either side of the parent; all where
     None); no request names another. Sorted by frame, then by skeleton order."""
@@ -107,12 +115,14 @@ def hint_requests(
             if run["by"] != "hint" and run["evidence"] <= WEAK_EVIDENCE + 1e-9
             and run["first"] in row and run["last"] in row
         ]  # fmt: skip
-        # either side of a passing judged where the segment was unseen: the prior alone
-        # judged it, crossing or not, whatever its margin (a hint on one side pins that one)
+        # either side of a passing judged where the segment was unseen, or that the data
+        # hardly told apart: the prior alone judged it, crossing or not, whatever its margin
+        # (a hint on one side pins that one)
         cuts = [row[p["frame"]] for p in report.get("passings", []) if p["frame"] in row]
         bounds = [0, *cuts, len(poses.frames)]
         for p in report.get("passings", []):
-            if p["unseen"] >= GAP_FRAMES and p["frame"] in row:
+            blind = p["unseen"] >= GAP_FRAMES or p.get("data_margin", np.inf) < DATA_WEAK
+            if blind and p["frame"] in row:
                 j = bounds.index(row[p["frame"]])
                 weak += [(bounds[j - 1], bounds[j]), (bounds[j], bounds[j + 1])]
         for a, b in weak:

@@ -70,6 +70,7 @@ class Runs:
     acc_var: np.ndarray = field(default_factory=lambda: np.zeros(0))  # per event, its prior
     norm: np.ndarray = field(default_factory=lambda: np.ones(0))  # per event, cost divisor
     raw: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))  # (E, 2) costs as solved
+    data: np.ndarray = field(default_factory=lambda: np.zeros(0))  # (E,) the data's margin
     # events holding a hinted frame (see :func:`hinted_events`): event -> (2, 2) extra cost
     # of (left run's state, hypothesis), and (2, 2, F) frame sides relative to the left run
     hinted: dict = field(default_factory=dict)
@@ -105,13 +106,13 @@ class Branches:
     ``runs``: per segment, ``(first_index, last_index, sign, by, evidence)`` with
     ``evidence`` the cost margin of the event that starts the run; ``cost`` for reports;
     ``passings``: per segment, every plane passing judged, ``(first index after it, crossed,
-    margin, indices of its near-plane frames)``, a kept sign's too."""
+    margin, indices of its near-plane frames, the data's margin)``, a kept sign's too."""
 
     signs: np.ndarray
     decided_by: list[str]
     runs: list[list[tuple[int, int, int, str, float]]]
     cost: dict = field(default_factory=dict)
-    passings: list[list[tuple[int, bool, float, np.ndarray]]] = field(default_factory=list)
+    passings: list[list[tuple[int, bool, float, np.ndarray, float]]] = field(default_factory=list)
 
 
 def find_runs(
@@ -164,7 +165,7 @@ def all_runs(
     away = [x for plan in plans for x in plan["excursions"]]
     acc_var = np.array([plan["acc_var"] for plan in plans for _ in plan["windows"]])
     data = (np.tile(t, mag.shape[1]), cos_obs.T.ravel(), w.T.ravel(), mag.T.ravel())
-    events, zs = event_costs(*data, flat, acc_var, excursions=away)
+    events, zs, fits = event_costs(*data, flat, acc_var, excursions=away)
     # The prior comes from the segment's median acceleration, too stiff for a passing faster
     # than the segment moves elsewhere (a shank's swing): neither spline can follow the turn,
     # and the straighter "touch" won. Where the better one misfits, both are solved again with
@@ -179,15 +180,18 @@ def all_runs(
         again = np.flatnonzero(misfit > REFIT_MISFIT)
         if again.size:
             acc_var[again] *= misfit[again]
-            ev2, zs2 = event_costs(*data, [flat[e] for e in again], acc_var[again],
-                                   excursions=[away[e] for e in again])  # fmt: skip
+            ev2, zs2, fit2 = event_costs(*data, [flat[e] for e in again], acc_var[again],
+                                         excursions=[away[e] for e in again])  # fmt: skip
             events[again] = ev2
+            fits[again] = fit2
             zs[again, :, : zs2.shape[2]] = zs2
             zs[again, :, zs2.shape[2] :] = 0.0
     out, at = [], 0
     for plan in plans:
         n = len(plan["windows"])
-        runs = _finish_runs(plan, events[at : at + n], zs[at : at + n], F, flip_cost)
+        runs = _finish_runs(
+            plan, events[at : at + n], zs[at : at + n], F, flip_cost, fits[at : at + n]
+        )
         runs.acc_var = acc_var[at : at + n]
         out.append(runs)
         at += n
@@ -273,7 +277,14 @@ def _excursion(mag: np.ndarray, i0: int, i1: int, split: int, tau: float):
     return at
 
 
-def _finish_runs(plan: dict, events: np.ndarray, zs: np.ndarray, F: int, flip_cost: float):
+def _finish_runs(
+    plan: dict,
+    events: np.ndarray,
+    zs: np.ndarray,
+    F: int,
+    flip_cost: float,
+    fits: np.ndarray | None = None,
+):
     if plan["empty"]:
         return Runs(
             np.zeros(F, dtype=int),
@@ -302,6 +313,12 @@ def _finish_runs(plan: dict, events: np.ndarray, zs: np.ndarray, F: int, flip_co
         raw = raw.copy()
         raw[visit, 0] = events[visit, 2] * norm[visit]
         events = np.stack([np.minimum(events[:, 0], events[:, 2]), events[:, 1]], axis=1)
+    data = np.zeros(len(windows))
+    if events.size and fits is not None:
+        # the data's own say: the cosines' misfit of the kept (or visiting) spline against
+        # the crossing one's, without the prior or flip_cost
+        keep = np.where(visit, fits[:, 2], fits[:, 0]) if fits.shape[1] > 2 else fits[:, 0]
+        data = np.abs(keep - fits[:, 1]) / norm
     # inside a near-plane stretch, which side each frame is on, per hypothesis, relative to
     # the run before: from the event's spline (the split rule where it says exactly 0)
     side = np.ones((F, 2))
@@ -315,7 +332,9 @@ def _finish_runs(plan: dict, events: np.ndarray, zs: np.ndarray, F: int, flip_co
     in_band = np.zeros(F, dtype=int) - 1  # event index of a near-plane frame, else -1
     for r in range(starts.size - 1):
         in_band[ends[r] + 1 : starts[r + 1]] = r
-    return Runs(plan["owner"], events, plan["spans"], side, in_band, windows, norm=norm, raw=raw)
+    return Runs(
+        plan["owner"], events, plan["spans"], side, in_band, windows, norm=norm, raw=raw, data=data
+    )
 
 
 def _spline_sides(z: np.ndarray, split: int, hyp: int, away=None) -> np.ndarray:
@@ -619,8 +638,9 @@ def choose_branches(
     return Branches(signs, decided, out_runs, cost, passings)
 
 
-def _passing(runs: Runs, r: int, signs: np.ndarray) -> tuple[int, bool, float, np.ndarray]:
-    """(frame, crossed, margin, near-plane frames) of plane passing ``r``, from the frame
+def _passing(runs: Runs, r: int, signs: np.ndarray) -> tuple[int, bool, float, np.ndarray, float]:
+    """(frame, crossed, margin, near-plane frames, the data's margin) of plane passing ``r``
+    (:attr:`Runs.data`: the margin without the prior), ``crossed`` and ``frame`` from the frame
     signs ``signs`` (F,) either side of its near-plane stretch: where the stretch opens or
     ends the sequence, its run there is bookkeeping, and a hinted frame inside it may hold
     the other side (a hint at frame 0 where the segment lies in the plane, the next run on
@@ -635,7 +655,8 @@ def _passing(runs: Runs, r: int, signs: np.ndarray) -> tuple[int, bool, float, n
     change = np.flatnonzero(np.diff(signs[lo : hi + 1]))
     if crossed and change.size and (frame <= 0 or frame >= F or signs[frame - 1] == signs[frame]):
         frame = lo + int(change[0]) + 1
-    return frame, crossed, float(abs(np.diff(runs.events[r])[0])), near
+    data = float(runs.data[r]) if runs.data.size else float("nan")
+    return frame, crossed, float(abs(np.diff(runs.events[r])[0])), near, data
 
 
 def sign_stretches(signs: np.ndarray) -> list[tuple[int, int]]:

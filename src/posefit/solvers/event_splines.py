@@ -53,17 +53,19 @@ def event_costs(
     cosine, 0 where unobserved) and ``mag`` (the smoothed ``|z|`` the splines start from) are
     indexed by ``idx``. Also returns the solutions (E, 2 or 3, N) (relative to the left
     side's sign +1), whose signs tell on which side of the plane the frames of the
-    near-plane stretch are.
+    near-plane stretch are, and (E, 2 or 3) the data part of each cost (the cosines' misfit
+    without the prior: how much the data themselves tell the hypotheses apart).
     """
     E = len(windows)
     H = 2 if excursions is None else 3
     if E == 0:
-        return np.zeros((0, H)), np.zeros((0, H, 0))
+        return np.zeros((0, H)), np.zeros((0, H, 0)), np.zeros((0, H))
     sizes = np.array([idx.size for idx, _ in windows])
     # events are solved in groups padded to a common length (a multiple of BUCKET frames):
     # one long near-plane stretch must not make every event's arrays as large as its own
     groups = np.maximum(3, -(-sizes // BUCKET) * BUCKET)
     out = np.zeros((E, H))
+    fit = np.zeros((E, H))
     zs = np.zeros((E, H, int(groups.max())))
     acc = np.broadcast_to(np.asarray(acc_var, dtype=float), (E,))
     for size in np.unique(groups):
@@ -72,11 +74,12 @@ def event_costs(
         # at a time, 100 frames paid numpy's per-call overhead
         for sel in np.array_split(same, -(-same.size // CHUNK)):
             away = None if excursions is None else [excursions[e] for e in sel]
-            o, z = _event_splines(t, cos_obs, w, mag, [windows[e] for e in sel], int(size),
-                                  acc[sel], iterations, away)  # fmt: skip
+            o, z, d = _event_splines(t, cos_obs, w, mag, [windows[e] for e in sel], int(size),
+                                     acc[sel], iterations, away)  # fmt: skip
             out[sel] = o
+            fit[sel] = d
             zs[sel, :, :size] = z
-    return out, zs
+    return out, zs, fit
 
 
 def _event_splines(t, cos_obs, w, mag, windows, N, acc_var, iterations, excursions=None):
@@ -121,9 +124,11 @@ def _event_splines(t, cos_obs, w, mag, windows, N, acc_var, iterations, excursio
     z = np.concatenate(sides) * np.tile(np.clip(mm, 0, Z_MAX), (H, 1))
     z = spline_steps(coef, cc, ww, z, iterations)
     cost = spline_cost(coef, cc, ww, z).reshape(H, E).T
+    data = _data_cost(cc, ww, z).reshape(H, E).T
     if H == 3:
         cost[~has, 2] = np.inf
-    return cost, z.reshape(H, E, N).transpose(1, 0, 2)
+        data[~has, 2] = np.inf
+    return cost, z.reshape(H, E, N).transpose(1, 0, 2), data
 
 
 def _event_prior(tt: np.ndarray, n_free: np.ndarray, acc_var: np.ndarray) -> np.ndarray:
@@ -138,6 +143,11 @@ def second_differences(coef: np.ndarray, z: np.ndarray) -> np.ndarray:
     """(B, N-2) weighted second differences of ``z`` (B, N); ``coef`` (B, N-2, 3) or
     (N-2, 3), the three-point weights of :func:`accel_coefficients` (scaled as wanted)."""
     return coef[..., 0] * z[:, :-2] + coef[..., 1] * z[:, 1:-1] + coef[..., 2] * z[:, 2:]
+
+
+def _data_cost(cc: np.ndarray, ww: np.ndarray, z: np.ndarray) -> np.ndarray:
+    """(B,) the data part of :func:`spline_cost`: ``Σ ww (cc - sqrt(1 - z²))²``."""
+    return (ww * (cc - np.sqrt(np.clip(1 - z**2, 1e-6, None))) ** 2).sum(1)
 
 
 def spline_cost(coef: np.ndarray, cc: np.ndarray, ww: np.ndarray, z: np.ndarray) -> np.ndarray:

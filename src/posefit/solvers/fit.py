@@ -651,9 +651,10 @@ def _sign_report(branches, skeleton, frames: np.ndarray, seen: np.ndarray) -> di
                     "frame": int(frames[min(at, len(frames) - 1)]),  # at the very end: F
                     "crossed": crossed,
                     "margin": round(margin, 3),
+                    "data_margin": round(data, 3),
                     "unseen": int((~seen[band, k]).sum()),
                 }
-                for at, crossed, margin, band in branches.passings[k]
+                for at, crossed, margin, band, data in branches.passings[k]
             ],
         }
     return out
