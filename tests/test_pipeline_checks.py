@@ -146,3 +146,24 @@ def test_a_segment_a_few_percent_longer_in_the_image_than_its_length_is_warned_a
     said = [w for w in solve(tracks, wrong).warnings if "looking longer in the image" in w]
     assert said and not any("do not fit" in w for w in solve(tracks, wrong).warnings)
     assert not any("looking longer" in w for w in solve(tracks, config).warnings)
+
+
+def test_a_scale_rule_the_tracks_refute_names_the_segment_that_refutes_it():
+    # segment_in_plane on the forearm at a frame where it points along the line of sight:
+    # a scale 50 times too small; the misfit warning also says which segment looks how many
+    # times its length at that scale, so the named one cannot have lain in the image plane
+    from posefit.model import ScaleSpec
+    from scenes import directions
+
+    d = directions(60, 2, seed=3)
+    d[0, 1] = [0.02, 0.0, 0.9998]  # the forearm almost along the line of sight at frame 0
+    d[0, 1] /= np.linalg.norm(d[0, 1])
+    tracks, config, _, _ = scene(ARM, F=60, d=d, noise=0.5)
+    rule = ScaleSpec("segment_in_plane", segment=("elbow", "wrist"), frame=0)
+    result = solve(tracks, dataclasses.replace(config, scale=rule))
+    said = [w for w in result.warnings if "cannot lie in the image plane at frame 0" in w]
+    assert len(said) == 1 and "shoulder-elbow looks" in said[0]
+    # a rule the tracks allow says nothing of the kind
+    fine = ScaleSpec("widest_segment", segment=("shoulder", "elbow"))
+    result = solve(tracks, dataclasses.replace(config, scale=fine))
+    assert not any("cannot lie in the image plane" in w for w in result.warnings)

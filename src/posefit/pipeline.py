@@ -182,6 +182,39 @@ def naive_unseen_warning(prepared: Tracks, config: Config, result: Result) -> st
     )
 
 
+RULE_REFUTED = 1.5  # a segment this many times its length in the image refutes a scale rule
+
+
+def _rule_contradiction(prepared: Tracks, config: Config, result: Result) -> str:
+    """For a rule that lays a named segment in the image plane: the segment-frame that
+    refutes it (looking ``RULE_REFUTED`` times its length or more at the rule's scale), as
+    a sentence to append, or "" (a forearm along the line of sight at frame 0, seen from
+    above, gave 5.7 px/m, 70 times too few, said only as a misfit of 39 px)."""
+    spec = config.scale
+    if spec.source not in ("segment_in_plane", "widest_segment") or spec.segment is None:
+        return ""
+    if result.scale is not None:
+        s = float(result.scale)
+    elif result.root_depth is not None and np.isfinite(result.root_depth).any():
+        s = focal_px(config.camera) / float(np.nanmedian(result.root_depth))
+    else:
+        return ""
+    sk = config.skeleton
+    seg_px = np.linalg.norm(prepared.uv[:, 1:] - prepared.uv[:, sk.parents], axis=-1)
+    ratio = seg_px / (s * sk.lengths)
+    if not np.isfinite(ratio).any() or np.nanmax(ratio) < RULE_REFUTED:
+        return ""
+    i, k = np.unravel_index(int(np.nanargmax(ratio)), ratio.shape)
+    seg = sk.segments[k]
+    where = f"at frame {spec.frame}" if spec.source == "segment_in_plane" else "where widest"
+    return (
+        f"; at the rule's {s:.1f} px/m {seg.parent}-{seg.child} looks {ratio[i, k]:.1f} times "
+        f"its length (frame {int(prepared.frames[i])}), so {spec.segment[0]}-"
+        f"{spec.segment[1]} cannot lie in the image plane {where}: name another segment "
+        "or frame, or give the scale"
+    )
+
+
 def consistency_warnings(prepared: Tracks, config: Config, result: Result) -> list[str]:
     """Warnings for a result that its own constraints allow but the input does not: the fit
     missing the markers by far more than the noise (the lengths, scale or root depth are
@@ -205,7 +238,7 @@ def consistency_warnings(prepared: Tracks, config: Config, result: Result) -> li
             out.append(
                 f"the segment lengths and {given} do not fit the tracks: the fit misses the "
                 f"markers by {typical:.1f} px (median; noise about {float(noise):.2f} px). "
-                "Check both (lengths in metres?)"
+                "Check both (lengths in metres?)" + _rule_contradiction(prepared, config, result)
             )
     shortest = _largest_image_share(prepared, config, result)
     if shortest is not None and shortest < STEEP_SHARE and config.scale.source in _STATED:
