@@ -27,7 +27,7 @@ from .camera import backproject_pinhole
 from .model import Config, Hint, Poses, Result, Skeleton
 from .skeleton import segment_name, segment_vectors
 from .solvers.fit import GAP_FRAMES
-from .solvers.hints import uninformative_hints
+from .solvers.hints import hint_rows, uninformative_hints
 
 EVERY = 150  # frames: one request per segment per this many frames (5 s at 30 fps)
 MIN_TILT = 0.25  # |ΔZ| / L below which a user cannot tell the way a segment points (~15°)
@@ -93,7 +93,7 @@ def hint_requests(
     if usable is not None:
         tilt = np.where(usable, tilt, -1.0)
     row = {int(f): i for i, f in enumerate(poses.frames)}
-    hinted = {(row[f], h.child) for h in hints for f in _covered(h, poses.frames) if f in row}
+    hinted = {(i, h.child) for h in hints for i in hint_rows(h, poses.frames)}
     out = []
     for k, seg in enumerate(skeleton.segments):
         mine = [i for i, child in hinted if child == seg.child]
@@ -141,15 +141,6 @@ def hint_requests(
                 )
             )
     return sorted(out, key=lambda r: (r.frame, skeleton.markers.index(r.child)))
-
-
-def _covered(hint: Hint, frames: np.ndarray) -> list[int]:
-    """The frame numbers of ``frames`` (increasing) that ``hint`` covers."""
-    if hint.last is None:
-        return [hint.frame]
-    lo = int(np.searchsorted(frames, hint.frame))
-    hi = int(np.searchsorted(frames, hint.last, side="right"))
-    return [int(f) for f in frames[lo:hi]]
 
 
 def result_hint_requests(result: Result, config: Config) -> list[HintRequest]:

@@ -278,12 +278,7 @@ def _excursion(mag: np.ndarray, i0: int, i1: int, split: int, tau: float):
 
 
 def _finish_runs(
-    plan: dict,
-    events: np.ndarray,
-    zs: np.ndarray,
-    F: int,
-    flip_cost: float,
-    fits: np.ndarray | None = None,
+    plan: dict, events: np.ndarray, zs: np.ndarray, F: int, flip_cost: float, fits: np.ndarray
 ):
     if plan["empty"]:
         return Runs(
@@ -313,12 +308,9 @@ def _finish_runs(
         raw = raw.copy()
         raw[visit, 0] = events[visit, 2] * norm[visit]
         events = np.stack([np.minimum(events[:, 0], events[:, 2]), events[:, 1]], axis=1)
-    data = np.zeros(len(windows))
-    if events.size and fits is not None:
-        # the data's own say: the cosines' misfit of the kept (or visiting) spline against
-        # the crossing one's, without the prior or flip_cost
-        keep = np.where(visit, fits[:, 2], fits[:, 0]) if fits.shape[1] > 2 else fits[:, 0]
-        data = np.abs(keep - fits[:, 1]) / norm
+    # the data's own say: the cosines' misfit of the kept (or visiting) spline against the
+    # crossing one's, without the prior or flip_cost
+    data = np.abs(np.where(visit, fits[:, 2], fits[:, 0]) - fits[:, 1]) / norm
     # inside a near-plane stretch, which side each frame is on, per hypothesis, relative to
     # the run before: from the event's spline (the split rule where it says exactly 0)
     side = np.ones((F, 2))

@@ -24,7 +24,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from ..config import hints_without_data
-from ..model import Camera, Config, Skeleton
+from ..model import Camera, Config, Hint, Skeleton
 from .init import ray_sphere
 
 RULE_FLAT = 0.05  # |z| / L below which a segment lies in the image plane as a scale rule has it
@@ -114,22 +114,24 @@ def hint_indices(
     one); with ``origin``, per entry the index of its hint in ``config.hints``, and warnings
     for hints at frames without data."""
     frames = np.asarray(frames)
-    index = {int(f): i for i, f in enumerate(frames)}
     out, origin, taken = [], [], set()
     for j, h in enumerate(config.hints):
         k = skeleton.segment_of(h.child)
         sign = 1 if h.depth == "toward" else -1
-        if h.last is None:
-            rows = [index[h.frame]] if h.frame in index else []
-        else:
-            lo = int(np.searchsorted(frames, h.frame))
-            rows = range(lo, int(np.searchsorted(frames, h.last, side="right")))
-        for i in rows:
+        for i in hint_rows(h, frames):
             if (i, k) not in taken:
                 taken.add((i, k))
                 out.append((int(i), k, sign))
                 origin.append(j)
     return out, origin, hints_without_data(config, frames)
+
+
+def hint_rows(hint: Hint, frames: np.ndarray) -> range:
+    """The indices into ``frames`` (frame numbers, increasing) of the frames ``hint``
+    covers: its one frame, or every frame of its stretch that has data."""
+    lo = int(np.searchsorted(frames, hint.frame))
+    hi = int(np.searchsorted(frames, hint.end, side="right"))
+    return range(lo, hi)
 
 
 def frame_list(frames: Sequence[int], most: int = 6) -> str:
