@@ -66,3 +66,45 @@ def test_a_hip_never_seen_is_placed_by_its_distance_and_its_leg_reconstructed():
     err = np.linalg.norm(fit.poses.xyz - xyz, axis=-1) * 1000  # mm
     assert np.median(err[:, leg]) < 8.0
     assert mpjpe(fit.poses.xyz, xyz) < 0.008
+
+
+def test_the_sign_report_names_where_the_refinement_moved_a_segment_across_the_plane():
+    # CMU 131_01 side-on, 1 px, configs/body17.toml: the sign stage chose the left hip
+    # "toward" in frames 38-47 while the hip distance held it opposite the right hip, and
+    # the refinement moved it across (0.7 of its length the other way): the runs, the sign
+    # stage's, then disagreed with the written result with no word. Every frame where the
+    # result's sign differs from its run's, out of the plane band, is now listed.
+    import os
+    from pathlib import Path
+
+    import pytest
+
+    import posefit
+    from posefit.mocap import load_clip
+    from posefit.synthetic import mocap_scene
+
+    repo = Path(__file__).resolve().parents[1]
+    path = Path(os.environ.get("POSEFIT_MOCAP", repo.parent / "shared" / "mocap"))
+    path = path / "scaled_131_01.bvh"
+    if not path.exists():
+        pytest.skip(f"{path} not present")
+    sc = mocap_scene(load_clip(path), "side_ortho", sigma=1.0, n_frames=150)
+    config = posefit.load_config(repo / "configs" / "body17.toml")
+    result = posefit.solve(sc.tracks, config)
+    sk = config.skeleton
+    across = {}
+    for k, seg in enumerate(sk.segments):
+        name = f"{seg.parent}-{seg.child}"
+        entry = result.info["signs"][name]
+        run_sign = np.zeros(result.signs.shape[0], dtype=int)
+        for run in entry["runs"]:
+            run_sign[run["first"] : run["last"] + 1] = 1 if run["sign"] == "toward" else -1
+        listed = np.zeros_like(run_sign, dtype=bool)
+        for a, b in entry["refined_across"]:
+            listed[a : b + 1] = True
+        v = result.poses.xyz[:, k + 1] - result.poses.xyz[:, sk.parents[k]]
+        out_of_band = np.abs(v[:, 2]) / sk.lengths[k] >= result.info["plane_band"][name]
+        differ = (result.signs[:, k] != run_sign) & out_of_band
+        assert not (differ & ~listed).any(), seg
+        across[seg.child] = entry["refined_across"]
+    assert across["left_hip"]  # the case that was found

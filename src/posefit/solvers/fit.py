@@ -490,6 +490,7 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
         )
 
     sign_report = _sign_report(branches, skeleton, sub.frames, seen[:, 1:] & seen[:, parents])
+    _refined_across(sign_report, branches.signs, d, tau, skeleton, sub.frames)
     warnings += _unseen_passing_warnings(sign_report)
     info = {
         "scale": {**scale_info, "px_per_m": None if pinhole else est.scale},
@@ -658,6 +659,25 @@ def _sign_report(branches, skeleton, frames: np.ndarray, seen: np.ndarray) -> di
             ],
         }
     return out
+
+
+def _refined_across(
+    report: dict, chosen: np.ndarray, d: np.ndarray, tau: np.ndarray, skeleton, frames
+) -> None:
+    """Add to each segment's entry of the sign ``report`` the stretches ``refined_across``
+    ([first, last] frame numbers) where the refinement moved it across the image plane,
+    out of the band ``tau``, against the sign stage's ``chosen`` (n, K) signs: the runs are
+    the sign stage's decisions, the result's signs those of ``d`` (n, K, 3) (a distance limit
+    held the left hip opposite the right one: 10 frames the other way at 0.7 of its length,
+    while the runs said otherwise)."""
+    fitted = np.where(d[..., 2] < 0, 1, -1)
+    for k, seg in enumerate(skeleton.segments):
+        moved = (fitted[:, k] != chosen[:, k]) & (np.abs(d[:, k, 2]) >= tau[k])
+        report[segment_name(seg)]["refined_across"] = [
+            [int(frames[a]), int(frames[b])]
+            for a, b in sign_stretches(moved.astype(int))
+            if moved[a]
+        ]
 
 
 def _unseen_passing_warnings(report: dict) -> list[str]:
