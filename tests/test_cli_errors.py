@@ -344,3 +344,38 @@ def test_a_hint_at_a_frame_the_tracks_lack_is_warned_about(tmp_path, capsys, met
     code, err, out = run(tmp_path, capsys, config=config, extra=["--method", method])
     assert code == 0 and out.exists()
     assert any("hint at frame 7 (e): no such frame with data" in line for line in err), err
+
+
+@pytest.mark.parametrize(
+    "argv, said",
+    [
+        (["solve", "tracks.csv"], "required: -c/--config"),
+        (["solve", "tracks.csv", "-c", "c.toml", "--method", "foo"], "invalid choice: 'foo'"),
+        ([], "required: COMMAND"),
+        (["frob"], "invalid choice: 'frob'"),
+    ],
+)
+def test_a_command_line_mistake_is_one_line(capsys, argv, said):
+    # argparse printed its usage block before the error: five lines, not the contract's one
+    with pytest.raises(SystemExit) as exc:
+        main(argv)
+    assert exc.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and said in err[0] and err[0].endswith("--help)")
+
+
+def test_a_closed_stdout_is_no_traceback(tmp_path):
+    # `posefit solve ... | head -1`: the reader goes away before the summary is written
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    repo = Path(__file__).resolve().parents[1]
+    cmd = [sys.executable, "-m", "posefit", "solve", "examples/tour_jump/tracks.csv", "-c"]
+    cmd += ["configs/tour_jump.toml", "-o", str(tmp_path / "out.csv")]
+    env = {**__import__("os").environ, "PYTHONPATH": str(repo / "src")}
+    p = subprocess.Popen(cmd, cwd=repo, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    p.stdout.close()
+    err = p.stderr.read().decode()
+    assert p.wait() == 0
+    assert "Traceback" not in err and (tmp_path / "out.csv").exists()

@@ -8,9 +8,11 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+from typing import NoReturn
 
 from . import __version__
 from .config import add_hints_file, load_config
@@ -173,8 +175,16 @@ def _hints_argument(p: argparse.ArgumentParser) -> None:
     )
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with a usage mistake said in one line (the contract's "one clear line on
+    standard error"), not the usage block before it."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(EXIT_USER_ERROR, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="posefit",
         description="3D motion of an articulated body from one camera's 2D marker tracks.",
     )
@@ -219,6 +229,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     _setup_logging(args.verbose)
     try:
         return args.func(args)
+    except BrokenPipeError:
+        # the reader of stdout went away (posefit ... | head): not an error of ours; stdout
+        # is pointed at devnull so that the interpreter's final flush stays quiet
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
     except PosefitError as exc:
         print(f"posefit: error: {exc}", file=sys.stderr)
         return EXIT_USER_ERROR
