@@ -176,6 +176,18 @@ def test_cli_bad_hints_file_is_one_line_naming_it(tmp_path, capsys, case):
     assert not out.exists()
 
 
+def test_cli_two_hints_files_that_contradict_name_each_other(tmp_path, capsys):
+    # the second file's clash was blamed on the config, which had no hints at all
+    t, c, _ = _files(tmp_path)
+    a, b = tmp_path / "a.toml", tmp_path / "b.toml"
+    a.write_text('[[hints]]\nframes = [0, 5]\nchild = "elbow"\ndepth = "toward"\n')
+    b.write_text('[[hints]]\nframe = 3\nchild = "elbow"\ndepth = "away"\n')
+    args = ["solve", str(t), "-c", str(c), "-o", str(tmp_path / "o.csv")]
+    assert main([*args, "--hints", str(a), "--hints", str(b)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "b.toml:hints[1]: contradicts" in err and f"{a}'s hint at frames 0..5" in err
+
+
 def test_cli_suggest_hints_onto_an_input_is_refused(tmp_path, capsys):
     t, c, _ = _files(tmp_path)
     assert main(["solve", str(t), "-c", str(c), "--suggest-hints", str(c)]) == 2

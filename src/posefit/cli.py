@@ -130,8 +130,11 @@ def run_solve(args: argparse.Namespace) -> int:
 def _load_config(args: argparse.Namespace):
     """The config, with the ``--hints`` files' hints added."""
     config = load_config(args.config)
+    given_in = [str(args.config)] * len(config.hints)  # where each hint came from
     for path in args.hints:
-        config = add_hints_file(config, path)
+        before = len(config.hints)
+        config = add_hints_file(config, path, given_in)
+        given_in += [str(path)] * (len(config.hints) - before)
     return config
 
 

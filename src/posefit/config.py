@@ -50,10 +50,14 @@ def _read_toml(path: Path, what: str) -> dict[str, Any]:
         raise ConfigError(f"not valid TOML: {exc}", path=path) from None
 
 
-def add_hints_file(config: Config, path: str | Path) -> Config:
+def add_hints_file(
+    config: Config, path: str | Path, given_in: Sequence[str] | None = None
+) -> Config:
     """``config`` with the ``[[hints]]`` of the TOML file ``path`` added (a file holding only
     hints, such as the one ``posefit solve --suggest-hints`` writes and a user corrects). A
-    hint contradicting one of the config's, or another key than ``hints``, is refused."""
+    hint contradicting one of the config's, or another key than ``hints``, is refused;
+    ``given_in``: per hint of ``config``, the file it came from, for that message (default:
+    the config's own)."""
     path = Path(path)
     data = _read_toml(path, "hints TOML")
 
@@ -69,7 +73,7 @@ def add_hints_file(config: Config, path: str | Path) -> Config:
     clash = first_contradiction(config.hints + added)
     if clash is not None:
         a, b, frame = clash
-        src = config.source or "the config"
+        src = given_in[a] if given_in is not None else (config.source or "the config")
         raise fail(
             f"hints[{b - len(config.hints) + 1}]",
             f"contradicts {src}'s hint at {config.hints[a].describe()} for "
