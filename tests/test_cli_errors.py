@@ -266,7 +266,7 @@ def test_tracks_with_every_marker_on_one_pixel(tmp_path, capsys, method):
 @pytest.mark.parametrize(
     ("table", "method", "expected"),
     [
-        ("[naive]\nclamp = 1\n", "optimize", "naive.clamp: expected a value like False"),
+        ("[naive]\nclamp = 1\n", "optimize", "naive.clamp: expected true or false"),
         ("[naive]\nclampp = true\n", "optimize", "naive.clampp: unknown key"),
         ("[fit]\nwindoww = 3\n", "naive", "fit.windoww: unknown key"),
         ("[fit]\nwindow = 0\n", "naive", "fit.window: must be >= 1"),

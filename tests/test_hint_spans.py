@@ -243,3 +243,31 @@ def test_passings_the_data_did_not_decide_are_asked_about_either_side():
     )
     again = solve_fit(tracks, dataclasses.replace(config, hints=answers))
     assert mpjpe(again.poses.xyz, xyz) < 0.002
+
+
+def test_hint_messages_say_what_happened_to_the_hint():
+    # a hint at a frame the fit leaves empty (the root unseen there) was "no such frame
+    # with data" though the frame has rows; a hint where its segment is unseen read
+    # "nearly in the image plane (tilt about 0.00)", a filled-in guess's tilt
+    from posefit.model import Tracks
+
+    tracks, config, _, _ = scene(ARM, F=60, noise=0.5)
+    uv = tracks.uv.copy()
+    uv[:3, 0] = np.nan  # the root unseen in frames 0-2
+    uv[20:30, 2] = np.nan  # the wrist unseen in frames 20-29
+    gappy = Tracks(tracks.markers, tracks.frames, uv, np.isfinite(uv[..., 0]).astype(float))
+    hints = (Hint(1, "elbow", "away"), Hint(25, "wrist", "away"), Hint(40, "elbow", "away"))
+    result = solve_fit(gappy, dataclasses.replace(config, hints=hints))
+    said = " | ".join(result.warnings)
+    assert "hint at frame 1 (elbow): left empty (the root, or every marker, unseen)" in said
+    assert "no such frame" not in said
+    assert "hint at frame 25" not in said
+
+
+def test_a_boolean_option_of_the_wrong_type_is_explained_in_toml():
+    # "expected a value like False": TOML spells it false
+    from posefit.config import parse_options
+    from posefit.solvers.naive import NaiveOptions
+
+    with pytest.raises(ConfigError, match=r"naive\.clamp.*true or false"):
+        parse_options(NaiveOptions, {"clamp": "yes"}, name="naive")

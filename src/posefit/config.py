@@ -392,8 +392,13 @@ def parse_options(cls: type[T], table: Any, *, name: str, source: str | None = N
             or (isinstance(default, int | float) and not isinstance(value, int | float))
             or (isinstance(default, str) and not isinstance(value, str))
         ):
+            like = (
+                "true or false (TOML booleans, unquoted)"
+                if isinstance(default, bool)
+                else f"a value like {default!r}"
+            )
             raise ConfigError(
-                f"expected a value like {default!r}, got {value!r}",
+                f"expected {like}, got {value!r}",
                 path=source,
                 where=f"{name}.{key}",
             )
@@ -421,15 +426,27 @@ def _option_number(default: Any, value: Any) -> str | None:
     return None
 
 
-def hints_without_data(config: Config, frames: Any) -> list[str]:
-    """Warnings for the config's hints at frames that ``frames`` (the tracks' frame numbers)
-    lack: most often a typo or a trimmed clip. Both methods say so."""
+def hints_without_data(config: Config, frames: Any, read: Any = None) -> list[str]:
+    """Warnings for the config's hints at frames that ``frames`` (the frame numbers solved)
+    lack: most often a typo or a trimmed clip. Both methods say so. ``read``: the tracks'
+    frame numbers, where the solver left some frames out (the fit: those before the root's
+    first sighting or after its last, or with no marker seen)."""
     have = np.unique(np.asarray(frames, dtype=int))
+    tracked = have if read is None else np.unique(np.asarray(read, dtype=int))
     out = []
     for h in config.hints:
-        # frames with data from h.frame on: the first of them must lie within the hint
-        i = int(np.searchsorted(have, h.frame))
-        if i == have.size or have[i] > h.end:
+        if _any_within(have, h):
+            continue
+        if _any_within(tracked, h):
+            what = "left empty (the root, or every marker, unseen)"
+            out.append(f"hint at {h.describe()} ({h.child}): {what} there: not used")
+        else:
             what = "no such frame" if h.last is None else "none of them a frame"
             out.append(f"hint at {h.describe()} ({h.child}): {what} with data")
     return out
+
+
+def _any_within(frames: np.ndarray, hint: Hint) -> bool:
+    """Whether any of ``frames`` (sorted) lies within the hint's frames."""
+    i = int(np.searchsorted(frames, hint.frame))
+    return i < frames.size and frames[i] <= hint.end

@@ -250,7 +250,7 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
     pins = held_by_distance(seen, held, skeleton)
     evidence = _mirrored(sub, pins, skeleton)
     uv_f = fill_tracks(evidence, parents)
-    hints, origin, hint_warn = hint_indices(config, sub.frames, skeleton)
+    hints, origin, hint_warn = hint_indices(config, sub.frames, skeleton, tracks.frames)
     warnings += hint_warn
     K = len(parents)
     zp = wp = None
@@ -384,7 +384,8 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
             at_root = pts - pts[:, :1] + root0[:, None, :]  # root0 may have moved
             z_parent = _ray_depth(uv_f, at_root, parents, camera)
 
-    warnings += weak_hint_warnings(hints, origin, config, mag, tau, sub.frames)
+    observed = seen[:, 1:] & seen[:, parents]
+    warnings += weak_hint_warnings(hints, origin, config, mag, tau, sub.frames, observed)
     windows_info: list[dict] = []
     status = np.array(["ok"] * n, dtype=object)
     flips: list[Flip] = []

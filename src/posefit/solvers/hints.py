@@ -106,13 +106,14 @@ def _other_reading(uv_parent, P, points, parent: int, skeleton: Skeleton, camera
 
 
 def hint_indices(
-    config: Config, frames: np.ndarray, skeleton: Skeleton
+    config: Config, frames: np.ndarray, skeleton: Skeleton, read: np.ndarray | None = None
 ) -> tuple[list[tuple[int, int, int]], list[int], list[str]]:
     """The config's hints as (frame index, segment, sign +1 toward) on ``frames`` (the frame
     numbers with data, increasing): one entry per frame with data that a hint covers (a hint
     over ``frames = [first, last]`` gives one per such frame, a frame two hints name gives
     one); with ``origin``, per entry the index of its hint in ``config.hints``, and warnings
-    for hints at frames without data."""
+    for hints at frames without data (``read``: the tracks' frame numbers, of which
+    ``frames`` are those solved)."""
     frames = np.asarray(frames)
     out, origin, taken = [], [], set()
     for j, h in enumerate(config.hints):
@@ -123,7 +124,7 @@ def hint_indices(
                 taken.add((i, k))
                 out.append((int(i), k, sign))
                 origin.append(j)
-    return out, origin, hints_without_data(config, frames)
+    return out, origin, hints_without_data(config, frames, read)
 
 
 def hint_rows(hint: Hint, frames: np.ndarray) -> range:
@@ -155,17 +156,21 @@ def weak_hint_warnings(
     mag: np.ndarray,
     tau: np.ndarray,
     frames: np.ndarray,
+    observed: np.ndarray | None = None,
 ) -> list[str]:
     """Warnings for hints at frames where their segment lies within the plane band: there
     the image hardly tells toward from away (and, with a pinhole camera off the axis, both
     mirror points can be nearer than the parent), so a hint may mislead the whole run. One
     line per segment for its one-frame hints; a hint over a stretch of frames only where
     the segment lies in the band in every frame of it (a stretch stating the kind of motion
-    has its near-plane frames, where the sign hardly matters, and its tilted ones)."""
+    has its near-plane frames, where the sign hardly matters, and its tilted ones).
+    ``observed`` (n, K): both of the segment's markers seen; hints where not are skipped."""
     skeleton = config.skeleton
     near_single: dict[int, list[int]] = {}
     span_rows: dict[int, list[bool]] = {}
     for (i, k, _), j in zip(hints, origin, strict=True):
+        if observed is not None and not observed[i, k]:
+            continue  # its |z| is a filled-in guess's, not a reading (a marker never seen)
         inside = bool(mag[i, k] < tau[k])
         if config.hints[j].last is None:
             if inside:
