@@ -490,7 +490,7 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
             f"{int((~alive).sum()) - n_no_root} frame(s) show no marker: left empty (failed)"
         )
 
-    sign_report = _sign_report(branches, skeleton, sub.frames, seen[:, 1:] & seen[:, parents])
+    sign_report = _sign_report(branches, skeleton, sub.frames, observed)
     _refined_across(sign_report, branches.signs, d, tau, skeleton, sub.frames)
     warnings += _unseen_passing_warnings(sign_report)
     info = {
@@ -663,7 +663,12 @@ def _sign_report(branches, skeleton, frames: np.ndarray, seen: np.ndarray) -> di
 
 
 def _refined_across(
-    report: dict, chosen: np.ndarray, d: np.ndarray, tau: np.ndarray, skeleton, frames
+    report: dict,
+    chosen: np.ndarray,
+    d: np.ndarray,
+    tau: np.ndarray,
+    skeleton: Skeleton,
+    frames: np.ndarray,
 ) -> None:
     """Add to each segment's entry of the sign ``report`` the stretches ``refined_across``
     ([first, last] frame numbers) where the refinement moved it across the image plane,
