@@ -59,6 +59,7 @@ from .init import (
     depth_evidence,
     estimate_scale,
     fill_tracks,
+    image_evidence,
     perspective_chain,
     segment_vectors_of,
 )
@@ -306,6 +307,8 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
     else:
         root0 = uv_f[:, 0].copy()
         passes = 1
+    # what the sign passes read from the image alone (the smoothing, the noise): once
+    image = image_evidence(evidence, uv_f, parents, opts.huber_px if opts.loss == "huber" else None)
     previous = None
     runs_cache: dict = {}  # a segment's evidence unchanged from the pass before: its runs
     on_rays = False  # segments read on their children's rays (pinhole, after the first pass)
@@ -322,16 +325,7 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
             # too, for its parent's placement, took body17 at 3 m and 1 px 44.5 -> 37.3 mm but
             # bench/tracking.py's arm at 1.6 m and 0.005 px 0.2 -> 40 mm.)
             model = 0.0 if on_rays else MODEL_C * lengths / np.median(z_parent, axis=0)
-        mag, tau, cos_obs, cos_w, sigma_px = depth_evidence(
-            evidence,
-            uv_f,
-            parents,
-            lengths,
-            sx,
-            sy,
-            opts.huber_px if opts.loss == "huber" else None,
-            model,
-        )
+        mag, tau, cos_obs, cos_w, sigma_px = depth_evidence(image, lengths, sx, sy, model)
         branches = choose_branches(
             D,
             mag,

@@ -6,6 +6,8 @@ Shapes: F frames, M markers, K = M - 1 segments; pixels and metres as in :mod:`p
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from ..camera import backproject_pinhole
@@ -347,54 +349,70 @@ SG_HALF = 3  # half-window of the smoothing that measures depth evidence and noi
 SG_CENTRE = 1 / 3  # hat value at the centre of a 7-point quadratic fit (weights -2..7../21)
 
 
-def depth_evidence(
-    tracks: Tracks,
-    uv_filled: np.ndarray,
-    parents: np.ndarray,
-    lengths: np.ndarray,
-    sx: np.ndarray,
-    sy: np.ndarray,
-    robust_px: float | None = None,
-    model_cos: np.ndarray | float = 0.0,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float]:
-    """How far out of the image plane each segment is, and how well that is known.
+@dataclass(frozen=True)
+class ImageEvidence:
+    """What :func:`depth_evidence` reads from the image alone, the same in every sign pass:
+    ``raw`` (F, K, 2) px segment vectors of the filled tracks, ``sm`` (F, K, 2) px their
+    temporal smoothing (raw where it has none), ``w_seg`` (F, K) the segments' weights (0
+    where a marker is unseen) and ``sigma_seg`` px, the noise of one vector component."""
 
-    ``sx``, ``sy``: (F, K) px per metre in x and y at each segment's parent (orthographic:
-    the scale; pinhole: fx / Z, fy / Z). Returns ``mag`` (F, K) ``|z|`` of the unit
-    direction from the temporally smoothed image vectors, ``tau`` (K,) the band around the
-    plane where the sign cannot be read (twice the ``|z|`` that noise alone gives an
-    in-plane segment, sqrt(2 noise)),
-    ``cos_obs`` (F, K) the unsmoothed in-plane length over true length and ``cos_w`` (F, K)
-    its weight (1 / noise variance, 0 where unobserved), and the pixel noise ``sigma_px``
-    estimated from the residuals of the smoothing (robust: median absolute deviation).
-    ``model_cos`` (K,) or scalar: cosine noise of the reading itself (a pinhole read by weak
-    perspective), added in quadrature to the pixel noise in ``cos_w``.
-    """
+    raw: np.ndarray
+    sm: np.ndarray
+    w_seg: np.ndarray
+    sigma_seg: float
+
+
+def image_evidence(
+    tracks: Tracks, uv_filled: np.ndarray, parents: np.ndarray, robust_px: float | None = None
+) -> ImageEvidence:
+    """The pass-independent part of :func:`depth_evidence` (``robust_px``: one Huber
+    reweighting of the smoothing, so that outlier detections do not pass for depth)."""
     raw = segment_vectors_of(uv_filled, parents)
     seen = tracks.observed[:, 1:] & tracks.observed[:, parents]
     w_seg = np.where(seen, np.minimum(tracks.weight[:, 1:], tracks.weight[:, parents]), 0.0)
     sm = smoothed_segment_vectors(tracks, parents, SG_HALF, w_seg)
     if robust_px is not None:
-        # one reweighting step (Huber weights on the smoothing residual), so that outlier
-        # detections do not pass for depth
         r = np.linalg.norm(raw - sm, axis=-1)
         r = np.where(np.isfinite(r), r, 0.0)
         w_seg = w_seg * np.minimum(1.0, robust_px / np.maximum(r, 1e-12))
         sm = smoothed_segment_vectors(tracks, parents, SG_HALF, w_seg)
     ok = np.isfinite(sm).all(axis=-1)
-    resid = (raw - sm)[ok & tracks.observed[:, 1:] & tracks.observed[:, parents]]
+    resid = (raw - sm)[ok & seen]
     if resid.size >= 8:
         mad = np.median(np.abs(resid - np.median(resid, axis=0)))
         sigma_seg = 1.4826 * mad / np.sqrt(1 - SG_CENTRE)  # px, per component of a segment
     else:
         sigma_seg = 0.0
-    sm = np.where(ok[..., None], sm, raw)
-    planar = sm / np.stack([sx, sy], axis=-1)
+    return ImageEvidence(raw, np.where(ok[..., None], sm, raw), w_seg, float(sigma_seg))
+
+
+def depth_evidence(
+    image: ImageEvidence,
+    lengths: np.ndarray,
+    sx: np.ndarray,
+    sy: np.ndarray,
+    model_cos: np.ndarray | float = 0.0,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float]:
+    """How far out of the image plane each segment is, and how well that is known.
+
+    ``image``: :func:`image_evidence`; ``sx``, ``sy``: (F, K) px per metre in x and y at each
+    segment's parent (orthographic: the scale; pinhole: fx / Z, fy / Z). Returns ``mag``
+    (F, K) ``|z|`` of the unit direction from the temporally smoothed image vectors, ``tau``
+    (K,) the band around the plane where the sign cannot be read (twice the ``|z|`` that
+    noise alone gives an in-plane segment, sqrt(2 noise)), ``cos_obs`` (F, K) the
+    unsmoothed in-plane length over true length and ``cos_w`` (F, K) its weight (1 / noise
+    variance, 0 where unobserved), and the pixel noise ``sigma_px`` estimated from the
+    residuals of the smoothing (robust: median absolute deviation). ``model_cos`` (K,) or
+    scalar: cosine noise of the reading itself (a pinhole read by weak perspective), added
+    in quadrature to the pixel noise in ``cos_w``.
+    """
+    sigma_seg = image.sigma_seg
+    planar = image.sm / np.stack([sx, sy], axis=-1)
     mag = np.abs(candidate_directions(planar, lengths)[:, :, 0, 2])
     s_mean = np.mean(np.sqrt(sx * sy), axis=0)  # (K,)
     dc = sigma_seg * np.sqrt(SG_CENTRE) / (s_mean * lengths)  # noise of cos α, smoothed
     tau = np.clip(TAU_FACTOR * np.sqrt(2 * dc), TAU_MIN, 0.7)
-    cos_obs = np.linalg.norm(raw / np.stack([sx, sy], axis=-1), axis=-1) / lengths
+    cos_obs = np.linalg.norm(image.raw / np.stack([sx, sy], axis=-1), axis=-1) / lengths
     dc_raw = np.maximum(np.hypot(sigma_seg / (s_mean * lengths), model_cos), 1e-3)
-    cos_w = w_seg / dc_raw**2
+    cos_w = image.w_seg / dc_raw**2
     return mag, tau, cos_obs, cos_w, float(sigma_seg / np.sqrt(2))
