@@ -271,3 +271,43 @@ def test_a_boolean_option_of_the_wrong_type_is_explained_in_toml():
 
     with pytest.raises(ConfigError, match=r"naive\.clamp.*true or false"):
         parse_options(NaiveOptions, {"clamp": "yes"}, name="naive")
+
+
+@pytest.mark.parametrize(
+    "hint, said",
+    [
+        ({"child": "elbow", "depth": "away"}, r"hints\[1\]\.frame: missing: give frame, or frames"),
+        (
+            {"frame": [0, 50], "child": "elbow", "depth": "away"},
+            r"for a stretch, frames = \[0, 50\]",
+        ),
+        ({"frame": 0, "child": "shoulder", "depth": "away"}, r"'shoulder' is the root"),
+    ],
+)
+def test_a_hint_table_mistake_says_what_to_write(hint, said):
+    with pytest.raises(ConfigError, match=said):
+        parse_config({**DOC, "hints": [hint]})
+
+
+def test_a_misfit_where_a_hint_states_a_side_names_the_hint():
+    # through a pinhole a stretch stating the wrong side of the upper arm misplaces the
+    # elbow, and the forearm then looks longer than it can be: the warning blamed only the
+    # lengths, scale or depth (a tester's arm from posefit synth, the elbow stated "away"
+    # over frames 0-50 where it is 0.3-0.74 L toward the camera)
+    from posefit.camera import project_pinhole
+    from posefit.model import Camera, Config, ScaleSpec, Tracks
+    from posefit.pipeline import solve
+    from posefit.video.scenes import arm
+
+    sk, xyz = arm(240)
+    cam = Camera("pinhole", fx=1000.0, fy=1000.0, cx=640, cy=360, root_depth=1.6)
+    uv = project_pinhole(xyz, cam) + 0.3 * np.random.default_rng(0).standard_normal((240, 3, 2))
+    tracks = Tracks(sk.markers, np.arange(240), uv, np.ones((240, 3)))
+    assert (xyz[:51, 1, 2] < xyz[:51, 0, 2]).all()  # the elbow nearer: "toward"
+    hints = (Hint(0, "elbow", "away", 50), Hint(0, "wrist", "toward"))
+    result = solve(tracks, Config(sk, cam, ScaleSpec("given"), hints, {}))
+    said = [w for w in result.warnings if "looking longer" in w]
+    assert said and "state the wrong side (elbow, frames 0..50)" in said[0]
+    right = (Hint(0, "elbow", "toward", 50), Hint(0, "wrist", "toward"))
+    result = solve(tracks, Config(sk, cam, ScaleSpec("given"), right, {}))
+    assert not any("looking longer" in w for w in result.warnings)

@@ -113,8 +113,10 @@ def run_solve(args: argparse.Namespace) -> int:
         )
     elif ask_path is not None:
         print(
-            "no frame to check: the hints already pin every clearly tilted stretch, or (through "
-            f"a pinhole) a hint could not choose between its segment's readings there ({ask_path})",
+            "no frame to check: every segment's 150-frame stretch and every run the fit "
+            "carried across a weakly judged passing already holds a hint where it is tilted, "
+            "or none is clearly tilted, or (through a pinhole) a hint could not choose between "
+            f"its readings there; this does not mean every sign is right ({ask_path})",
             file=say,
         )
     print(

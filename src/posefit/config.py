@@ -323,12 +323,20 @@ def _hints(items: Any, markers: tuple[str, ...], root: str, fail) -> tuple[Hint,
                     f"got {span!r}",
                 )
             f, last = span
+        elif "frame" not in h:
+            raise fail(f"{where}.frame", "missing: give frame, or frames = [first, last]")
         else:
-            f = h.get("frame")
+            f = h["frame"]
+            if isinstance(f, list):
+                raise fail(f"{where}.frame", f"one frame number; for a stretch, frames = {f!r}")
             if isinstance(f, bool) or not isinstance(f, int) or f < 0:
                 raise fail(f"{where}.frame", f"must be a frame number (integer >= 0), got {f!r}")
         child = h.get("child")
-        if child not in markers or child == root:
+        if child == root:
+            raise fail(
+                f"{where}.child", f"{child!r} is the root: a hint names a segment by its child"
+            )
+        if child not in markers:
             raise fail(f"{where}.child", f"{child!r} is not the child of any segment")
         if h.get("depth") not in ("toward", "away"):
             raise fail(f"{where}.depth", 'must be "toward" or "away"')

@@ -340,8 +340,9 @@ def _long_segment_warnings(prepared: Tracks, config: Config, result: Result) -> 
         long = (excess * L * px_per_m > LONG_SIGMAS * np.sqrt(2) * max(noise, 0.1)) & (
             excess > 0.005
         )
-    named = []
+    named, hinted = [], []
     seen = np.isfinite(reach)
+    frames = np.asarray(prepared.frames)
     for k, seg in enumerate(sk.segments):
         n, of = int(long[:, k].sum()), int(seen[:, k].sum())
         if n >= max(3, LONG_SHARE * of):
@@ -350,13 +351,31 @@ def _long_segment_warnings(prepared: Tracks, config: Config, result: Result) -> 
                 f"{seg.parent}-{seg.child} ({seg.length:g} m) in {n} of {of} frames, by up to "
                 f"{100 * top:.1f} %"
             )
+            # through a pinhole a hint forcing the wrong reading misfits the same way (the
+            # elbow stated "away" where it is 0.74 L toward: this warning blamed the lengths)
+            # (on the segment or one above it, which places its parent)
+            chain, m = {k}, int(sk.parents[k])
+            while m > 0:
+                chain.add(m - 1)
+                m = int(sk.parents[m - 1])
+            at = frames[long[:, k]]
+            hinted += [
+                f"{h.child}, {h.describe()}"
+                for h in config.hints
+                if sk.segment_of(h.child) in chain and ((at >= h.frame) & (at <= h.end)).any()
+            ]
     if not named:
         return []
+    also = (
+        f", or [[hints]] there state the wrong side ({'; '.join(sorted(set(hinted)))})"
+        if hinted
+        else ""
+    )
     # one line for all: through a pinhole a wrong depth makes many segments look long at once
     return [
         f"segment(s) looking longer in the image than their lengths allow: {'; '.join(named)}. "
-        "Their lengths, or the scale or root depth, are too small there; the fit lays them in "
-        "the image plane and their depth signs near the plane are unreliable"
+        f"Their lengths, or the scale or root depth, are too small there{also}; the fit lays "
+        "them in the image plane and their depth signs near the plane are unreliable"
     ]
 
 

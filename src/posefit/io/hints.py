@@ -26,9 +26,11 @@ def hint_requests_toml(requests: Sequence[HintRequest], name: str = "THIS_FILE")
         # not "no segment is out of the plane": with the config's hints already pinning every
         # tilted stretch the list is empty too (an arm hinted at its most tilted frames)
         lines.append(
-            "# (nothing to check: every stretch where a segment is clearly out of the image "
-            "plane already has a hint, or no segment ever is, or through the pinhole a hint "
-            "there could not choose between the segment's two readings)"
+            "# (nothing to check: every segment's 150-frame stretch and every run the fit "
+            "carried across a weakly judged passing already has a hint where it is clearly "
+            "out of the image plane, or it never is, or through the pinhole a hint there could "
+            "not choose between the segment's two readings; not a proof that every sign is "
+            "right)"
         )
     for r in requests:
         # (weak evidence includes a passing judged where the segment was unseen: the prior's)

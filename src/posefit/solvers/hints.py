@@ -205,11 +205,13 @@ def weak_hint_warnings(
     for j, inside in span_rows.items():
         if all(inside):
             h = config.hints[j]
-            seg = skeleton.segments[skeleton.segment_of(h.child)]
+            k = skeleton.segment_of(h.child)
+            seg = skeleton.segments[k]
+            rows = [i for (i, kk, _), jj in zip(hints, origin, strict=True) if jj == j]
             out.append(
                 f"hint at {h.describe()} ({h.child}): {seg.parent}-{seg.child} is nearly in "
-                "the image plane in every frame of it: a hint where it is clearly tilted is "
-                "safer"
+                f"the image plane in every frame of it (tilt at most {mag[rows, k].max():.2f} "
+                "of its length): a hint where it is clearly tilted is safer"
             )
     return out
 
