@@ -13,6 +13,7 @@ from .errors import InputError, SolveError
 from .model import Config, Result, Tracks
 from .scale import focal_px, stated_depth
 from .solvers.depth import beyond_reach, out_of_reach_frames, over_reach, reach_of
+from .solvers.limits import path_segments
 
 log = logging.getLogger("posefit")
 
@@ -354,10 +355,7 @@ def _long_segment_warnings(prepared: Tracks, config: Config, result: Result) -> 
             # through a pinhole a hint forcing the wrong reading misfits the same way (the
             # elbow stated "away" where it is 0.74 L toward: this warning blamed the lengths)
             # (on the segment or one above it, which places its parent)
-            chain, m = {k}, int(sk.parents[k])
-            while m > 0:
-                chain.add(m - 1)
-                m = int(sk.parents[m - 1])
+            chain = set(path_segments(sk, 0, k + 1))
             at = frames[long[:, k]]
             hinted += [
                 f"{h.child}, {h.describe()}"

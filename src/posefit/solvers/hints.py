@@ -167,7 +167,7 @@ def weak_hint_warnings(
     ``observed`` (n, K): both of the segment's markers seen; hints where not are skipped."""
     skeleton = config.skeleton
     near_single: dict[int, list[int]] = {}
-    span_rows: dict[int, list[bool]] = {}
+    span_rows: dict[int, list[tuple[int, bool]]] = {}  # hint -> (row, in the band) per frame
     for (i, k, _), j in zip(hints, origin, strict=True):
         if observed is not None and not observed[i, k]:
             continue  # its |z| is a filled-in guess's, not a reading (a marker never seen)
@@ -176,7 +176,7 @@ def weak_hint_warnings(
             if inside:
                 near_single.setdefault(k, []).append(i)
         else:
-            span_rows.setdefault(j, []).append(inside)
+            span_rows.setdefault(j, []).append((i, inside))
     out = []
     for k, rows in near_single.items():
         seg = skeleton.segments[k]
@@ -202,12 +202,12 @@ def weak_hint_warnings(
                 f"give [camera] {'root_depth' if what == 'root depth' else 'scale'}"
             )
         out.append(text)
-    for j, inside in span_rows.items():
-        if all(inside):
+    for j, rows_inside in span_rows.items():
+        if all(inside for _, inside in rows_inside):
             h = config.hints[j]
             k = skeleton.segment_of(h.child)
             seg = skeleton.segments[k]
-            rows = [i for (i, kk, _), jj in zip(hints, origin, strict=True) if jj == j]
+            rows = [i for i, _ in rows_inside]
             out.append(
                 f"hint at {h.describe()} ({h.child}): {seg.parent}-{seg.child} is nearly in "
                 f"the image plane in every frame of it (tilt at most {mag[rows, k].max():.2f} "
