@@ -3,6 +3,7 @@ drifting (it drifted 2-8x before, MPJPE 200-400 mm on the CMU side view)."""
 
 from __future__ import annotations
 
+import dataclasses
 import os
 from pathlib import Path
 
@@ -125,3 +126,42 @@ def test_a_pinhole_rule_on_a_segment_not_from_the_root_is_warned_about(segment, 
     result = posefit.solve(tracks, config)
     said = [w for w in result.warnings if "does not start at the root" in w]
     assert bool(said) == warned
+
+
+@pytest.mark.parametrize("fy", [1010.0, 1200.0, 900.0])
+def test_non_square_pixels_give_the_square_pixels_result(fy):
+    # fx != fy: the solvers read image lengths as if pixels were square (fy / fx = 1.01 put
+    # a noise-free arm 131 mm off, 35 % of its signs wrong; fx = fy: 0.1 mm)
+    from posefit.model import Camera
+    from posefit.tree_scenes import first_frame_hints, scene
+
+    cam = Camera("pinhole", fx=1000.0, fy=fy, cx=640.0, cy=360.0, root_depth=3.0)
+    tracks, config, xyz, _ = scene(F=120, camera=cam)
+    config = posefit.model.Config(
+        config.skeleton, cam, config.scale, first_frame_hints(xyz, config.skeleton)
+    )
+    result = posefit.solve(tracks, config)
+    assert mpjpe_mm(xyz, result.poses.xyz) < 1.0
+    # the reprojection is in the camera's own pixels
+    fit = np.asarray(result.uv_fit)
+    assert np.nanmax(np.abs(fit - tracks.uv)) < 0.05
+
+
+def test_a_reference_distance_through_non_square_pixels():
+    # the reference points are measured in the same square pixels as the tracks
+    from posefit.camera import project_pinhole
+    from posefit.model import Camera, ScaleSpec
+    from posefit.tree_scenes import first_frame_hints, scene
+
+    cam = Camera("pinhole", fx=1000.0, fy=1150.0, cx=640.0, cy=360.0)
+    tracks, config, xyz, extra = scene(F=120, camera=cam)
+    root = extra["root"][0]
+    ends = project_pinhole(np.array([root, root + np.array([0.3, 0.4, 0.0])]), cam)  # 0.5 m apart
+    spec = ScaleSpec("reference_distance", points=tuple(map(tuple, ends)), distance=0.5)
+    spec = dataclasses.replace(spec, root_motion="fixed")
+    config = posefit.model.Config(
+        config.skeleton, cam, spec, first_frame_hints(xyz, config.skeleton)
+    )
+    result = posefit.solve(tracks, config)
+    # the root's depth at frame 0 from the stick: 3 m up to the root's own slow drift
+    assert abs(float(np.median(result.root_depth)) - 3.0) < 0.05

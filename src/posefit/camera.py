@@ -6,6 +6,8 @@ origin at the top-left, x right, y down.
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
 from .model import Camera
@@ -58,6 +60,31 @@ def ray_distance(points: np.ndarray, uv: np.ndarray, camera: Camera) -> np.ndarr
     ray = ray / np.linalg.norm(ray, axis=-1, keepdims=True)
     along = np.sum(points * ray, axis=-1, keepdims=True)
     return np.linalg.norm(points - along * ray, axis=-1)
+
+
+def square_pixels(camera: Camera) -> Camera:
+    """The pinhole ``camera`` with square pixels: fx = fy = sqrt(fx fy), the same centre.
+    Its pixels are :func:`to_square_pixels` of the camera's: the same rays, so the same 3D."""
+    f = float(np.sqrt(camera.fx * camera.fy))
+    return replace(camera, fx=f, fy=f)
+
+
+def to_square_pixels(uv: np.ndarray, camera: Camera) -> np.ndarray:
+    """``uv`` (..., 2) px of a pinhole ``camera`` (undistorted) as the pixels of
+    :func:`square_pixels` (``camera``): u' = cx + (u - cx) f / fx, v' = cy + (v - cy) f / fy."""
+    sq = square_pixels(camera)
+    gain = np.array([sq.fx / camera.fx, sq.fy / camera.fy])
+    centre = np.array([camera.cx, camera.cy])
+    return centre + (np.asarray(uv, dtype=float) - centre) * gain
+
+
+def from_square_pixels(uv: np.ndarray, camera: Camera) -> np.ndarray:
+    """The inverse of :func:`to_square_pixels`: ``uv`` (..., 2) px of the square-pixel
+    camera as pixels of ``camera``."""
+    sq = square_pixels(camera)
+    gain = np.array([camera.fx / sq.fx, camera.fy / sq.fy])
+    centre = np.array([camera.cx, camera.cy])
+    return centre + (np.asarray(uv, dtype=float) - centre) * gain
 
 
 UNDISTORT_ITERATIONS = 100

@@ -2,13 +2,22 @@
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import time
 from typing import Any, Literal
 
 import numpy as np
 
-from .camera import backproject_pinhole, distort_points, ray_distance, undistort_points
+from .camera import (
+    backproject_pinhole,
+    distort_points,
+    from_square_pixels,
+    ray_distance,
+    square_pixels,
+    to_square_pixels,
+    undistort_points,
+)
 from .errors import InputError, SolveError
 from .model import Config, Result, Tracks
 from .scale import focal_px, stated_depth
@@ -139,6 +148,10 @@ def solve_prepared(
             "rows at its pixel position, negative or past the image edge)",
             path=prepared.source,
         )
+    if method not in ("naive", "optimize"):
+        raise ValueError(f"unknown method {method!r}: use 'optimize' or 'naive'")
+    outer = config.camera
+    prepared, config = square_pixel_problem(prepared, config)
     if method == "naive":
         from .solvers.naive import solve_naive
 
@@ -146,18 +159,37 @@ def solve_prepared(
         unseen = naive_unseen_warning(prepared, config, result)
         if unseen is not None:
             result.warnings.append(unseen)
-    elif method == "optimize":
+    else:
         from .solvers.fit import solve_fit
 
         result = solve_fit(prepared, config, **options)
-    else:
-        raise ValueError(f"unknown method {method!r}: use 'optimize' or 'naive'")
     result.wall_time_s = time.perf_counter() - start
     result.warnings += consistency_warnings(prepared, config, result)
+    if config.camera is not outer:
+        result.uv_fit = from_square_pixels(result.uv_fit, outer)
     missing = int((~prepared.observed).sum())
     if missing:
         result.info.setdefault("missing_observations", missing)
     return result
+
+
+def square_pixel_problem(prepared: Tracks, config: Config) -> tuple[Tracks, Config]:
+    """The same problem seen through square pixels where a pinhole camera's fx and fy
+    differ: the tracks (and a reference distance's points, undistorted) mapped by
+    :func:`posefit.camera.to_square_pixels`, the camera by
+    :func:`posefit.camera.square_pixels`. The rays, hence the 3D, are the same; the solvers
+    then need not carry two focal lengths through every image length they read (fy / fx =
+    1.01 put an arm 131 mm off, noise-free, where fx = fy gave 0.1 mm). Unchanged otherwise."""
+    cam = config.camera
+    if cam.model != "pinhole" or cam.fx == cam.fy:
+        return prepared, config
+    spec = config.scale
+    if spec.points is not None:
+        pts = undistort_points(np.asarray(spec.points, dtype=float), cam)
+        sq = to_square_pixels(pts, cam)
+        spec = dataclasses.replace(spec, points=tuple(tuple(map(float, p)) for p in sq))
+    tracks = dataclasses.replace(prepared, uv=to_square_pixels(prepared.uv, cam))
+    return tracks, dataclasses.replace(config, camera=square_pixels(cam), scale=spec)
 
 
 def naive_unseen_warning(prepared: Tracks, config: Config, result: Result) -> str | None:
