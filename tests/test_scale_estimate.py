@@ -100,3 +100,35 @@ def test_cmu_walk_side_view_within_two_percent(markers):
     )
     est, _w, _f = estimate_scale(sc.tracks, sc.config(), 4)
     assert abs(est.scale / sc.true_scale - 1.0) < 0.02
+
+
+def _renumbered(tracks, frames):
+    return dataclasses.replace(tracks, frames=np.asarray(frames))
+
+
+def test_frames_numbered_every_other_give_the_same_scale_and_noise():
+    # a 30 fps clip numbered as 60 fps frames (0, 2, 4, ...): the smoothing counted ±4 frame
+    # numbers, 2 samples a side, so the noise came out 0 and the scale 7 % too large (a walk:
+    # 22 -> 93 mm); it counts sampling steps now
+    from posefit.solvers.depth import image_noise_px
+
+    tracks, config, _, _ = scene(BODY17, F=150, noise=1.0, scale=280.0)
+    even = _renumbered(tracks, 2 * tracks.frames)
+    a, _, _ = min_feasible(tracks, config)
+    b, _, _ = min_feasible(even, config)
+    assert b.scale == pytest.approx(a.scale, rel=1e-9)
+    assert image_noise_px(even) == pytest.approx(image_noise_px(tracks), rel=1e-9)
+    assert 0.8 < image_noise_px(even) < 1.2
+
+
+def test_frames_missing_at_the_ends_of_a_window_do_not_raise_the_scale():
+    # every 4th frame absent: the first frame's window held 4 points, its smoothed length
+    # unknown, and np.fmin gave it the clip's longest raw length (the scale 7 % too large)
+    tracks, config, _, _ = scene(BODY17, F=150, noise=1.0, scale=280.0)
+    keep = tracks.frames % 4 != 3
+    holes = dataclasses.replace(
+        tracks, frames=tracks.frames[keep], uv=tracks.uv[keep], weight=tracks.weight[keep]
+    )
+    full, _, _ = min_feasible(tracks, config)
+    est, _, _ = min_feasible(holes, config)
+    assert abs(est.scale / full.scale - 1) < 0.01

@@ -212,7 +212,9 @@ def _smoothed_lengths(
         facts["length_spikes_dropped"] = int(spikes.sum())
     # a smoothed peak above every raw length is the smoothing's, not the segment's
     top = np.max(np.where(np.isfinite(raw_len), raw_len, -np.inf), axis=0)
-    return np.fmin(smoothed_lengths(raw_len, tracks.frames, half), top), sigma, lowered
+    # (np.minimum: a frame the smoothing leaves unknown stays unknown; np.fmin gave it the
+    # longest raw length of the clip, the noisiest: 7 % on a walk with every 4th frame absent)
+    return np.minimum(smoothed_lengths(raw_len, tracks.frames, half), top), sigma, lowered
 
 
 def _smoothed_widest(

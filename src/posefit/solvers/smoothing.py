@@ -14,14 +14,17 @@ def local_quadratic(
     """Each series fitted by a weighted quadratic in the frame numbers around every frame.
 
     ``values``: (F, K, D), NaN where missing; ``t``: (F,) frame numbers (gaps allowed);
-    ``half``: the fit uses the frames within ``half`` frame numbers; ``weights``: (F, K) or
-    None. Returns (F, K, D), the quadratic's value at each frame, NaN where fewer than 5
-    points (or no weight) are available. A quadratic through a smooth peak keeps the peak's
-    height to fourth order while averaging single-frame noise down.
+    ``half``: the fit uses the frames within ``half`` sampling steps (the frame numbers'
+    common step: tracks numbered 0, 2, 4, ... are sampled every other frame, and ``half``
+    frame numbers would leave too few points to smooth, the noise estimated as 0 and the
+    scale 7 % too large); ``weights``: (F, K) or None. Returns (F, K, D), the quadratic's
+    value at each frame, NaN where fewer than 5 points (or no weight) are available. A
+    quadratic through a smooth peak keeps the peak's height to fourth order while averaging
+    single-frame noise down.
     """
     F, K, D = values.shape
     wts = np.ones((F, K)) if weights is None else weights
-    t = t.astype(float)
+    t = t.astype(float) / frame_step(t)
     S = np.zeros((F, K, 5))
     T = np.zeros((F, K, D, 3))
     N = np.zeros((F, K))
@@ -49,6 +52,15 @@ def local_quadratic(
     out = coef[..., 0]
     out[~enough] = np.nan
     return out
+
+
+def frame_step(frames: np.ndarray) -> int:
+    """The sampling step of frame numbers ``frames`` (F,) increasing: the greatest common
+    divisor of their differences (1 for a single frame or non-integer numbers)."""
+    d = np.diff(np.asarray(frames))
+    if not d.size or not np.all(d == np.round(d)) or not (d > 0).all():
+        return 1
+    return max(int(np.gcd.reduce(d.astype(np.int64))), 1)
 
 
 def accel_coefficients(frames: np.ndarray) -> np.ndarray:
