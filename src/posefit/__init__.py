@@ -10,11 +10,12 @@ Typical use::
     posefit.save_poses("out.csv", result.poses)
 """
 
-from .config import load_config, parse_config
+from .config import add_hints_file, load_config, parse_config
 from .errors import ConfigError, InputError, PosefitError, SolveError
 from .io import read_poses, read_tracks, write_poses, write_tracks
 from .model import Camera, Config, Hint, Poses, Result, ScaleSpec, Segment, Skeleton, Tracks
 from .pipeline import prepare_tracks, solve
+from .skeleton import make_skeleton
 
 load_tracks = read_tracks
 save_poses = write_poses
@@ -34,9 +35,11 @@ __all__ = [
     "Skeleton",
     "SolveError",
     "Tracks",
+    "add_hints_file",
     "load_config",
     "load_poses",
     "load_tracks",
+    "make_skeleton",
     "parse_config",
     "prepare_tracks",
     "read_poses",

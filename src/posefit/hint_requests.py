@@ -48,7 +48,10 @@ DATA_WEAK = 1.5
 @dataclass(frozen=True)
 class HintRequest:
     """At ``frame``, the segment ``parent``-``child`` is ``tilt`` of its length out of the image
-    plane in the fit (|ΔZ| / L, 0..1), which reads it as pointing ``depth``."""
+    plane in the fit (|ΔZ| / L, 0..1), which reads it as pointing ``depth``. ``weak``: asked
+    because the run holding the frame got its sign across a plane passing the data did not
+    decide (else: one request per segment and stretch of frames, the plainest there);
+    :meth:`hint` is the :class:`posefit.Hint` that states the fit's reading."""
 
     frame: int
     parent: str

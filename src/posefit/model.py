@@ -27,6 +27,12 @@ class Segment:
     child: str
     length: float
 
+    def __post_init__(self) -> None:
+        if not (isinstance(self.length, (int, float)) and np.isfinite(self.length)):
+            raise ValueError(f"Segment {self.parent}-{self.child}: length must be metres")
+        if self.length <= 0:
+            raise ValueError(f"Segment {self.parent}-{self.child}: length must be > 0 m")
+
 
 @dataclass(frozen=True)
 class Skeleton:
@@ -38,6 +44,18 @@ class Skeleton:
 
     root: str
     segments: tuple[Segment, ...]
+
+    def __post_init__(self) -> None:
+        known = {self.root}
+        for k, seg in enumerate(self.segments):
+            if seg.parent not in known or seg.child in known:
+                raise ValueError(
+                    f"Skeleton: segments[{k}] {seg.parent}-{seg.child} is out of order "
+                    "(each segment's parent must be the root or an earlier child, each child "
+                    "new): build the skeleton with posefit.make_skeleton, which orders and "
+                    "checks the tree"
+                )
+            known.add(seg.child)
 
     @property
     def markers(self) -> tuple[str, ...]:
@@ -85,6 +103,29 @@ class Camera:
     root_depth: float | None = None
     distortion: tuple[float, ...] = ()
 
+    def __post_init__(self) -> None:
+        if self.model not in ("orthographic", "pinhole"):
+            raise ValueError(
+                f"Camera: model must be 'orthographic' or 'pinhole', got {self.model!r}"
+            )
+        for key in ("scale", "fx", "fy", "root_depth"):
+            v = getattr(self, key)
+            if v is not None and not (np.isfinite(v) and v > 0):
+                raise ValueError(f"Camera: {key} must be a positive number, got {v!r}")
+        for key in ("cx", "cy"):
+            v = getattr(self, key)
+            if v is not None and not np.isfinite(v):
+                raise ValueError(f"Camera: {key} must be a finite number of px, got {v!r}")
+        if self.model == "pinhole":
+            absent = [k for k in ("fx", "fy", "cx", "cy") if getattr(self, k) is None]
+            if absent:
+                raise ValueError(f"Camera: a pinhole camera needs {', '.join(absent)} (px)")
+        if len(self.distortion) not in (0, 4, 5, 8, 12, 14):
+            raise ValueError(
+                "Camera: distortion takes OpenCV's 4, 5, 8, 12 or 14 coefficients "
+                f"(k1, k2, p1, p2[, k3, ...]), got {len(self.distortion)}"
+            )
+
     @property
     def matrix(self) -> np.ndarray:
         """(3, 3) intrinsic matrix K of a pinhole camera."""
@@ -125,6 +166,22 @@ class ScaleSpec:
     distance: float | None = None
     root_motion: RootMotion = "auto"
 
+    def __post_init__(self) -> None:
+        sources = ScaleSource.__args__  # type: ignore[attr-defined]
+        if self.source not in sources:
+            raise ValueError(f"ScaleSpec: source must be one of {', '.join(sources)}")
+        motions = RootMotion.__args__  # type: ignore[attr-defined]
+        if self.root_motion not in motions:
+            raise ValueError(f"ScaleSpec: root_motion must be one of {', '.join(motions)}")
+        needs = {
+            "segment_in_plane": ("segment", "frame"),
+            "widest_segment": ("segment",),
+            "reference_distance": ("points", "distance"),
+        }.get(self.source, ())
+        absent = [k for k in needs if getattr(self, k) is None]
+        if absent:
+            raise ValueError(f"ScaleSpec: source {self.source!r} needs {', '.join(absent)}")
+
 
 @dataclass(frozen=True)
 class Hint:
@@ -135,6 +192,16 @@ class Hint:
     child: str
     depth: Literal["toward", "away"]
     last: int | None = None
+
+    def __post_init__(self) -> None:
+        if self.depth not in (TOWARD, AWAY):
+            raise ValueError(f"Hint: depth must be 'toward' or 'away', got {self.depth!r}")
+        if not isinstance(self.frame, (int, np.integer)) or self.frame < 0:
+            raise ValueError(f"Hint: frame must be a frame number >= 0, got {self.frame!r}")
+        if self.last is not None and (
+            not isinstance(self.last, (int, np.integer)) or self.last < self.frame
+        ):
+            raise ValueError(f"Hint: last must be a frame number >= frame, got {self.last!r}")
 
     @property
     def end(self) -> int:
@@ -171,6 +238,34 @@ class Tracks:
     weight: np.ndarray
     time: np.ndarray | None = None
     source: str | None = None
+
+    def __post_init__(self) -> None:
+        # arrays built in Python (not read by posefit.io) are checked here: a wrong shape or
+        # an unordered frame number otherwise failed deep inside a solver (numpy's
+        # "Singular matrix" for a repeated frame)
+        M = len(self.markers)
+        if len(set(self.markers)) != M:
+            raise ValueError("Tracks: marker names must be unique")
+        frames = np.asarray(self.frames)
+        uv = np.asarray(self.uv)
+        weight = np.asarray(self.weight)
+        if frames.ndim != 1:
+            raise ValueError(f"Tracks: frames must be (F,), got shape {frames.shape}")
+        F = frames.shape[0]
+        if uv.shape != (F, M, 2):
+            raise ValueError(f"Tracks: uv must be (F, M, 2) = {(F, M, 2)}, got {uv.shape}")
+        if weight.shape != (F, M):
+            raise ValueError(f"Tracks: weight must be (F, M) = {(F, M)}, got {weight.shape}")
+        if F and not np.issubdtype(frames.dtype, np.integer):
+            raise ValueError("Tracks: frames must be integers")
+        if (np.diff(frames) <= 0).any():
+            raise ValueError("Tracks: frames must be increasing, each frame once")
+        if np.isinf(uv).any():
+            raise ValueError("Tracks: uv must be finite px (NaN where missing)")
+        if not ((weight >= 0) & (weight <= 1)).all():
+            raise ValueError("Tracks: weight must lie in 0..1")
+        if self.time is not None and np.asarray(self.time).shape != (F,):
+            raise ValueError(f"Tracks: time must be (F,) seconds, got {np.shape(self.time)}")
 
     @property
     def observed(self) -> np.ndarray:
@@ -214,7 +309,13 @@ class Result:
     ``scale``: px/m used (orthographic) or None; ``root_depth``: (F,) m (pinhole) or None;
     ``cos_failures``: (F, M-1) bool, segment-frames where the closed form had cos α > 1;
     ``signs``: (F, M-1) int, +1 where the child is nearer the camera than its parent,
-    -1 farther, 0 undecided; ``info``: method-specific facts for the report (JSON-able).
+    -1 farther, 0 undecided; ``status``: (F,) per frame, ``"ok"``; the fit's
+    ``"recovered"`` (its window solved by the Ipopt retry), ``"fallback"`` (both solvers
+    failed: the sign stage's poses kept, warned), ``"failed"`` (no marker to fit: empty);
+    the closed form's ``"incomplete"`` (some marker left empty); ``warnings``: the messages
+    the CLI prints as ``posefit: warning: ...``; ``info``: method-specific facts for the
+    report (JSON-able). Every per-marker array follows ``poses.markers``, the skeleton's
+    order (root first, each child after its parent), which may differ from the tracks'.
     """
 
     method: str

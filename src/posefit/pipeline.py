@@ -102,8 +102,22 @@ def _check_undistortion(observed: np.ndarray, uv: np.ndarray, config: Config) ->
 def solve(tracks: Tracks, config: Config, method: Method = "optimize", **options: Any) -> Result:
     """Reconstruct root-relative 3D poses from ``tracks`` with ``method``.
 
-    ``options`` override the config's ``[naive]`` or ``[fit]`` table for this call.
+    ``tracks``: :class:`posefit.Tracks` (:func:`posefit.load_tracks`, or built from arrays);
+    ``config``: :class:`posefit.Config` (:func:`posefit.load_config` or
+    :func:`posefit.parse_config`); ``method``: "optimize" (the fit) or "naive" (the seed's
+    closed form). ``options`` override the config's ``[naive]`` or ``[fit]`` table for this
+    call (keys as there, e.g. ``smoothness=10.0``). Returns a :class:`posefit.Result` whose
+    arrays follow the skeleton's marker order (``result.poses.markers``; the tracks' own order
+    may differ: ``tracks.select(result.poses.markers)`` lines them up). Raises
+    :class:`posefit.InputError` or :class:`posefit.SolveError` (subclasses of
+    :class:`posefit.PosefitError`, each with one clear message) for input it cannot solve.
     """
+    if not isinstance(tracks, Tracks) or not isinstance(config, Config):
+        raise TypeError(
+            "solve(tracks, config): a posefit.Tracks (posefit.load_tracks) and a "
+            f"posefit.Config (posefit.load_config), got {type(tracks).__name__} and "
+            f"{type(config).__name__}"
+        )
     return solve_prepared(prepare_tracks(tracks, config), config, method, **options)
 
 

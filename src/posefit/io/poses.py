@@ -16,6 +16,11 @@ from .tracks import _data_rows, _float, _frame, _header, _header_index, _read_ro
 
 def write_poses(path: str | Path, poses: Poses) -> None:
     """Write ``poses`` atomically; NaN becomes an empty cell, extra columns follow Z."""
+    if not isinstance(poses, Poses):
+        raise TypeError(
+            f"write_poses(path, poses): poses must be a posefit.Poses (a result's "
+            f"result.poses), got {type(poses).__name__}"
+        )
     extras = list(poses.extra)
     with atomic_text(path) as fh:
         w = csv.writer(fh, lineterminator="\n")

@@ -1,0 +1,63 @@
+"""Objects built in Python check what they are given: a typo in a hint's depth, a camera's
+model or a scale rule ran silently as something else (a hint "towards" read as "away", a
+"perspective" camera as orthographic), and a wrong shape failed deep inside a solver."""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+import pytest
+
+import posefit
+
+SK = posefit.make_skeleton(
+    "shoulder",
+    [posefit.Segment("shoulder", "elbow", 0.30), posefit.Segment("elbow", "wrist", 0.25)],
+)
+
+
+def _tracks(frames=(0, 1, 2), uv=None, weight=None):
+    F = len(frames)
+    uv = np.zeros((F, 3, 2)) if uv is None else uv
+    weight = np.ones((F, 3)) if weight is None else weight
+    return posefit.Tracks(SK.markers, np.asarray(frames), uv, weight)
+
+
+@pytest.mark.parametrize(
+    "build, words",
+    [
+        (lambda: posefit.Hint(0, "elbow", "towards"), "depth must be 'toward' or 'away'"),
+        (lambda: posefit.Hint(5, "elbow", "away", last=2), "last must be"),
+        (lambda: posefit.Camera(model="perspective"), "model must be"),
+        (lambda: posefit.Camera("pinhole", fx=1000.0), "needs fy, cx, cy"),
+        (lambda: posefit.Camera(scale=-3.0), "scale must be a positive"),
+        (lambda: posefit.Camera(distortion=(0.1, 0.0)), "4, 5, 8, 12 or 14"),
+        (lambda: posefit.ScaleSpec("widest"), "source must be one of"),
+        (lambda: posefit.ScaleSpec("widest_segment"), "needs segment"),
+        (lambda: posefit.Segment("a", "b", 0.0), "length must be > 0"),
+        (lambda: posefit.Skeleton("a", (posefit.Segment("b", "c", 1.0),)), "make_skeleton"),
+        (lambda: _tracks(frames=(0, 0, 1)), "frames must be increasing"),
+        (lambda: _tracks(uv=np.zeros((3, 3))), "uv must be (F, M, 2)"),
+        (lambda: _tracks(weight=np.ones(3)), "weight must be (F, M)"),
+        (lambda: _tracks(weight=np.full((3, 3), 5.0)), "weight must lie in 0..1"),
+        (lambda: _tracks(uv=np.full((3, 3, 2), np.inf)), "finite"),
+    ],
+)
+def test_a_wrong_field_is_refused_by_name(build, words):
+    with pytest.raises(ValueError, match=re.escape(words)):
+        build()
+
+
+def test_solve_and_save_say_what_they_take():
+    with pytest.raises(TypeError, match=r"posefit\.Tracks"):
+        posefit.solve("tracks.csv", "config.toml")
+    config = posefit.Config(SK, posefit.Camera(scale=400.0), posefit.ScaleSpec("given"))
+    t = np.arange(20.0)
+    d = np.stack([np.cos(0.1 * t), np.sin(0.1 * t), np.zeros_like(t)], axis=1)
+    uv = np.zeros((20, 3, 2))
+    uv[:, 1] = 400 * 0.30 * d[:, :2]
+    uv[:, 2] = uv[:, 1] + 400 * 0.25 * d[:, :2]
+    result = posefit.solve(_tracks(frames=range(20), uv=uv), config, method="naive")
+    with pytest.raises(TypeError, match=r"result\.poses"):
+        posefit.save_poses("unused.csv", result)
