@@ -473,7 +473,11 @@ def test_a_hint_where_the_segment_lies_in_the_image_plane_is_warned_about():
     sk = config.skeleton
     at0 = first_frame_hints(xyz, sk)
     result = solve_fit(tracks, dataclasses.replace(config, hints=at0))
-    assert sum("nearly in the image plane" in w for w in result.warnings) == 2
+    near = [w for w in result.warnings if "nearly in the image plane" in w]
+    assert len(near) == 2
+    # the band it is within, the noise's, is named: a tilt of 0.35 "nearly in the plane"
+    # read wrong beside the README's 0.25 for "clearly tilted"
+    assert all("within its plane band of" in w for w in near)
     # where the segments are clearly tilted, no such warning
     v = segment_vectors(sk, xyz)
     tilt = np.abs(v[..., 2]) / np.linalg.norm(v, axis=-1)
@@ -780,3 +784,18 @@ def test_a_pendulum_filmed_at_15_fps_keeps_both_crossings_of_its_near_side_swing
     result = solve_fit(tracks, config)
     truth = xyz - xyz[:, :1]
     assert mpjpe(result.poses.xyz, truth) < 0.02
+
+
+def test_a_passing_counts_the_unseen_frames_at_it_not_all_of_its_band():
+    # a side-on pendulum lies in the plane band the whole clip: its passing at frame 75
+    # was said to be judged across all 57 unseen frames of the clip (four gaps), not its own 20
+    from posefit.solvers.fit import _gap_at
+
+    unseen = np.zeros(200, bool)
+    for a, b in ((10, 30), (59, 79), (120, 136), (180, 183)):
+        unseen[a:b] = True
+    band = np.arange(200)
+    assert _gap_at(band, unseen, 75) == 20
+    assert _gap_at(band, unseen, 79) == 20  # the frame after the gap: the passing ends it
+    assert _gap_at(band, unseen, 100) == 0
+    assert _gap_at(np.arange(65, 200), unseen, 70) == 14  # the band's part of the gap

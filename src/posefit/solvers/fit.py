@@ -648,12 +648,30 @@ def _sign_report(branches, skeleton, frames: np.ndarray, seen: np.ndarray) -> di
                     "crossed": crossed,
                     "margin": round(margin, 3),
                     "data_margin": round(data, 3),
-                    "unseen": int((~seen[band, k]).sum()),
+                    "unseen": _gap_at(band, ~seen[:, k], at),
                 }
                 for at, crossed, margin, band, data in branches.passings[k]
             ],
         }
     return out
+
+
+def _gap_at(band: np.ndarray, unseen: np.ndarray, at: int) -> int:
+    """Frames in the unseen stretch (``unseen`` (n,) bool) within a passing's near-plane
+    frames ``band`` (indices) that holds the passing's frame index ``at`` or the one before:
+    the frames the passing was judged across blind. Counting every unseen frame of the band
+    blamed a side-on pendulum's passing on all 57 unseen frames of a clip it lies in."""
+    hidden = np.zeros(unseen.size, bool)
+    hidden[band] = unseen[band]
+    for i in (at, at - 1):
+        if 0 <= i < hidden.size and hidden[i]:
+            a = b = i
+            while a > 0 and hidden[a - 1]:
+                a -= 1
+            while b + 1 < hidden.size and hidden[b + 1]:
+                b += 1
+            return b - a + 1
+    return 0
 
 
 def _refined_across(
@@ -695,7 +713,8 @@ def _unseen_passing_warnings(report: dict) -> list[str]:
                     f"{name}: a plane passing at frame {p['frame']} was judged {what} across "
                     f"{p['unseen']} frames where the segment is unseen (the smoothness prior "
                     "alone chose it): check its sign on either side in the video (posefit "
-                    "solve --suggest-hints names the frames)"
+                    "solve --suggest-hints names frames there where it is clearly out of the "
+                    "image plane, if any)"
                 )
     return out
 

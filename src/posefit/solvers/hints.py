@@ -187,9 +187,11 @@ def weak_hint_warnings(
             where = f"hints at {len(rows)} frames ({seg.child}: {frame_list(frames[rows])})"
             tilt = f"tilt at most {mag[rows, k].max():.2f} of its length"
         text = (
-            f"{where}: {seg.parent}-{seg.child} is nearly in the image plane there ({tilt}): "
-            "a hint where it is clearly tilted is safer (or, if it keeps to that side of "
-            "the plane, frames = [first, last] for the stretch)"
+            f"{where}: {seg.parent}-{seg.child} is nearly in the image plane there for the "
+            f"tracks' noise ({tilt}, within its plane band of {tau[k]:.2f}, where the image "
+            "hardly tells toward from away): a hint where it is tilted beyond that is safer "
+            "(or, if it keeps to that side of the plane, frames = [first, last] for the "
+            "stretch)"
         )
         source = config.scale.source
         if source != "given" and mag[rows, k].min() < RULE_FLAT:
@@ -210,8 +212,9 @@ def weak_hint_warnings(
             rows = [i for i, _ in rows_inside]
             out.append(
                 f"hint at {h.describe()} ({h.child}): {seg.parent}-{seg.child} is nearly in "
-                f"the image plane in every frame of it (tilt at most {mag[rows, k].max():.2f} "
-                "of its length): a hint where it is clearly tilted is safer"
+                f"the image plane in every frame of it for the tracks' noise (tilt at most "
+                f"{mag[rows, k].max():.2f} of its length, within its plane band of "
+                f"{tau[k]:.2f}): a hint where it is tilted beyond that is safer"
             )
     return out
 
