@@ -62,3 +62,56 @@ def test_camera_toml_is_the_contract():
     assert config.camera.model == "pinhole"
     assert config.camera.fx == TRUE.fx and config.camera.cy == TRUE.cy
     assert config.camera.distortion == TRUE.distortion
+
+
+def test_every_view_found_but_too_few_says_so(boards):
+    # "found in only 4 of 4 views ... check --board" sent a user to the board's size
+    with pytest.raises(CalibrationError, match=r"found in all 4 views.*more positions"):
+        calibrate_camera(boards[:4], BOARD, SQUARE)
+
+
+def test_the_image_size_goes_with_the_intrinsics(boards):
+    result = calibrate_camera(boards, BOARD, SQUARE)
+    assert result.camera.image_size == SIZE
+    config = parse_config({"root": "a", **tomllib.loads(camera_toml(result.camera))})
+    assert config.camera.image_size == SIZE
+
+
+def test_a_video_of_another_size_than_the_calibration_is_warned_about():
+    from posefit.video.track import camera_size_mismatch
+
+    cam = Camera("pinhole", fx=900.0, fy=900.0, cx=640.0, cy=360.0, image_size=(1280, 720))
+    text = camera_size_mismatch(cam, (640, 360))
+    assert "1280x720" in text and "640x360" in text and "multiply fx, fy, cx, cy by 0.5" in text
+    assert camera_size_mismatch(cam, (1280, 720)) is None
+    # no size recorded (an older calibration): a principal point outside the frame
+    old = Camera("pinhole", fx=900.0, fy=900.0, cx=643.9, cy=360.0)
+    assert "outside this 640x360 px video" in camera_size_mismatch(old, (640, 360))
+    assert camera_size_mismatch(old, (1280, 720)) is None
+
+
+def test_intrinsics_no_camera_has_are_warned_about(caplog):
+    mm = {"model": "pinhole", "fx": 4.25, "fy": 4.25, "cx": 639.5, "cy": 359.5}
+    parse_config({"root": "a", "camera": mm})
+    assert "field of view of about 179 deg" in caplog.text
+    caplog.clear()
+    order = {**mm, "fx": 1000.0, "fy": 1000.0, "distortion": [0.001, 0.001, -0.3, 0.1, 0.0]}
+    parse_config({"root": "a", "camera": order})
+    assert "p1, p2 = -0.3, 0.1" in caplog.text
+    caplog.clear()
+    parse_config({"root": "a", "camera": {**order, "distortion": [-0.3, 0.1, 0.001, 0.001]}})
+    assert not caplog.text
+
+
+def test_a_high_reprojection_rms_is_warned_about(boards, caplog):
+    # blurred boards (a tester's: RMS 1.33 px) or views a stabilised video shifted (0.83
+    # px, cx 3 % off) were calibrated without a word
+    import cv2
+
+    blurred = [cv2.GaussianBlur(b, (0, 0), 5) for b in boards]
+    result = calibrate_camera(blurred, BOARD, SQUARE)
+    assert result.rms > 0.5
+    assert "reprojection RMS" in caplog.text and "worst views" in caplog.text
+    caplog.clear()
+    calibrate_camera(boards, BOARD, SQUARE)
+    assert "reprojection RMS" not in caplog.text

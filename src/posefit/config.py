@@ -22,7 +22,13 @@ log = logging.getLogger("posefit")
 # Tables kept verbatim for the stage that owns them (each validates its own keys).
 OPTION_TABLES = ("naive", "fit", "limits", "track")
 _TOP_KEYS = {"root", "segments", "camera", "scale", "hints", *OPTION_TABLES}
-_CAMERA_KEYS = {"model", "scale", "fx", "fy", "cx", "cy", "root_depth", "distortion"}
+_CAMERA_KEYS = {
+    "model", "scale", "fx", "fy", "cx", "cy", "root_depth", "distortion", "image_size"
+}  # fmt: skip
+# a focal length this many times smaller than the principal point's distance from the
+# image corner at the origin is a field of view near 180 deg: focal lengths in mm, not px
+TINY_FOCAL = 10.0
+TANGENTIAL_MAX = 0.05  # |p1|, |p2| beyond this are no lens's (phones: below 0.01)
 _SCALE_KEYS = {"source", "segment", "frame", "points", "distance", "root_motion"}
 _ROOT_MOTIONS = ("auto", "fixed", "moving")
 _SCALE_SOURCES = (
@@ -188,7 +194,7 @@ def _camera(table: Any, fail, source: str | None) -> Camera:
     elif "root_depth" in values and "scale" not in values:
         raise fail("camera.root_depth", "an orthographic camera has no root depth: give scale")
     else:
-        unused = [k for k in ("fx", "fy", "cx", "cy", "distortion") if k in table]
+        unused = [k for k in ("fx", "fy", "cx", "cy", "distortion", "image_size") if k in table]
         if unused:
             # Not an error (switching the model back and forth is handy), but no silence:
             # a distortion that is not removed from the tracks is easy to miss.
@@ -207,7 +213,46 @@ def _camera(table: Any, fail, source: str | None) -> Camera:
         values["distortion"] = tuple(
             _number(d, f"camera.distortion[{i}]", fail, positive=False) for i, d in enumerate(dist)
         )
+    if "image_size" in table:
+        size = table["image_size"]
+        ok = isinstance(size, list) and len(size) == 2
+        whole = ok and all(isinstance(v, int) and not isinstance(v, bool) for v in size)
+        if not whole or min(size) <= 0:
+            raise fail("camera.image_size", "must be [width, height], whole pixels")
+        if model == "pinhole":
+            values["image_size"] = (int(size[0]), int(size[1]))
+    if model == "pinhole":
+        _plausible_intrinsics(values, source)
     return Camera(**values)
+
+
+def _plausible_intrinsics(values: dict[str, Any], source: str | None) -> None:
+    """Warn of pinhole intrinsics no camera has: a focal length given in millimetres (fx =
+    4.25 with cx = 639.5, a field of view of 178 deg: the fit was 237 mm off, the warnings
+    blamed the lengths), tangential coefficients in the radial ones' places."""
+    name = source or "config"
+    f = min(values["fx"], values["fy"])
+    reach = max(abs(values["cx"]), abs(values["cy"]))
+    if reach > TINY_FOCAL * f:
+        fov = 2 * np.degrees(np.arctan(reach / f))
+        log.warning(
+            "%s: camera.fx, fy = %g, %g px give a field of view of about %.0f deg: focal "
+            "lengths are pixels (mm x image width in px / sensor width in mm; posefit "
+            "calibrate measures them)",
+            name,
+            values["fx"],
+            values["fy"],
+            fov,
+        )
+    dist = values.get("distortion", ())
+    if len(dist) >= 4 and max(abs(dist[2]), abs(dist[3])) > TANGENTIAL_MAX:
+        log.warning(
+            "%s: camera.distortion: p1, p2 = %g, %g are far larger than any lens's tangential "
+            "terms: the order is k1, k2, p1, p2, k3 (OpenCV's)",
+            name,
+            dist[2],
+            dist[3],
+        )
 
 
 def _scale(table: Any, camera: Camera, skeleton: Skeleton, fail) -> ScaleSpec:

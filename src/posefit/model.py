@@ -92,6 +92,8 @@ class Camera:
     metre is solved for unless given. ``pinhole``: u = fx X / Z + cx, v = fy Y / Z + cy with the
     root's depth ``root_depth`` (metres) solved for unless given. ``distortion`` holds OpenCV's
     coefficients (k1, k2, p1, p2[, k3, ...]); tracks are undistorted before any solve.
+    ``image_size``: (width, height) px of the images the intrinsics were calibrated on, when
+    known (``posefit track`` checks a video against it).
     """
 
     model: Literal["orthographic", "pinhole"] = "orthographic"
@@ -102,6 +104,7 @@ class Camera:
     cy: float | None = None
     root_depth: float | None = None
     distortion: tuple[float, ...] = ()
+    image_size: tuple[int, int] | None = None  # (width, height) px the intrinsics are for
 
     def __post_init__(self) -> None:
         if self.model not in ("orthographic", "pinhole"):

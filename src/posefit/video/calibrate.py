@@ -23,6 +23,8 @@ from .boards import Board, Chessboard, find_chessboard
 
 log = logging.getLogger("posefit")
 
+HIGH_RMS_PX = 0.5  # a calibration's reprojection RMS beyond this is warned about
+
 
 class CalibrationError(InputError):
     """The views cannot calibrate the camera (too few boards found, all the same size...)."""
@@ -90,6 +92,12 @@ def calibrate_camera(
         found_obj.append(found[0].astype(np.float32).reshape(-1, 1, 3))
         found_img.append(found[1].astype(np.float32).reshape(-1, 1, 2))
         used.append(name)
+    if len(used) == len(images) < min_views:
+        raise CalibrationError(
+            f"the {board.label} was found in all {len(images)} views, but a calibration needs "
+            f"at least {min_views}: film or photograph it in more positions (tilted, near "
+            "the image's corners), or lower --min-views (less reliable)"
+        )
     if len(used) < max(min_views, 1):
         raise CalibrationError(
             f"a {board.label} was found in only {len(used)} of {len(images)} views; need at "
@@ -100,6 +108,15 @@ def calibrate_camera(
     for o, i, rv, tv in zip(found_obj, found_img, rvecs, tvecs, strict=True):
         proj, _ = cv2.projectPoints(o, rv, tv, K, dist)
         per_view.append(float(np.sqrt(np.mean(np.sum((proj - i) ** 2, axis=-1)))))
+    if rms > HIGH_RMS_PX:
+        worst = sorted(zip(per_view, used, strict=True), reverse=True)[:3]
+        log.warning(
+            "reprojection RMS %.2f px is high (sharp boards give under 0.3): the views may be "
+            "blurred, cropped or stabilised (a phone's video stabilisation moves the image "
+            "centre), or --board names the wrong corner count; worst views: %s",
+            rms,
+            ", ".join(f"{name} {err:.2f} px" for err, name in worst),
+        )
     camera = Camera(
         model="pinhole",
         fx=float(K[0, 0]),
@@ -107,6 +124,7 @@ def calibrate_camera(
         cx=float(K[0, 2]),
         cy=float(K[1, 2]),
         distortion=tuple(float(d) for d in np.ravel(dist)),
+        image_size=(int(size[0]), int(size[1])),
     )
     return CalibrationResult(
         camera,
@@ -140,6 +158,9 @@ def camera_toml(camera: Camera, comment: str = "") -> str:
             "distortion = [" + ", ".join(f"{d:.9g}" for d in camera.distortion) + "]"
             "  # OpenCV order: k1, k2, p1, p2, k3"
         )
+    if camera.image_size is not None:
+        w, h = camera.image_size
+        lines.append(f"image_size = [{w}, {h}]  # px: the images these intrinsics are for")
     return "\n".join(lines) + "\n"
 
 

@@ -127,7 +127,9 @@ def run_track(args: argparse.Namespace) -> int:
     progress = _Progress("tracking", not args.quiet)
     start = time.perf_counter()
     try:
-        tracks, summary = track_video(args.video, config.skeleton, options, labels, progress)
+        tracks, summary = track_video(
+            args.video, config.skeleton, options, labels, progress, camera=config.camera
+        )
     finally:
         progress.close()
     elapsed = time.perf_counter() - start

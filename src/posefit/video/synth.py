@@ -49,7 +49,12 @@ def add_synth_arguments(p: argparse.ArgumentParser) -> None:
         help="OpenCV coefficients k1,k2,p1,p2[,k3] (0 for none)",
     )
     p.add_argument("--radius", type=float, default=0.02, help="marker radius, metres")
-    p.add_argument("--blur", type=float, default=0.0, help="Gaussian blur sigma, pixels")
+    p.add_argument(
+        "--blur",
+        type=float,
+        default=0.0,
+        help="Gaussian blur sigma of the video's frames, pixels (board images stay sharp)",
+    )
     p.add_argument("--noise", type=float, default=0.0, help="pixel noise sigma, grey levels")
     p.add_argument(
         "--occlude",

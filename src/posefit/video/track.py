@@ -27,7 +27,7 @@ from scipy.optimize import linear_sum_assignment
 
 from ..config import parse_options
 from ..errors import ConfigError, InputError
-from ..model import Config, Skeleton, Tracks
+from ..model import Camera, Config, Skeleton, Tracks
 from .colors import NAMED, TOLERANCE, blob_classes, marker_classes, parse_colors
 from .detect import Detections, DetectorOptions, background_level, detect_markers
 from .reader import open_video, to_gray
@@ -223,14 +223,20 @@ def track_video(
     options: TrackOptions | None = None,
     labels: Tracks | None = None,
     progress: Progress | None = None,
+    camera: Camera | None = None,
 ) -> tuple[Tracks, TrackSummary]:
     """Track the skeleton's markers through the video at ``path``.
 
     Returns :class:`Tracks` in raw pixels (undistortion happens in the solve), ``time`` from
-    the video's frame rate and ``weight`` the detection quality, with a summary.
+    the video's frame rate and ``weight`` the detection quality, with a summary. ``camera``:
+    the config's, checked against the video's size (:func:`camera_size_mismatch`).
     """
     opts = options or TrackOptions()
-    dets, fps, _ = detect_video(path, opts.detector(), progress, color=bool(opts.colors))
+    dets, fps, size = detect_video(path, opts.detector(), progress, color=bool(opts.colors))
+    if camera is not None:
+        mismatch = camera_size_mismatch(camera, size)
+        if mismatch:
+            log.warning("%s", mismatch)
     if not any(len(d) for d in dets):
         raise InputError(
             "no markers found in any frame: check [track] polarity (dark/light) and threshold "
@@ -275,6 +281,35 @@ def track_video(
         Tracks(tracks.markers, tracks.frames, tracks.uv, tracks.weight, time, str(path)),
         summary,
     )
+
+
+def camera_size_mismatch(camera: Camera, size: tuple[int, int]) -> str | None:
+    """What is wrong with a pinhole ``camera``'s intrinsics for a video of ``size`` (width,
+    height) px, or None: calibrated at another size (1280x720 intrinsics on a 640x360 video
+    put an arm 168 mm off, unsaid), or its principal point outside the frame."""
+    if camera.model != "pinhole":
+        return None
+    w, h = size
+    if camera.image_size is not None and tuple(camera.image_size) != (w, h):
+        cw, ch = camera.image_size
+        ratio = w / cw
+        fix = (
+            f" or multiply fx, fy, cx, cy by {ratio:g} (distortion unchanged)"
+            if abs(h / ch - ratio) < 1e-9
+            else ""
+        )
+        return (
+            f"[camera] is calibrated for {cw}x{ch} px images (image_size) but this video is "
+            f"{w}x{h} px: solving its tracks with these intrinsics would be wrong; calibrate "
+            f"at the video's size{fix}"
+        )
+    if not (0 <= camera.cx <= w and 0 <= camera.cy <= h):
+        return (
+            f"[camera] cx, cy = {camera.cx:g}, {camera.cy:g} px lie outside this {w}x{h} px "
+            "video: intrinsics calibrated at another image size, or cx and cy swapped? "
+            "Solving its tracks with them would be wrong"
+        )
+    return None
 
 
 def associate(
