@@ -165,3 +165,18 @@ def test_a_reference_distance_through_non_square_pixels():
     result = posefit.solve(tracks, config)
     # the root's depth at frame 0 from the stick: 3 m up to the root's own slow drift
     assert abs(float(np.median(result.root_depth)) - 3.0) < 0.05
+
+
+def test_a_low_weight_detection_beyond_reach_is_its_noise_not_a_subject_moving_in_depth():
+    # 20 % of a walk's detections 6 px off, weighted 0.1 by their detector, made one stated
+    # root depth "not hold in every frame": the fit followed the apparent size (32 mm
+    # against 28 with the depth held)
+    from posefit.solvers.depth import over_reach
+
+    reach = np.array([0.5])
+    metres_per_px = np.full((2, 1), 1 / 200.0)  # 200 px per metre
+    dist = np.full((2, 1), 0.5 + 12 / 200.0)  # 12 px beyond reach (3 % slack: 3 px)
+    over, _ = over_reach(dist, reach, 1.0, metres_per_px)
+    assert over.all()
+    over, _ = over_reach(dist, reach, 1.0, metres_per_px, np.array([[1.0], [0.1]]))
+    assert over[:, 0].tolist() == [True, False]

@@ -21,7 +21,7 @@ from .camera import (
 from .errors import InputError, SolveError
 from .model import Config, Result, Tracks
 from .scale import focal_px, stated_depth
-from .solvers.depth import beyond_reach, out_of_reach_frames, over_reach, reach_of
+from .solvers.depth import beyond_reach, out_of_reach_frames, over_reach, pair_weight, reach_of
 from .solvers.limits import path_segments
 
 log = logging.getLogger("posefit")
@@ -382,11 +382,12 @@ def _long_segment_warnings(prepared: Tracks, config: Config, result: Result) -> 
             return []
         reach = np.linalg.norm(uv[:, 1:] - uv[:, sk.parents], axis=-1) / result.scale
         px_per_m = np.full(reach.shape, float(result.scale))
+    # a detection of weight w has the noise of 1 / sqrt(w) of them, as the fit reads it
+    w = np.minimum(prepared.weight[:, 1:], prepared.weight[:, sk.parents])
+    spread = max(noise, 0.1) / np.sqrt(np.clip(w, 1e-6, 1.0))
     with np.errstate(invalid="ignore"):
         excess = reach / L - 1.0
-        long = (excess * L * px_per_m > LONG_SIGMAS * np.sqrt(2) * max(noise, 0.1)) & (
-            excess > 0.005
-        )
+        long = (excess * L * px_per_m > LONG_SIGMAS * np.sqrt(2) * spread) & (excess > 0.005)
     named, hinted = [], []
     seen = np.isfinite(reach)
     frames = np.asarray(prepared.frames)
@@ -449,7 +450,7 @@ def _reach_warning(prepared: Tracks, config: Config, result: Result) -> str | No
         if result.root_depth is None:
             return None
         depth = np.asarray(result.root_depth, dtype=float)  # (F,)
-        over, ratio = beyond_reach(uv, depth, cam, sk.parents, sk.lengths, noise)
+        over, ratio = beyond_reach(uv, depth, cam, sk.parents, sk.lengths, noise, prepared.weight)
         cause = (
             "the subject is nearer the camera there than that value allows (does it move in depth?)"
         )
@@ -470,7 +471,7 @@ def _reach_warning(prepared: Tracks, config: Config, result: Result) -> str | No
         dist = np.linalg.norm(uv[:, 1:] - uv[:, :1], axis=-1) / float(result.scale)
         metres_per_px = np.full((uv.shape[0], 1), 1.0 / float(result.scale))
         reach = reach_of(sk.parents, sk.lengths)[1:]
-        over, ratio = over_reach(dist, reach, noise, metres_per_px)
+        over, ratio = over_reach(dist, reach, noise, metres_per_px, pair_weight(prepared.weight))
         given = f"[camera] scale = {float(result.scale):g} px/m"
         if config.scale.source == "reference_distance":
             given = "the scale of the [scale] reference distance"

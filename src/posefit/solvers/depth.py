@@ -90,26 +90,46 @@ def beyond_reach(
     parents: np.ndarray,
     lengths: np.ndarray,
     noise_px: float,
+    weight: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Markers farther from the root than their reach, with the root at ``depth`` (F,) m on
     its pixel's ray: (over (F, K) bool, ratio (F, K) distance over reach). ``uv`` (F, M, 2)
     px, undistorted; the distance is the root's from the marker's pixel ray, a lower bound
-    on their distance whatever the marker's depth; ``noise_px`` widens the tolerance."""
+    on their distance whatever the marker's depth; ``noise_px`` widens the tolerance, and
+    ``weight`` (F, M), the tracks' confidences, widens it by 1 / sqrt(w) as the fit reads
+    them (see :func:`pair_weight`)."""
     reach = reach_of(parents, lengths)
     root = backproject_pinhole(uv[:, 0], np.asarray(depth, dtype=float), camera)  # (F, 3) m
     dist = ray_distance(root[:, None], uv[:, 1:], camera)  # (F, K) m
     metres_per_px = np.asarray(depth, dtype=float)[:, None] / np.sqrt(camera.fx * camera.fy)
-    return over_reach(dist, reach[1:], noise_px, metres_per_px)
+    w = None if weight is None else pair_weight(weight)
+    return over_reach(dist, reach[1:], noise_px, metres_per_px, w)
+
+
+def pair_weight(weight: np.ndarray) -> np.ndarray:
+    """(F, K): the lesser of the root's and each other marker's weight ``weight`` (F, M)."""
+    w = np.asarray(weight, dtype=float)
+    return np.minimum(w[:, :1], w[:, 1:])
 
 
 def over_reach(
-    dist: np.ndarray, reach: np.ndarray, noise_px: float, metres_per_px: np.ndarray
+    dist: np.ndarray,
+    reach: np.ndarray,
+    noise_px: float,
+    metres_per_px: np.ndarray,
+    weight: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """(over (F, K) bool, ratio (F, K)): ``dist`` (F, K) m over ``reach`` (K,) m beyond the
-    slack and four times the noise ``noise_px`` at ``metres_per_px`` (F, 1)."""
+    slack and four times the noise ``noise_px`` at ``metres_per_px`` (F, 1), the noise of a
+    marker of ``weight`` (F, K) (its pair's, :func:`pair_weight`; None: 1) taken as
+    ``noise_px / sqrt(weight)``: the fit's reading of a weight (20 % of a walk's detections
+    6 px off and weighted 0.1 passed for a subject moving in depth)."""
+    spread = noise_px
+    if weight is not None:
+        spread = noise_px / np.sqrt(np.clip(np.asarray(weight, dtype=float), 1e-6, 1.0))
     with np.errstate(invalid="ignore"):
         ratio = dist / reach[None]
-        limit = 1.0 + REACH_SLACK + 4.0 * noise_px * metres_per_px / reach[None]
+        limit = 1.0 + REACH_SLACK + 4.0 * spread * metres_per_px / reach[None]
         over = np.nan_to_num(ratio - limit, nan=-1.0) > 0
     return over, ratio
 

@@ -600,8 +600,9 @@ def _one_depth_as_level(sub: Tracks, config: Config, scale: float, motion: str) 
         return False
     depth = np.full(sub.n_frames, focal_px(config.camera) / scale)
     over, _ = beyond_reach(
-        sub.uv, depth, config.camera, parents, config.skeleton.lengths, image_noise_px(sub)
-    )
+        sub.uv, depth, config.camera, parents, config.skeleton.lengths, image_noise_px(sub),
+        sub.weight,
+    )  # fmt: skip
     return out_of_reach_frames(over) is not None
 
 
