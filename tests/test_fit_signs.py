@@ -396,6 +396,11 @@ def test_body17_hinges_resolve_the_reflection_on_a_real_walk():
         decided = {k: v["decided_by"] for k, v in result.info["signs"].items()}
         if limits:
             assert decided["pelvis-left_hip"] == decided["pelvis-right_hip"] == "joint_limit"
+            # the legs bend in the image plane side-on: their hinges hold either way, and
+            # the warning says so (a tester read "not fixed by [[limits]]" as limits ignored)
+            legs = [k for k, v in decided.items() if "knee" in k and v == "unresolved"]
+            line = next(w for w in result.warnings if "not fixed by [[hints]]" in w)
+            assert legs and "hold on either side here" in line
         else:
             assert set(decided.values()) == {"unresolved"}
     assert errors[True] < 0.5 * errors[False]

@@ -63,7 +63,7 @@ from .init import (
     perspective_chain,
     segment_vectors_of,
 )
-from .limits import Distance, parse_limits
+from .limits import Distance, Hinge, parse_limits
 from .outliers import gross_outliers, spikes
 from .refine import refine_windows
 from .sign_repair import Flip, Solution, repair_signs
@@ -454,9 +454,20 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
         if by == "unresolved"
     ]
     if unresolved:
+        limited = {k for h in limits if isinstance(h, Hinge) for k in (h.seg_in, h.seg_out)} & {
+            k for k, by in enumerate(branches.decided_by) if by == "unresolved"
+        }
+        on = ", ".join(segment_name(skeleton.segments[k]) for k in sorted(limited))
+        held_either_way = (
+            f"; the hinge [[limits]] on {on} hold on either side here (a joint bending in "
+            "the image plane shows the same bend mirrored): a hint where each is clearly "
+            "tilted fixes them"
+            if limited
+            else ""
+        )
         warnings.append(
             f"depth sign of {len(unresolved)} segment(s) not fixed by [[hints]] or [[limits]] "
-            f"(a convention, may be mirrored): {', '.join(unresolved)}"
+            f"(a convention, may be mirrored): {', '.join(unresolved)}{held_either_way}"
         )
     xyz = np.full((F, M, 3), np.nan)
     xyz[alive] = rel
