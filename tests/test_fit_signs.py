@@ -804,3 +804,21 @@ def test_a_passing_counts_the_unseen_frames_at_it_not_all_of_its_band():
     assert _gap_at(band, unseen, 79) == 20  # the frame after the gap: the passing ends it
     assert _gap_at(band, unseen, 100) == 0
     assert _gap_at(np.arange(65, 200), unseen, 70) == 14  # the band's part of the gap
+
+
+def test_hints_that_bend_the_joints_against_their_hinges_are_warned_about():
+    # every frame-0 hint inverted (a user's mistake): 153 mm, the knees bent forward in
+    # 46 % of the frames and the elbows backward, nothing said
+    from posefit.model import Hint
+    from posefit.synthetic import mocap_scene
+
+    sc = mocap_scene(_cmu_clip("131_02"), "side_ortho", sigma=1.0, start=240, seed=0)
+    truth = sc.truth_hints(0)
+    flipped = tuple(
+        Hint(h.frame, h.child, "away" if h.depth == "toward" else "toward") for h in truth
+    )
+    right = solve_fit(sc.tracks, sc.config(given=True, hints=truth))
+    assert not any("against their [[limits]] hinges" in w for w in right.warnings)
+    wrong = solve_fit(sc.tracks, sc.config(given=True, hints=flipped))
+    line = next(w for w in wrong.warnings if "against their [[limits]] hinges" in w)
+    assert "elbow" in line and "may state the wrong side" in line

@@ -63,7 +63,7 @@ from .init import (
     perspective_chain,
     segment_vectors_of,
 )
-from .limits import Distance, Hinge, parse_limits
+from .limits import Distance, Hinge, hinge_against, involved_segments, parse_limits
 from .outliers import gross_outliers, spikes
 from .refine import refine_windows
 from .sign_repair import Flip, Solution, repair_signs
@@ -411,6 +411,7 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
                 f"({tried}): kept the branch solution there"
             )
 
+    warnings += _hinges_against(limits, skeleton, d, config)
     rel = forward_kinematics(skeleton, d)
     # A marker the distance limits pin to a seen sibling is placed as if seen (the far hip
     # of a walk seen side-on, always behind the body, from the near one).
@@ -615,6 +616,43 @@ def _one_depth_as_level(sub: Tracks, config: Config, scale: float, motion: str) 
         sub.weight,
     )  # fmt: skip
     return out_of_reach_frames(over) is not None
+
+
+AGAINST_SHARE = 0.25  # a hinge the result bends against in this share of its bent frames...
+AGAINST_FRAMES = 10  # ... and this many at least, is warned about
+
+
+def _hinges_against(limits, skeleton: Skeleton, d: np.ndarray, config: Config) -> list[str]:
+    """A warning (one line) for the hinges of ``limits`` that the result (unit directions
+    ``d`` (n, K, 3)) bends clearly against in a share of their bent frames: a hinge is a
+    soft cost, so [[hints]] stating the wrong side, or a hinge's wrong sign, won over it
+    silently (every frame-0 hint of a walk inverted: 153 mm, the knees bent forward in
+    46 % of the frames)."""
+    broken, hinted = [], set()
+    for h in limits:
+        if not isinstance(h, Hinge):
+            continue
+        against, bent = hinge_against(h, skeleton, d)
+        n, of = int(against.sum()), int(bent.sum())
+        if n < max(AGAINST_FRAMES, AGAINST_SHARE * of):
+            continue
+        broken.append(f"{h.name} in {n} of {of} frames where bent")
+        segs = set(involved_segments(h, skeleton))
+        on = [x for x in config.hints if skeleton.segment_of(x.child) in segs]
+        hinted |= {f"{x.child} ({x.describe()})" for x in on}
+    if not broken:
+        return []
+    blame = (
+        f"the [[hints]] on {', '.join(sorted(hinted))} may state the wrong side, or "
+        if hinted
+        else ""
+    )
+    return [
+        f"the result bends joints against their [[limits]] hinges: {'; '.join(broken)}. "
+        f"{blame[0].upper() + blame[1:] if blame else ''}"
+        f"{'a' if blame else 'A'} hinge's sign is wrong, this one's or that of another "
+        "the fit kept instead (d_in and d_out run from parent to child along the tree)"
+    ]
 
 
 def _ray_depth(uv, pts, parents, camera) -> np.ndarray:

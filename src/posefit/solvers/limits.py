@@ -410,6 +410,22 @@ def hinge_cost(hinge: Hinge, skeleton: Skeleton, directions: np.ndarray) -> np.n
     return hinge.weight * np.maximum(0.0, floor - hinge.sign * triple) ** 2
 
 
+def hinge_against(
+    hinge: Hinge, skeleton: Skeleton, directions: np.ndarray, bent: float = 0.25
+) -> tuple[np.ndarray, np.ndarray]:
+    """(against, bent) (..., F) bool on poses with unit ``directions`` (..., F, M-1, 3):
+    frames where the joint is bent (|d_in x d_out| > ``bent``, about 15 deg) and bent
+    clearly the other way about the hinge's axis (the bend's axis more than 60 deg past the
+    plain hinge's half space), and the bent frames."""
+    bend = np.cross(directions[..., hinge.seg_in, :], directions[..., hinge.seg_out, :])
+    size = np.linalg.norm(bend, axis=-1)
+    axis = _axis_of(hinge, skeleton, directions)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        along = hinge.sign * np.einsum("...i,...i->...", bend, axis) / size
+    is_bent = size > bent
+    return is_bent & (along < -0.5), is_bent
+
+
 def _axis_of(
     limit: Hinge | Perpendicular, skeleton: Skeleton, directions: np.ndarray
 ) -> np.ndarray:
