@@ -44,9 +44,9 @@ def _window(W=12, noise=0.5):
     seen = {}
     original = prob.newton
 
-    def spy(x0, p):
+    def spy(x0, p, *rest):
         seen["x0"], seen["p"] = x0, p
-        return original(x0, p)
+        return original(x0, p, *rest)
 
     prob.newton = spy
     try:
@@ -111,3 +111,16 @@ def test_a_step_predicted_to_gain_less_than_the_tolerance_is_the_last(monkeypatc
     assert facts["iterations"] < gradient_only["iterations"]
     # the last step was taken without the gradient test: still at the optimum
     assert np.max(np.abs(x_loose - x_tight)) < 1e-4
+
+
+def test_a_gain_the_noise_hides_ends_the_solve():
+    # the refinement passes LAST_CHI2 times the noise variance: a step predicted to gain less
+    # than that is the last, far below what the noise could tell apart
+    prob, x0, p = _window(W=40, noise=1.0)
+    x_tight, tight = prob.newton(x0, p)
+    x_noise, facts = prob.newton(x0, p, 0.1)
+    assert facts["status"] == "Solve_Succeeded"
+    assert facts["iterations"] < tight["iterations"]
+    f_tight = float(prob.terms(x_tight, p).full().sum())
+    f_noise = float(prob.terms(x_noise, p).full().sum())
+    assert f_tight <= f_noise < f_tight + 0.1

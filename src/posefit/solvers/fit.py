@@ -386,7 +386,7 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
     if opts.refine:
         root, d, status, windows_info = refine_windows(
             sub, seen, root0, d0, est.scale, lengths, parents, camera, opts, zp, wp,
-            distances=held,
+            distances=held, noise_px=sigma_px,
         )  # fmt: skip
         if pinhole and opts.sign_repair:
             fixed = np.zeros(branches.signs.shape, dtype=bool)  # a hint's own frame stays

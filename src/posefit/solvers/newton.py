@@ -123,18 +123,19 @@ class BandedNewton:
                     return None
 
     def solve(
-        self, x0: np.ndarray, p: np.ndarray, max_iter: int, tol: float
+        self, x0: np.ndarray, p: np.ndarray, max_iter: int, tol: float, last_px2: float = 0.0
     ) -> tuple[np.ndarray | None, dict]:
         """Minimise from ``x0`` (nx,) with parameters ``p``; returns (x or None, facts) with
         facts ``status`` (Ipopt's words for the same outcomes), ``iterations`` and
-        ``factorizations``."""
+        ``factorizations``. ``last_px2``: a Newton step predicted to gain less than this (or
+        than ``DECREMENT * tol``, whichever is larger) is the last."""
         # One BLAS thread: at a half bandwidth of 69 OpenBLAS' threads gain nothing, and on
         # a machine whose cores are busy with other work they spin-wait: body17 went from
         # about 700 frames/s to 15-85 (2 cores shared with two other benchmarks).
         with _blas().limit(limits=1, user_api="blas"):
-            return self._solve(x0, p, max_iter, tol)
+            return self._solve(x0, p, max_iter, tol, max(DECREMENT * tol, last_px2))
 
-    def _solve(self, x0, p, max_iter, tol):
+    def _solve(self, x0, p, max_iter, tol, last_px2):
         self._buffers["p"][:] = p
         x = np.asarray(x0, dtype=float).copy()
         f, g, h = self._evaluate(x)
@@ -160,7 +161,7 @@ class BandedNewton:
                     step *= self.max_step / big
                     newton = False
             slope = float(g @ step)  # < 0: the damped Hessian is positive definite
-            if newton and -0.5 * slope <= DECREMENT * tol:
+            if newton and -0.5 * slope <= last_px2:
                 # Newton's decrement: the full step would lower f by -slope / 2. So small a
                 # step is taken unchecked (the quadratic model is exact enough there) and is
                 # the last: the gradient test would have needed one or two more evaluations

@@ -26,6 +26,12 @@ PRIOR = 1e-6  # weight of the pull toward the start (keeps unobserved unknowns w
 # px² per px² of a distance limit's error (its metres at the smoothness scale): the
 # windows of bench/windows.py scored within 1.4 mm of each other from 0.2 to 10
 DISTANCE = 1.0
+# χ², in units of the pixel noise's variance: a Newton step predicted to gain less than this
+# is a window's last. A gain of Δχ² = 1 is what a one-sigma change of one unknown costs, so
+# 0.1 leaves each unknown well inside its own uncertainty; the tolerance alone (1e-3 px²,
+# what a noise-free fit needs) spent about a sixth of the refinement's steps on gains the
+# noise hides (bench/probe.py within 0.1 mm of it)
+LAST_CHI2 = 0.1
 
 
 def _windows(n: int, W: int, overlap: int) -> list[tuple[int, int, int, int]]:
@@ -72,6 +78,7 @@ def refine_windows(
     previous: tuple | None = None,
     changed: np.ndarray | None = None,
     distances: Sequence[Distance] = (),
+    noise_px: float = 0.0,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[dict]]:
     """Refine the branch solution (root ``root0`` (n, R), directions ``d0`` (n, K, 3)) window
     by window; returns (root, directions, per-frame status, per-window solver facts).
@@ -79,7 +86,8 @@ def refine_windows(
     weak-perspective f / Z of the smoothness weights); ``zp``, ``wp`` (n,): the pinhole depth
     prior and its weights (None for orthographic); ``opts``: FitOptions; ``quiet``: no
     progress or summary lines (the sign repair's trials); ``distances``: the distance limits,
-    which hold the refinement too (:mod:`posefit.solvers.nlp`).
+    which hold the refinement too (:mod:`posefit.solvers.nlp`); ``noise_px``: the tracks'
+    estimated noise per coordinate (px; 0 if unknown), which sets where Newton stops.
 
     ``previous``: this function's result for the same frames and options from a start that
     differs only in the frames ``changed`` (n,) bool; windows holding none of them keep their
@@ -141,7 +149,7 @@ def refine_windows(
             **held,
         )
         attempts = []
-        x, facts = prob.newton(x0, p)
+        x, facts = prob.newton(x0, p, LAST_CHI2 * noise_px**2)
         attempts.append(facts)
         attempt = "first"
         if x is None:

@@ -166,7 +166,7 @@ def repair_signs(
         )
         return refine_windows(
             part, seen[a:b], root0[a:b], start(signs, a, b), scale, lengths, parents, camera,
-            opts, zp[a:b], wp[a:b], quiet=True, distances=distances,
+            opts, zp[a:b], wp[a:b], quiet=True, distances=distances, noise_px=sigma_px,
         )  # fmt: skip
 
     def again(signs: np.ndarray, before: Solution) -> tuple:
@@ -175,7 +175,7 @@ def repair_signs(
         return refine_windows(
             sub, seen, root0, start(signs, 0, n), scale, lengths, parents, camera, opts, zp, wp,
             quiet=True, previous=(before.root, before.d, before.status, before.windows),
-            changed=(signs != before.signs).any(axis=1), distances=distances,
+            changed=(signs != before.signs).any(axis=1), distances=distances, noise_px=sigma_px,
         )  # fmt: skip
 
     def span(lo: int, hi: int) -> tuple[int, int]:
