@@ -102,7 +102,8 @@ class FitOptions:
       took about as many frame-iterations in all: 11.6k, 11.6k, 12.9k for 1,000 frames).
     - ``max_iter``, ``tol``: iterations and the largest gradient component (px² per unit of
       the unknowns) of the Newton method (:mod:`posefit.solvers.newton`) and of the Ipopt
-      retry (Newton also stops after a step predicted to gain less than 10 tol px²);
+      retry (Newton also stops after a step predicted to gain less than 10 tol px², or
+      than a tenth of the tracks' noise variance: ``refine.LAST_CHI2``);
       ``retry_max_iter``: the retry's limit. 1e-4 moves body17 results by 0.1 mm at most
       against 1e-10 (1e-1: 0.2 mm on average).
     - ``scale_smoothing``: half-window (frames) of the temporal smoothing used by the
