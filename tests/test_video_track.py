@@ -328,3 +328,67 @@ def test_labels_that_match_no_blob_share_a_spot_or_name_unknown_markers_are_warn
     assert "not in the config, ignored: knee" in caplog.text
     assert "labels at frame 0: elbow matched no blob within 30 px (5000,5000)" in caplog.text
     assert "put shoulder and wrist on one spot" in caplog.text
+
+
+def _ball_past_a_spot(frames: int = 150):
+    """A ball (area 50 px²) swinging 150 px either side of a dark spot on the wall (45 px²,
+    fixed at (200, 100)); where they overlap, one blob of both areas at their mean (the
+    real footage's red disc on the path)."""
+    t = np.arange(float(frames))
+    ball = np.stack([200 + 150 * np.sin(0.12 * t + 0.3), 100 + 3 * np.cos(0.24 * t)], 1)
+    spot = np.array([200.0, 100.0])
+    dets = []
+    for p in ball:
+        if np.linalg.norm(p - spot) < 8.0:
+            dets.append(_dets([(p + spot) / 2], area=95.0))
+        else:
+            dets.append(Detections(np.array([p, spot]), np.array([50.0, 45.0]), np.ones(2),
+                                   np.full(2, 100.0), np.full(2, 0.9)))  # fmt: skip
+    return ball, dets
+
+
+def test_a_marker_passing_a_blob_that_stays_put_does_not_stop_on_it():
+    # the ball took the disc when it lost itself in their merged blob, and kept it for the
+    # rest of the video (160 of 250 frames, weight 1, nothing said)
+    ball, dets = _ball_past_a_spot()
+    tracks, summary = associate(dets, make_skeleton("ball", []))
+    uv = tracks.uv[:, 0]
+    seen = np.isfinite(uv[:, 0])
+    assert seen.mean() > 0.85
+    assert np.abs(uv[seen] - ball[seen]).max() < 1e-6  # never on the spot, never merged
+    assert len(summary.background) == 1
+    x, y, share = summary.background[0]
+    assert abs(x - 200) < 1 and abs(y - 100) < 1 and share > 0.8
+    assert any("stay put" in line for line in summary.lines())
+
+
+def test_a_marker_that_stays_put_is_no_background():
+    # a pendulum's pivot marker sits on one spot throughout: it keeps its blob
+    t = np.arange(60.0)
+    bob = np.stack([300 + 80 * np.sin(0.2 * t), 300 + 10 * np.cos(0.4 * t)], 1)
+    pivot = np.tile([300.0, 100.0], (60, 1))
+    dets = [_dets([a, b]) for a, b in zip(pivot, bob, strict=True)]
+    skeleton = _chain("pivot", "bob", lengths=[1.0])
+    labels = Tracks(skeleton.markers, np.array([0]), np.stack([pivot[:1], bob[:1]], 1),
+                    np.ones((1, 2)))  # fmt: skip
+    tracks, summary = associate(dets, skeleton, labels=labels)
+    assert np.allclose(tracks.uv[:, 0], pivot) and np.allclose(tracks.uv[:, 1], bob)
+    assert summary.background == []
+
+
+def test_a_root_moving_beyond_its_gate_from_the_first_frame_takes_the_one_blob_its_size():
+    # a ball at 15 fps moving 38 px a frame from frame 0, its velocity unknown, the gate 30
+    # px: lost for 33 frames though its blob was the only one of its size (a speck beside)
+    t = np.arange(40.0)
+    ball = np.stack([100 + 38 * t, 200 + 0 * t], 1)
+    dets = []
+    for p in ball:
+        d = _dets([p])
+        speck = Detections(np.array([[50.0, 50.0]]), np.array([6.0]), np.ones(1),
+                           np.full(1, 100.0), np.full(1, 0.5))  # fmt: skip
+        dets.append(Detections(np.concatenate([d.xy, speck.xy]),
+                               np.concatenate([d.area, speck.area]),
+                               np.ones(2), np.full(2, 100.0), np.full(2, 0.9)))  # fmt: skip
+    dets[0] = _dets([ball[0]])
+    tracks, _ = associate(dets, make_skeleton("ball", []))
+    assert np.allclose(tracks.uv[:, 0], ball)

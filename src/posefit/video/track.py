@@ -30,6 +30,7 @@ from ..errors import ConfigError, InputError
 from ..model import Camera, Config, Skeleton, Tracks
 from .colors import NAMED, TOLERANCE, blob_classes, marker_classes, parse_colors
 from .detect import Detections, DetectorOptions, background_level, detect_markers
+from .fixtures import CELL, fixed_spots
 from .reader import open_video, to_gray
 from .repair import MEETING_FRAMES, long_meetings, repair_identities
 from .tracker import Tracker
@@ -148,6 +149,8 @@ class TrackSummary:
     blobs_without_color: float = 0.0  # share of the blobs of none of them
     colored: list[bool] = field(default_factory=list)  # per marker: has a colour
     of_color: list[int] = field(default_factory=list)  # per marker: blobs of its colour
+    # (x, y) px, share of the frames: places where a blob stays put that no marker holds
+    background: list[tuple[float, float, float]] = field(default_factory=list)
 
     def _colours_missed(self) -> bool:
         """Whether blobs of no colour may be markers missed: a coloured marker seen in under
@@ -193,6 +196,17 @@ class TrackSummary:
         if self.frames_extra_blobs:
             out.append(
                 f"{self.frames_extra_blobs} frames had more blobs than markers (extra ignored)"
+            )
+        if self.background:
+            spots = ", ".join(
+                f"({x:.0f}, {y:.0f}) in {100 * share:.0f} % of the frames"
+                for x, y, share in self.background[:MEETINGS_SHOWN]
+            )
+            more = len(self.background) - MEETINGS_SHOWN
+            out.append(
+                f"{len(self.background)} blob(s) stay put where no marker is (background, "
+                f"never taken by a marker seen elsewhere while they were there): {spots}"
+                + (f" and {more} more" if more > 0 else "")
             )
         return out
 
@@ -330,6 +344,7 @@ def associate(
         anchors = [(f0, start)]
     uv = np.full((F, M, 2), np.nan)
     weight = np.zeros((F, M))
+    spots, spot_xy = fixed_spots(dets)
     tracker = Tracker(
         dets,
         np.concatenate([[-1], skeleton.parents]).astype(int),
@@ -337,6 +352,8 @@ def associate(
         marker_cls,
         blob_cls,
         np.concatenate([[np.nan], skeleton.lengths]),
+        spots,
+        spot_xy,
     )
     # A labelled frame that places every marker starts the identities afresh up to the next
     # such frame; one that places some markers puts those on their spots and lets the others
@@ -364,6 +381,7 @@ def associate(
     uv[squashed] = np.nan
     weight[squashed] = 0.0
     summary = _summarise(markers, uv, dets)
+    summary.background = _background(spots, spot_xy, uv)
     summary.init_frame, summary.init_how = f0, how
     if opts.colors:
         every = np.concatenate(blob_cls) if blob_cls else np.zeros(0)
@@ -579,6 +597,24 @@ def _ratio_misfit(pts: np.ndarray, lengths: np.ndarray) -> float:
     """How far the image lengths along the chain are from proportional to ``lengths``."""
     img = np.linalg.norm(np.diff(pts, axis=0), axis=1)
     return float(np.abs(img / img.sum() - lengths / lengths.sum()).sum())
+
+
+def _background(
+    spots: Sequence[np.ndarray], spot_xy: np.ndarray, uv: np.ndarray
+) -> list[tuple[float, float, float]]:
+    """(x, y, share of the frames) of the spots where blobs stay put (``spots``, ``spot_xy``
+    as :func:`posefit.video.fixtures.fixed_spots` gives them) that no tracked marker (``uv``
+    (F, M, 2) px) holds in most of the frames they have a blob: the background's."""
+    out = []
+    F = len(spots)
+    for s, xy in enumerate(spot_xy):
+        frames = [f for f in range(F) if (spots[f] == s).any()]
+        if not frames:
+            continue
+        held = np.linalg.norm(uv[frames] - xy, axis=-1) <= 2 * CELL
+        if held.any(axis=1).mean() < 0.5:
+            out.append((float(xy[0]), float(xy[1]), len(frames) / F))
+    return out
 
 
 def _summarise(markers: tuple[str, ...], uv: np.ndarray, dets: Sequence[Detections]):

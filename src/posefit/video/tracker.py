@@ -60,6 +60,10 @@ ROUND_DROP = 0.85
 # first time, one of its own chain below it (a shoulder is taken before its elbow: else,
 # labelled only where frame 0 shows them, 279 swapped marker-frames side-on instead of 0).
 MAX_CHAIN = 2
+# A blob at a spot where blobs stay put (:mod:`posefit.video.fixtures`) is not taken by a
+# marker seen elsewhere while the spot had its blob in this many frames: a ball swinging
+# past a disc on the wall stopped on it for the rest of the video.
+CO_SEEN = 3
 
 
 @dataclass
@@ -71,7 +75,8 @@ class State:
     offset from the parent at the marker's last sighting (NaN: the parent was not seen
     then); ``round_ref`` (M,) the usual roundness of its blob; ``longest`` (M,) px per
     metre, the largest image length per metre of length each marker's segment has had;
-    ``reach`` px per metre, the ``REACH_RANK``-th largest of those
+    ``moving`` (M,) bool: whether ``vel`` was measured (from two sightings a few frames
+    apart), not assumed 0; ``reach`` px per metre, the ``REACH_RANK``-th largest of those
     (NaN: none seen), so that a wrong match or two (a hip's track on its knee for two frames,
     102 px from the pelvis) cannot make every segment reach across the body."""
 
@@ -86,6 +91,8 @@ class State:
     longest: np.ndarray
     round_ref: np.ndarray
     reach: float = np.nan
+    moving: np.ndarray | None = None  # (M,) bool: ``vel`` measured (two sightings close)
+    sighted: np.ndarray | None = None  # (M,) bool: observed in this pass (not only placed)
 
     @staticmethod
     def start(xy: np.ndarray, gate: float) -> State:
@@ -96,6 +103,7 @@ class State:
         return State(
             xy.copy(), np.zeros((M, 2)), missed, nan.copy(), np.zeros(M, int), nan, innov,
             np.full((M, 2), np.nan), np.full(M, np.nan), np.full(M, np.nan),
+            moving=np.zeros(M, bool), sighted=np.zeros(M, bool),
         )  # fmt: skip
 
     def copy(self) -> State:
@@ -110,7 +118,10 @@ class Tracker:
     ``marker_cls`` (M,) and ``blob_cls`` (one (N,) array per frame): colour classes
     (:mod:`posefit.video.colors`; -1: none), by which a marker with a colour takes only
     blobs of it and two markers of different colours never change places. ``length`` (M,)
-    metres, each marker's segment to its parent (NaN for the root; None: unknown)."""
+    metres, each marker's segment to its parent (NaN for the root; None: unknown).
+    ``spots`` (one (N,) int array per frame): the spot of each blob where blobs stay put
+    (:func:`posefit.video.fixtures.fixed_spots`; -1: none), ``spot_xy`` (S, 2) px their
+    centres."""
 
     def __init__(
         self,
@@ -120,8 +131,14 @@ class Tracker:
         marker_cls: np.ndarray | None = None,
         blob_cls: Sequence[np.ndarray] | None = None,
         length: np.ndarray | None = None,
+        spots: Sequence[np.ndarray] | None = None,
+        spot_xy: np.ndarray | None = None,
     ) -> None:
         self.dets, self.parent, self.opts = dets, parent, opts
+        # each frame's blobs' places where blobs stay put (-1: none; fixtures.fixed_spots)
+        self.spots = [np.full(len(d), -1) for d in dets] if spots is None else list(spots)
+        self.n_spots = max((int(s.max()) + 1 for s in self.spots if len(s)), default=0)
+        self.spot_xy = np.zeros((0, 2)) if spot_xy is None else np.asarray(spot_xy, float)
         M = len(parent)
         self.length = np.full(M, np.nan) if length is None else np.asarray(length, float)
         self.marker_cls = np.full(M, -1) if marker_cls is None else np.asarray(marker_cls)
@@ -162,6 +179,9 @@ class Tracker:
         self.shared = np.full((M, M), -NEVER)
         self.settled = np.full((M, M), -NEVER)
         self.placed_at = np.full(M, -NEVER)  # pass index where a user last placed a marker
+        # frames of this pass in which each marker was seen elsewhere while each spot had a
+        # blob: such a spot's blob is someone else's (or the wall's), never this marker's
+        self.co_seen = np.zeros((M, self.n_spots), int)
         for i, f in enumerate(frames):
             self._i = i
             placing = placed is not None and f in placed
@@ -180,6 +200,8 @@ class Tracker:
         fixed = np.isfinite(xy[:, 0])
         st.pos[fixed] = xy[fixed]
         st.vel[fixed] = 0.0
+        st.moving[fixed] = False
+        st.sighted[fixed] = False
         st.missed[fixed] = 0
         st.small_run[fixed] = 0
         st.area_ref[fixed] = np.nan
@@ -220,6 +242,8 @@ class Tracker:
         stretch = np.where(st.missed > 0, opts.gate + np.nan_to_num(st.seg, nan=np.inf), np.inf)
 
         blob_cls = self.blob_cls[f]
+        spot = self.spots[f]
+        self._spot = spot
 
         def cost_fn(ms: np.ndarray, ks: np.ndarray) -> np.ndarray:
             dist = np.linalg.norm(pred[ms, None, :] - d.xy[None, ks, :], axis=-1)
@@ -227,6 +251,7 @@ class Tracker:
             cost = dist + opts.length_weight * change
             ok = (dist <= gates[ms, None]) & (change <= stretch[ms, None])
             ok &= compatible(self.marker_cls[ms], blob_cls[ks])
+            ok &= self._may_take(ms, spot[ks])
             return np.where(ok, cost, BIG)
 
         matched = np.full(M, -1)
@@ -258,6 +283,7 @@ class Tracker:
             if group is lost:
                 near = np.linalg.norm(d.xy[np.maximum(matched, 0)] - pred, axis=-1) <= own
                 self._doubtful(st, group, d.xy, matched, taken, fixed, near, pred, gates)
+        self._root_only_blob(st, d, blob_cls, matched, taken, fixed)
         self._acquire(st, d.xy, blob_cls, matched, taken, fixed, pred, gates)
         return pred, cost_fn, matched
 
@@ -274,6 +300,26 @@ class Tracker:
                 continue
             if self._rivalled(st, m, found[k], found, matched, fixed, pred, gates):
                 matched[m], taken[k] = -1, False
+
+    def _root_only_blob(self, st, d, blob_cls, matched, taken, fixed) -> None:
+        """The root, unmatched while its velocity is unknown (its pass's first frames, or
+        found again after a long gap), takes the one free blob of its usual size (and its
+        colour) when every other marker placed is matched: then nothing else can be it, and
+        its gate, before it has a velocity, is no bound on how far it moves (a ball at 15
+        fps moving 38 px a frame was lost for 33 frames). In place: ``matched``, ``taken``."""
+        if fixed[0] or matched[0] >= 0 or not np.isfinite(st.pos[0, 0]) or st.moving[0]:
+            return
+        placed = np.isfinite(st.pos[:, 0])
+        if (matched[1:][placed[1:]] < 0).any() or not np.isfinite(st.area_ref[0]):
+            return
+        ratio = self.opts.merge_ratio
+        ok = ~taken & compatible(self.marker_cls[[0]], blob_cls)[0]
+        ok &= (d.area * ratio >= st.area_ref[0]) & (d.area <= ratio * st.area_ref[0])
+        ok[ok] = self._may_take([0], self._spot[ok])[0]
+        if ok.sum() == 1:
+            k = int(np.flatnonzero(ok)[0])
+            matched[0], taken[k] = k, True
+            self._guessed[0] = True
 
     def _acquire(self, st, found, blob_cls, matched, taken, fixed, pred, gates) -> None:
         """Markers the assignment left unmatched, whose parent it matched: a lost one takes
@@ -299,6 +345,7 @@ class Tracker:
             if self.marker_cls[m] < 0:
                 continue
             free = np.flatnonzero(~taken & (blob_cls == self.marker_cls[m]))
+            free = free[self._may_take([m], self._spot[free])[0]]
             if not len(free):
                 continue
             dist = np.linalg.norm(found[free] - found[matched[p]], axis=-1)
@@ -325,6 +372,7 @@ class Tracker:
         if st.missed[m] == 0 or not np.isfinite(st.reach):
             return
         free = np.flatnonzero(~taken & compatible(self.marker_cls[[m]], blob_cls)[0])
+        free = free[self._may_take([m], self._spot[free])[0]]
         if not len(free):
             return
         at = found[matched[self.parent[m]]]
@@ -344,6 +392,32 @@ class Tracker:
                 return
         matched[m], taken[k] = k, True
         self._guessed[m] = True
+
+    def _may_take(self, ms, sp: np.ndarray) -> np.ndarray:
+        """(len(ms), len(sp)) bool: whether each marker of ``ms`` may take a blob at each
+        spot of ``sp`` (-1: at none): not if it was seen elsewhere in ``CO_SEEN`` frames
+        while the spot had a blob."""
+        ms, sp = np.asarray(ms, int), np.asarray(sp, int)
+        if not self.n_spots or not len(sp):
+            return np.ones((len(ms), len(sp)), bool)
+        co = self.co_seen[ms][:, np.maximum(sp, 0)]
+        return (sp[None, :] < 0) | (co < CO_SEEN)
+
+    def _count_spots(self, f: int, matched: np.ndarray, merged: np.ndarray) -> None:
+        """After frame ``f``: each marker seen on a blob counts the spots whose blobs it was
+        not."""
+        if not self.n_spots:
+            return
+        spot = self.spots[f]
+        here = np.unique(spot[spot >= 0])
+        if not len(here):
+            return
+        for m in np.flatnonzero(matched >= 0):
+            k = matched[m]
+            if merged[k]:
+                continue  # two markers' blobs run together: either may be at the spot
+            others = here[here != spot[k]]
+            self.co_seen[m, others] += 1
 
     def _reach_now(self, found: np.ndarray, matched: np.ndarray) -> float:
         """px per metre as :class:`State` reads it, from this frame's matches alone (the
@@ -627,6 +701,7 @@ class Tracker:
             if st.missed[m] < NEVER and np.isfinite(st.pos[m, 0]):
                 gap = st.missed[m] + 1
                 st.vel[m] = (d.xy[k] - st.pos[m]) / gap if gap <= opts.max_coast + 1 else 0.0
+                st.moving[m] = st.sighted[m] and gap <= opts.max_coast + 1
                 if self._guessed[m] and matched[parent[m]] >= 0:
                     # found far from its prediction, it moves fast: the mean over its gap
                     # overshoots a limb at the end of its swing (a knee seen from the front,
@@ -635,6 +710,7 @@ class Tracker:
                     st.vel[m] = 0.5 * (st.vel[m] + st.vel[parent[m]])
             st.pos[m] = d.xy[k]
             st.missed[m] = 0
+            st.sighted[m] = True
             # A blob much less round than the marker's own is its disc run into another's or
             # cut by an edge: its centre is off by pixels (side-on, the far hip behind the
             # near one). It keeps the marker and the identity repair going, but is marked
@@ -651,6 +727,7 @@ class Tracker:
                 weight[f, m] = max(float(d.quality[k]), 1e-3)
                 self.squashed[f, m] = squashed
         if uv is not None:  # the real pass, not a trial: keep the history
+            self._count_spots(f, matched, merged)
             i = self._i
             now = st.missed == 0
             self.hist[i, now] = st.pos[now]
@@ -672,6 +749,8 @@ class Tracker:
         gap = st.missed[m] + 1
         if gap <= self.opts.max_coast + 1:
             st.vel[m] = (xy - st.pos[m]) / gap
+            st.moving[m] = st.sighted[m]
+        st.sighted[m] = True
         st.pos[m] = xy
         st.missed[m] = 0
 
@@ -722,7 +801,23 @@ class Tracker:
             out[k] = bool(np.any(dist < reach))
             if out[k]:
                 self._sharing.append((int(m), int(unmatched[np.argmin(dist)])))
+            else:
+                out[k] = self._on_spot(m, d, k)
         return out
+
+    def _on_spot(self, m: int, d: Detections, k: int) -> bool:
+        """Whether detection k, larger than marker m's usual blob, is m run into the blob of
+        a spot that is not m's (:meth:`_may_take`) and has no blob of its own this frame:
+        its centre is then off by pixels toward the spot (a ball passing a disc on the wall:
+        8-10 px)."""
+        if not self.n_spots:
+            return False
+        spot = self._spot
+        empty = np.setdiff1d(np.arange(self.n_spots), spot[spot >= 0])
+        if not len(empty):
+            return False
+        near = np.linalg.norm(self.spot_xy[empty] - d.xy[k], axis=-1) < np.sqrt(d.area[k] / np.pi)
+        return bool((near & ~self._may_take([m], empty)[0]).any())
 
 
 def _ranked(per_m: np.ndarray, segments: int) -> float:
