@@ -115,3 +115,12 @@ def test_a_high_reprojection_rms_is_warned_about(boards, caplog):
     caplog.clear()
     calibrate_camera(boards, BOARD, SQUARE)
     assert "reprojection RMS" not in caplog.text
+
+
+def test_a_principal_point_far_from_the_centre_is_warned_about():
+    from posefit.video.track import camera_size_mismatch
+
+    swapped = Camera("pinhole", fx=1000.0, fy=1000.0, cx=359.5, cy=639.5)
+    assert "far from the centre" in camera_size_mismatch(swapped, (1280, 720))
+    assert camera_size_mismatch(Camera("pinhole", fx=1000.0, fy=1000.0, cx=639.5, cy=359.5),
+                                (1280, 720)) is None  # fmt: skip

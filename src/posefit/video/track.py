@@ -323,7 +323,16 @@ def camera_size_mismatch(camera: Camera, size: tuple[int, int]) -> str | None:
             "video: intrinsics calibrated at another image size, or cx and cy swapped? "
             "Solving its tracks with them would be wrong"
         )
+    if abs(camera.cx - w / 2) > CENTRE_OFF * w or abs(camera.cy - h / 2) > CENTRE_OFF * h:
+        return (
+            f"[camera] cx, cy = {camera.cx:g}, {camera.cy:g} px are far from the centre of "
+            f"this {w}x{h} px video ({w / 2:g}, {h / 2:g}), where a camera's principal point "
+            "lies within a few per cent: cx and cy swapped, or intrinsics for other images?"
+        )
     return None
+
+
+CENTRE_OFF = 0.25  # a principal point farther than this share of the size from the centre
 
 
 def associate(
