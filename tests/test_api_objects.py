@@ -42,6 +42,11 @@ def _tracks(frames=(0, 1, 2), uv=None, weight=None):
         (lambda: _tracks(weight=np.ones(3)), "weight must be (F, M)"),
         (lambda: _tracks(weight=np.full((3, 3), 5.0)), "weight must lie in 0..1"),
         (lambda: _tracks(uv=np.full((3, 3, 2), np.inf)), "finite"),
+        (lambda: _tracks(weight=np.full((3, 3), np.nan)), "never NaN"),
+        (lambda: _tracks(frames=(0.0, 1.5, 2.0)), "whole frame numbers"),
+        (lambda: posefit.Hint(True, "elbow", "away"), "frame must be a frame number"),
+        (lambda: posefit.Camera("pinhole", fx="900", fy=900.0, cx=0.0, cy=0.0), "fx must be"),
+        (lambda: posefit.Camera(image_size=(0, 720)), "image_size must be"),
     ],
 )
 def test_a_wrong_field_is_refused_by_name(build, words):
@@ -61,3 +66,14 @@ def test_solve_and_save_say_what_they_take():
     result = posefit.solve(_tracks(frames=range(20), uv=uv), config, method="naive")
     with pytest.raises(TypeError, match=r"result\.poses"):
         posefit.save_poses("unused.csv", result)
+
+
+def test_numbers_as_numpy_or_python_give_them_are_taken():
+    # lengths read from arrays (float32, int64) and whole frame numbers as floats (a pandas
+    # column) are what a student has: they were refused with misleading words
+    seg = posefit.Segment("a", "b", np.float32(0.3))
+    assert isinstance(seg.length, float) and abs(seg.length - 0.3) < 1e-6
+    assert posefit.Segment("a", "b", np.int64(1)).length == 1.0
+    tracks = _tracks(frames=np.arange(3.0))
+    assert tracks.frames.dtype.kind == "i" and tracks.frames.tolist() == [0, 1, 2]
+    assert posefit.Hint(np.int64(4), "elbow", "away").frame == 4

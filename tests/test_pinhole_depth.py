@@ -180,3 +180,27 @@ def test_a_low_weight_detection_beyond_reach_is_its_noise_not_a_subject_moving_i
     assert over.all()
     over, _ = over_reach(dist, reach, 1.0, metres_per_px, np.array([[1.0], [0.1]]))
     assert over[:, 0].tolist() == [True, False]
+
+
+def test_a_reference_distance_through_a_distorting_lens_is_undistorted():
+    # the stick's end points are image pixels like the tracks: left distorted with fx = fy
+    # they put the root 3.048 m away instead of 3 (22.9 mm), fixed only where fx != fy
+    from posefit.camera import distort_points, project_pinhole
+    from posefit.model import Camera, ScaleSpec
+    from posefit.tree_scenes import first_frame_hints, scene
+
+    lens = (-0.3, 0.1, 0.0, 0.0, 0.0)
+    ideal = Camera("pinhole", fx=1000.0, fy=1000.0, cx=640.0, cy=360.0)
+    cam = dataclasses.replace(ideal, distortion=lens)
+    tracks, config, xyz, extra = scene(F=120, camera=ideal)
+    tracks = dataclasses.replace(tracks, uv=distort_points(tracks.uv, cam))
+    root = extra["root"][0]
+    ends = project_pinhole(np.array([root + np.array([-0.6, 0.3, 0.0]), root]), ideal)
+    ends = distort_points(ends, cam)
+    spec = ScaleSpec("reference_distance", points=tuple(map(tuple, ends)),
+                     distance=float(np.hypot(0.6, 0.3)), root_motion="fixed")  # fmt: skip
+    config = posefit.model.Config(
+        config.skeleton, cam, spec, first_frame_hints(xyz, config.skeleton)
+    )
+    result = posefit.solve(tracks, config)
+    assert abs(float(np.median(result.root_depth)) - 3.0) < 0.01

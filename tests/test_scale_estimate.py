@@ -132,3 +132,17 @@ def test_frames_missing_at_the_ends_of_a_window_do_not_raise_the_scale():
     full, _, _ = min_feasible(tracks, config)
     est, _, _ = min_feasible(holes, config)
     assert abs(est.scale / full.scale - 1) < 0.01
+
+
+def test_one_odd_frame_number_keeps_the_sampling_step():
+    # a greatest common divisor would fall back to 1 for 0, 2, 4, ..., 97, ...: the noise
+    # read as 0 again and the scale 7 % too large
+    from posefit.solvers.smoothing import frame_step
+
+    frames = 2 * np.arange(150)
+    frames[50:] += 1
+    assert frame_step(frames) == 2
+    tracks, config, _, _ = scene(BODY17, F=150, noise=1.0, scale=280.0)
+    a, _, _ = min_feasible(tracks, config)
+    b, _, _ = min_feasible(_renumbered(tracks, frames), config)
+    assert abs(b.scale / a.scale - 1) < 0.01

@@ -392,3 +392,48 @@ def test_a_root_moving_beyond_its_gate_from_the_first_frame_takes_the_one_blob_i
     dets[0] = _dets([ball[0]])
     tracks, _ = associate(dets, make_skeleton("ball", []))
     assert np.allclose(tracks.uv[:, 0], ball)
+
+
+def test_a_place_one_marker_rested_on_is_not_barred_to_another():
+    # the elbow rests at P for 60 frames, moves off, and the wrist then rests at P: the
+    # wrist had been counted "seen elsewhere while P had a blob" (the elbow's) and was
+    # refused P for its last 100 frames, P reported as background
+    shoulder = np.array([300.0, 300.0])
+
+    def on(c, ang):
+        return c + 100 * np.array([np.cos(ang), np.sin(ang)])
+
+    P, E2 = on(shoulder, 0.0), on(shoulder, np.pi / 3)
+    elbow, wrist = [], []
+    for f in range(60):
+        elbow.append(P)
+        wrist.append(on(P, 1.0 + 0.8 * np.sin(0.2 * f)))
+    a0, target = 1.0 + 0.8 * np.sin(0.2 * 59), np.arctan2(*(P - E2)[::-1])
+    for j in range(20):
+        s = (j + 1) / 20
+        e = on(shoulder, s * np.pi / 3)
+        elbow.append(e)
+        wrist.append(on(e, (1 - s) * a0 + s * target))
+    for f in range(100):
+        elbow.append(E2)
+        wrist.append(P + 0.2 * np.array([np.sin(f), np.cos(f)]))
+    elbow, wrist = np.array(elbow), np.array(wrist)
+    dets = [_dets([shoulder, e, w]) for e, w in zip(elbow, wrist, strict=True)]
+    sk = _chain("shoulder", "elbow", "wrist", lengths=[0.3, 0.3])
+    labels = Tracks(sk.markers, np.array([0]), np.stack([shoulder[None], elbow[:1], wrist[:1]], 1),
+                    np.ones((1, 3)))  # fmt: skip
+    tracks, summary = associate(dets, sk, labels=labels)
+    seen = np.isfinite(tracks.uv[:, 2, 0])
+    assert seen[80:].sum() >= 98  # as before the spots (one frame lost on the way in)
+    assert np.allclose(tracks.uv[seen, 2], wrist[seen], atol=1e-6)
+    assert summary.background == []
+
+
+def test_a_root_gone_from_view_does_not_jump_to_a_blob_of_its_size_across_the_image():
+    # its velocity unknown, the root takes the one free blob of its size only within a lost
+    # marker's widest gate (reacquire) of where it was
+    t = np.arange(12.0)
+    ball = np.stack([100 + 38 * t, 200 + 0 * t], 1)
+    dets = [_dets([ball[0]])] + [_dets([(900.0, 600.0)]) for _ in t[1:]]  # it left at once
+    tracks, _ = associate(dets, make_skeleton("ball", []))
+    assert np.isnan(tracks.uv[1:, 0, 0]).all()

@@ -19,6 +19,18 @@ TOWARD = "toward"  # the child is nearer the camera than its parent (smaller Z)
 AWAY = "away"
 
 
+def _is_number(v: Any) -> bool:
+    """A real number (numpy's too), not a bool."""
+    return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(
+        v, (bool, np.bool_)
+    )
+
+
+def _is_whole(v: Any) -> bool:
+    """A whole number (numpy's too), not a bool."""
+    return isinstance(v, (int, np.integer)) and not isinstance(v, (bool, np.bool_))
+
+
 @dataclass(frozen=True)
 class Segment:
     """A rigid link from ``parent`` to ``child`` marker, ``length`` metres long."""
@@ -28,10 +40,14 @@ class Segment:
     length: float
 
     def __post_init__(self) -> None:
-        if not (isinstance(self.length, (int, float)) and np.isfinite(self.length)):
-            raise ValueError(f"Segment {self.parent}-{self.child}: length must be metres")
+        if not (_is_number(self.length) and np.isfinite(self.length)):
+            raise ValueError(
+                f"Segment {self.parent}-{self.child}: length must be a number of metres, "
+                f"got {self.length!r}"
+            )
         if self.length <= 0:
             raise ValueError(f"Segment {self.parent}-{self.child}: length must be > 0 m")
+        object.__setattr__(self, "length", float(self.length))
 
 
 @dataclass(frozen=True)
@@ -113,12 +129,18 @@ class Camera:
             )
         for key in ("scale", "fx", "fy", "root_depth"):
             v = getattr(self, key)
-            if v is not None and not (np.isfinite(v) and v > 0):
+            if v is not None and not (_is_number(v) and np.isfinite(v) and v > 0):
                 raise ValueError(f"Camera: {key} must be a positive number, got {v!r}")
         for key in ("cx", "cy"):
             v = getattr(self, key)
-            if v is not None and not np.isfinite(v):
+            if v is not None and not (_is_number(v) and np.isfinite(v)):
                 raise ValueError(f"Camera: {key} must be a finite number of px, got {v!r}")
+        if self.image_size is not None and not (
+            len(self.image_size) == 2 and all(_is_whole(v) and v > 0 for v in self.image_size)
+        ):
+            raise ValueError(
+                f"Camera: image_size must be (width, height), whole px, got {self.image_size!r}"
+            )
         if self.model == "pinhole":
             absent = [k for k in ("fx", "fy", "cx", "cy") if getattr(self, k) is None]
             if absent:
@@ -199,11 +221,9 @@ class Hint:
     def __post_init__(self) -> None:
         if self.depth not in (TOWARD, AWAY):
             raise ValueError(f"Hint: depth must be 'toward' or 'away', got {self.depth!r}")
-        if not isinstance(self.frame, (int, np.integer)) or self.frame < 0:
+        if not _is_whole(self.frame) or self.frame < 0:
             raise ValueError(f"Hint: frame must be a frame number >= 0, got {self.frame!r}")
-        if self.last is not None and (
-            not isinstance(self.last, (int, np.integer)) or self.last < self.frame
-        ):
+        if self.last is not None and (not _is_whole(self.last) or self.last < self.frame):
             raise ValueError(f"Hint: last must be a frame number >= frame, got {self.last!r}")
 
     @property
@@ -260,13 +280,19 @@ class Tracks:
         if weight.shape != (F, M):
             raise ValueError(f"Tracks: weight must be (F, M) = {(F, M)}, got {weight.shape}")
         if F and not np.issubdtype(frames.dtype, np.integer):
-            raise ValueError("Tracks: frames must be integers")
+            whole = np.issubdtype(frames.dtype, np.number) and bool(
+                np.all(np.isfinite(frames) & (frames == np.round(frames)))
+            )
+            if not whole:
+                raise ValueError("Tracks: frames must be whole frame numbers")
+            object.__setattr__(self, "frames", frames.astype(np.int64))  # 0.0, 1.0, ...
+            frames = self.frames
         if (np.diff(frames) <= 0).any():
             raise ValueError("Tracks: frames must be increasing, each frame once")
         if np.isinf(uv).any():
             raise ValueError("Tracks: uv must be finite px (NaN where missing)")
-        if not ((weight >= 0) & (weight <= 1)).all():
-            raise ValueError("Tracks: weight must lie in 0..1")
+        if not ((weight >= 0) & (weight <= 1 + 1e-9)).all():
+            raise ValueError("Tracks: weight must lie in 0..1 (0 where unseen, never NaN)")
         if self.time is not None and np.asarray(self.time).shape != (F,):
             raise ValueError(f"Tracks: time must be (F,) seconds, got {np.shape(self.time)}")
 

@@ -193,17 +193,28 @@ def square_pixel_problem(prepared: Tracks, config: Config) -> tuple[Tracks, Conf
     :func:`posefit.camera.to_square_pixels`, the camera by
     :func:`posefit.camera.square_pixels`. The rays, hence the 3D, are the same; the solvers
     then need not carry two focal lengths through every image length they read (fy / fx =
-    1.01 put an arm 131 mm off, noise-free, where fx = fy gave 0.1 mm). Unchanged otherwise."""
+    1.01 put an arm 131 mm off, noise-free, where fx = fy gave 0.1 mm). The result's
+    ``uv_fit`` is mapped back to the camera's pixels; other pixel quantities the solvers
+    report (the noise estimate, misfits in warnings, objectives) are the square pixels',
+    within sqrt(fy / fx) of the camera's. A reference distance's points are undistorted
+    here for any pinhole with distortion, fx = fy or not."""
     cam = config.camera
-    if cam.model != "pinhole" or cam.fx == cam.fy:
+    if cam.model != "pinhole":
         return prepared, config
     spec = config.scale
-    if spec.points is not None:
+    square = cam.fx != cam.fy
+    if spec.points is not None and (square or any(cam.distortion)):
+        # the reference points are pixels of the image, as the tracks were before
+        # prepare_tracks undistorted them (a stick at 3 m through k1 = -0.3: 23 mm off)
         pts = undistort_points(np.asarray(spec.points, dtype=float), cam)
-        sq = to_square_pixels(pts, cam)
-        spec = dataclasses.replace(spec, points=tuple(tuple(map(float, p)) for p in sq))
+        if square:
+            pts = to_square_pixels(pts, cam)
+        spec = dataclasses.replace(spec, points=tuple(tuple(map(float, p)) for p in pts))
+        config = dataclasses.replace(config, scale=spec)
+    if not square:
+        return prepared, config
     tracks = dataclasses.replace(prepared, uv=to_square_pixels(prepared.uv, cam))
-    return tracks, dataclasses.replace(config, camera=square_pixels(cam), scale=spec)
+    return tracks, dataclasses.replace(config, camera=square_pixels(cam))
 
 
 def naive_unseen_warning(prepared: Tracks, config: Config, result: Result) -> str | None:

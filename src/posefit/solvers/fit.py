@@ -106,7 +106,8 @@ class FitOptions:
       than a tenth of the tracks' noise variance: ``refine.LAST_CHI2``);
       ``retry_max_iter``: the retry's limit. 1e-4 moves body17 results by 0.1 mm at most
       against 1e-10 (1e-1: 0.2 mm on average).
-    - ``scale_smoothing``: half-window (frames) of the temporal smoothing used by the
+    - ``scale_smoothing``: half-window (sampling steps: frames, or the frame numbers'
+      usual step where they skip) of the temporal smoothing used by the
       ``min_feasible`` scale (0: the plain max of l'/L).
     - ``depth_prior``: pinhole with a free root depth (``min_feasible``): weight per frame of
       the pull toward the apparent-size depth curve (:mod:`posefit.solvers.depth`), px² per
@@ -456,15 +457,13 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
         if by == "unresolved"
     ]
     if unresolved:
-        limited = {k for h in limits if isinstance(h, Hinge) for k in (h.seg_in, h.seg_out)} & {
-            k for k, by in enumerate(branches.decided_by) if by == "unresolved"
-        }
-        on = ", ".join(segment_name(skeleton.segments[k]) for k in sorted(limited))
+        loose = {k for k, by in enumerate(branches.decided_by) if by == "unresolved"}
+        names = [h.name for h in limits if isinstance(h, Hinge) and {h.seg_in, h.seg_out} & loose]
         held_either_way = (
-            f"; the hinge [[limits]] on {on} hold on either side here (a joint bending in "
-            "the image plane shows the same bend mirrored): a hint where each is clearly "
-            "tilted fixes them"
-            if limited
+            f"; their [[limits]] hinge(s) {', '.join(names)} hold on either side here (a "
+            "joint bending in the image plane shows the same bend mirrored): a hint where "
+            "each segment is clearly tilted fixes them"
+            if names
             else ""
         )
         warnings.append(

@@ -54,13 +54,17 @@ def local_quadratic(
     return out
 
 
-def frame_step(frames: np.ndarray) -> int:
-    """The sampling step of frame numbers ``frames`` (F,) increasing: the greatest common
-    divisor of their differences (1 for a single frame or non-integer numbers)."""
-    d = np.diff(np.asarray(frames))
-    if not d.size or not np.all(d == np.round(d)) or not (d > 0).all():
-        return 1
-    return max(int(np.gcd.reduce(d.astype(np.int64))), 1)
+def frame_step(frames: np.ndarray) -> float:
+    """The sampling step of frame numbers ``frames`` (F,) increasing: their most common
+    difference, the smallest of a tie (1 for fewer than two frames). Not their greatest
+    common divisor: one odd frame in a clip numbered 0, 2, 4, ... would set it back to 1
+    (a gap is a gap of some steps; an odd frame, a fraction of one)."""
+    d = np.diff(np.asarray(frames, dtype=float))
+    d = d[d > 0]
+    if not d.size:
+        return 1.0
+    values, counts = np.unique(d, return_counts=True)
+    return float(values[np.argmax(counts)])
 
 
 def accel_coefficients(frames: np.ndarray) -> np.ndarray:

@@ -308,7 +308,8 @@ def camera_size_mismatch(camera: Camera, size: tuple[int, int]) -> str | None:
         cw, ch = camera.image_size
         ratio = w / cw
         fix = (
-            f" or multiply fx, fy, cx, cy by {ratio:g} (distortion unchanged)"
+            f" or multiply fx, fy, cx, cy by {ratio:g} (distortion unchanged) and set "
+            f"image_size = [{w}, {h}]"
             if abs(h / ch - ratio) < 1e-9
             else ""
         )

@@ -315,6 +315,9 @@ class Tracker:
         ratio = self.opts.merge_ratio
         ok = ~taken & compatible(self.marker_cls[[0]], blob_cls)[0]
         ok &= (d.area * ratio >= st.area_ref[0]) & (d.area <= ratio * st.area_ref[0])
+        # no farther than a lost marker's widest gate: a root leaving the frame does not jump
+        # to a distractor of its size across the image
+        ok &= np.linalg.norm(d.xy - st.pos[0], axis=-1) <= self.opts.reacquire
         ok[ok] = self._may_take([0], self._spot[ok])[0]
         if ok.sum() == 1:
             k = int(np.flatnonzero(ok)[0])
@@ -404,11 +407,13 @@ class Tracker:
         return (sp[None, :] < 0) | (co < CO_SEEN)
 
     def _count_spots(self, f: int, matched: np.ndarray, merged: np.ndarray) -> None:
-        """After frame ``f``: each marker seen on a blob counts the spots whose blobs it was
-        not."""
+        """After frame ``f``: each marker seen on a blob counts the spots whose blobs no
+        marker took (a spot a marker rests on, an elbow for two seconds, is not the wall's:
+        the wrist coming to rest there later was refused it for the rest of the video)."""
         if not self.n_spots:
             return
-        spot = self.spots[f]
+        spot = self.spots[f].copy()
+        spot[matched[matched >= 0]] = -1
         here = np.unique(spot[spot >= 0])
         if not len(here):
             return
@@ -416,8 +421,7 @@ class Tracker:
             k = matched[m]
             if merged[k]:
                 continue  # two markers' blobs run together: either may be at the spot
-            others = here[here != spot[k]]
-            self.co_seen[m, others] += 1
+            self.co_seen[m, here] += 1
 
     def _reach_now(self, found: np.ndarray, matched: np.ndarray) -> float:
         """px per metre as :class:`State` reads it, from this frame's matches alone (the
