@@ -198,8 +198,10 @@ class ScaleSpec:
         motions = RootMotion.__args__  # type: ignore[attr-defined]
         if self.root_motion not in motions:
             raise ValueError(f"ScaleSpec: root_motion must be one of {', '.join(motions)}")
+        if self.source == "segment_in_plane" and self.frame is None:
+            object.__setattr__(self, "frame", 0)  # as a config's [scale] without frame
         needs = {
-            "segment_in_plane": ("segment", "frame"),
+            "segment_in_plane": ("segment",),
             "widest_segment": ("segment",),
             "reference_distance": ("points", "distance"),
         }.get(self.source, ())
