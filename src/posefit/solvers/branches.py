@@ -539,11 +539,22 @@ def choose_branches(
     def signs_of(gs) -> np.ndarray:
         return np.stack([runs[k].frame_signs(gs[k]) for k in range(K)], axis=1)
 
-    def limits_cost(s: np.ndarray, per_frame: bool = False, kind: type | None = None):
+    def limits_cost(
+        s: np.ndarray, per_frame: bool = False, kind: type | None = None, of: int | None = None
+    ):
+        """The limits' cost at signs ``s`` (n, K): summed, or per frame; only those of
+        ``kind``, or only those whose cost segment ``of`` changes (the others add the same
+        to either of its signs)."""
         d = np.where((s > 0)[:, :, None], D[:, :, 0], D[:, :, 1])
-        chosen = [h for h in limits if kind is None or isinstance(h, kind)]
+        chosen = [
+            h
+            for h, segs in zip(limits, involved, strict=True)
+            if (kind is None or isinstance(h, kind)) and (of is None or of in segs)
+        ]
         c = sum((limit_cost(h, skeleton, d) for h in chosen), np.zeros(F))
         return c if per_frame else float(c.sum())
+
+    involved = [set(involved_segments(h, skeleton)) for h in limits]
 
     decided = ["hint" if hinted[k] else "unresolved" for k in range(K)]
     swept: list[dict[int, str]] = [{} for _ in range(K)]  # run -> the limit that set it
@@ -739,7 +750,8 @@ def _sweeps(g, runs, base_unary, touched, signs_of, limits_cost, n_sweeps: int =
             for col, sign in ((0, 1), (1, -1)):
                 trial = list(g)
                 trial[k] = np.full(R, sign)
-                per = limits_cost(signs_of(trial), per_frame=True)
+                # only the limits k's sign changes: the others add the same to both columns
+                per = limits_cost(signs_of(trial), per_frame=True, of=k)
                 u[:, col] += np.bincount(runs[k].owner, weights=per, minlength=R)
             new = chain(runs[k], u)
             if np.array_equal(new, g[k]):
