@@ -61,8 +61,8 @@ ROUND_DROP = 0.85
 # labelled only where frame 0 shows them, 279 swapped marker-frames side-on instead of 0).
 MAX_CHAIN = 2
 # A blob at a spot where blobs stay put (:mod:`posefit.video.fixtures`) is not taken by a
-# marker seen elsewhere while the spot had its blob in this many frames: a ball swinging
-# past a disc on the wall stopped on it for the rest of the video.
+# marker seen elsewhere, in this many frames, while the spot had a blob no marker took: a
+# ball swinging past a disc on the wall stopped on it for the rest of the video.
 CO_SEEN = 3
 
 
@@ -180,7 +180,7 @@ class Tracker:
         self.settled = np.full((M, M), -NEVER)
         self.placed_at = np.full(M, -NEVER)  # pass index where a user last placed a marker
         # frames of this pass in which each marker was seen elsewhere while each spot had a
-        # blob: such a spot's blob is someone else's (or the wall's), never this marker's
+        # blob no marker took: such a spot's blob is the wall's, never this marker's
         self.co_seen = np.zeros((M, self.n_spots), int)
         for i, f in enumerate(frames):
             self._i = i
@@ -399,7 +399,7 @@ class Tracker:
     def _may_take(self, ms, sp: np.ndarray) -> np.ndarray:
         """(len(ms), len(sp)) bool: whether each marker of ``ms`` may take a blob at each
         spot of ``sp`` (-1: at none): not if it was seen elsewhere in ``CO_SEEN`` frames
-        while the spot had a blob."""
+        while the spot had a blob no marker took (:meth:`_count_spots`)."""
         ms, sp = np.asarray(ms, int), np.asarray(sp, int)
         if not self.n_spots or not len(sp):
             return np.ones((len(ms), len(sp)), bool)
