@@ -8,13 +8,23 @@ import math
 import tomllib
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import Any, TypeVar, get_args
 
 import numpy as np
 
 from .errors import ConfigError
 from .io.files import read_input
-from .model import Camera, Config, Hint, ScaleSpec, Segment, Skeleton
+from .model import (
+    DISTORTION_COUNTS,
+    Camera,
+    Config,
+    Hint,
+    RootMotion,
+    ScaleSource,
+    ScaleSpec,
+    Segment,
+    Skeleton,
+)
 from .skeleton import make_skeleton
 
 log = logging.getLogger("posefit")
@@ -30,14 +40,8 @@ _CAMERA_KEYS = {
 TINY_FOCAL = 10.0
 TANGENTIAL_MAX = 0.05  # |p1|, |p2| beyond this are no lens's (phones: below 0.01)
 _SCALE_KEYS = {"source", "segment", "frame", "points", "distance", "root_motion"}
-_ROOT_MOTIONS = ("auto", "fixed", "moving")
-_SCALE_SOURCES = (
-    "min_feasible",
-    "given",
-    "segment_in_plane",
-    "widest_segment",
-    "reference_distance",
-)
+_ROOT_MOTIONS = get_args(RootMotion)
+_SCALE_SOURCES = get_args(ScaleSource)
 
 
 def load_config(path: str | Path) -> Config:
@@ -205,7 +209,7 @@ def _camera(table: Any, fail, source: str | None) -> Camera:
             )
     if "distortion" in table:
         dist = table["distortion"]
-        if not isinstance(dist, list) or len(dist) not in (4, 5, 8, 12, 14):
+        if not isinstance(dist, list) or len(dist) not in DISTORTION_COUNTS:
             raise fail(
                 "camera.distortion",
                 "must be OpenCV's coefficients: 4, 5, 8, 12 or 14 numbers",

@@ -11,7 +11,7 @@ Conventions, everywhere in posefit:
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import Any, Literal, get_args
 
 import numpy as np
 
@@ -145,7 +145,7 @@ class Camera:
             absent = [k for k in ("fx", "fy", "cx", "cy") if getattr(self, k) is None]
             if absent:
                 raise ValueError(f"Camera: a pinhole camera needs {', '.join(absent)} (px)")
-        if len(self.distortion) not in (0, 4, 5, 8, 12, 14):
+        if len(self.distortion) not in (0, *DISTORTION_COUNTS):
             raise ValueError(
                 "Camera: distortion takes OpenCV's 4, 5, 8, 12 or 14 coefficients "
                 f"(k1, k2, p1, p2[, k3, ...]), got {len(self.distortion)}"
@@ -159,6 +159,7 @@ class Camera:
         return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
 
 
+DISTORTION_COUNTS = (4, 5, 8, 12, 14)  # the lengths OpenCV takes a distortion vector in
 RootMotion = Literal["auto", "fixed", "moving"]
 ScaleSource = Literal[
     "min_feasible", "given", "segment_in_plane", "widest_segment", "reference_distance"
@@ -192,10 +193,10 @@ class ScaleSpec:
     root_motion: RootMotion = "auto"
 
     def __post_init__(self) -> None:
-        sources = ScaleSource.__args__  # type: ignore[attr-defined]
+        sources = get_args(ScaleSource)
         if self.source not in sources:
             raise ValueError(f"ScaleSpec: source must be one of {', '.join(sources)}")
-        motions = RootMotion.__args__  # type: ignore[attr-defined]
+        motions = get_args(RootMotion)
         if self.root_motion not in motions:
             raise ValueError(f"ScaleSpec: root_motion must be one of {', '.join(motions)}")
         if self.source == "segment_in_plane" and self.frame is None:

@@ -2,8 +2,8 @@
 
 A spot is a place where a blob sits in a good share of the video's frames. Whether a
 marker may take the blob there is the tracker's business (:mod:`posefit.video.tracker`): a
-marker seen elsewhere while the spot had its blob is not the spot's blob, so a ball
-swinging past a red disc on the wall does not stop on it.
+marker seen elsewhere while the spot had a blob no marker took is not the spot's blob, so
+a ball swinging past a red disc on the wall does not stop on it.
 """
 
 from __future__ import annotations
