@@ -21,7 +21,14 @@ from .camera import (
 from .errors import InputError, SolveError
 from .model import Config, Result, Tracks
 from .scale import focal_px, stated_depth
-from .solvers.depth import beyond_reach, out_of_reach_frames, over_reach, pair_weight, reach_of
+from .solvers.depth import (
+    beyond_reach,
+    out_of_reach_frames,
+    over_reach,
+    pair_weight,
+    reach_of,
+    weighted_noise,
+)
 from .solvers.limits import path_segments
 
 log = logging.getLogger("posefit")
@@ -395,7 +402,7 @@ def _long_segment_warnings(prepared: Tracks, config: Config, result: Result) -> 
         px_per_m = np.full(reach.shape, float(result.scale))
     # a detection of weight w has the noise of 1 / sqrt(w) of them, as the fit reads it
     w = np.minimum(prepared.weight[:, 1:], prepared.weight[:, sk.parents])
-    spread = max(noise, 0.1) / np.sqrt(np.clip(w, 1e-6, 1.0))
+    spread = weighted_noise(max(noise, 0.1), w)
     with np.errstate(invalid="ignore"):
         excess = reach / L - 1.0
         long = (excess * L * px_per_m > LONG_SIGMAS * np.sqrt(2) * spread) & (excess > 0.005)

@@ -112,6 +112,12 @@ def pair_weight(weight: np.ndarray) -> np.ndarray:
     return np.minimum(w[:, :1], w[:, 1:])
 
 
+def weighted_noise(noise_px: float, weight: np.ndarray) -> np.ndarray:
+    """px: the noise of detections of ``weight`` (any shape, 0..1) where a weight-1 one has
+    ``noise_px``: ``noise_px / sqrt(w)``, as the fit's weighted squares read a weight."""
+    return noise_px / np.sqrt(np.clip(np.asarray(weight, dtype=float), 1e-6, 1.0))
+
+
 def over_reach(
     dist: np.ndarray,
     reach: np.ndarray,
@@ -126,7 +132,7 @@ def over_reach(
     6 px off and weighted 0.1 passed for a subject moving in depth)."""
     spread = noise_px
     if weight is not None:
-        spread = noise_px / np.sqrt(np.clip(np.asarray(weight, dtype=float), 1e-6, 1.0))
+        spread = weighted_noise(noise_px, weight)
     with np.errstate(invalid="ignore"):
         ratio = dist / reach[None]
         limit = 1.0 + REACH_SLACK + 4.0 * spread * metres_per_px / reach[None]

@@ -713,13 +713,8 @@ def _gap_at(band: np.ndarray, unseen: np.ndarray, at: int) -> int:
     blamed a side-on pendulum's passing on all 57 unseen frames of a clip it lies in."""
     hidden = np.zeros(unseen.size, bool)
     hidden[band] = unseen[band]
-    for i in (at, at - 1):
-        if 0 <= i < hidden.size and hidden[i]:
-            a = b = i
-            while a > 0 and hidden[a - 1]:
-                a -= 1
-            while b + 1 < hidden.size and hidden[b + 1]:
-                b += 1
+    for a, b in sign_stretches(hidden.astype(int)) if hidden.size else []:
+        if hidden[a] and a <= at and at - 1 <= b:
             return b - a + 1
     return 0
 
