@@ -822,3 +822,65 @@ def test_hints_that_bend_the_joints_against_their_hinges_are_warned_about():
     wrong = solve_fit(sc.tracks, sc.config(given=True, hints=flipped))
     line = next(w for w in wrong.warnings if "against their [[limits]] hinges" in w)
     assert "elbow" in line and "may state the wrong side" in line
+
+
+def _turning_walk(seed: int):
+    """The whole 131_01 clip (248 frames at 30 fps, the walker turning round near frame 100)
+    seen side-on, orthographic, σ 1 px drawn in a tester's marker order (depth first from
+    the pelvis), where the body came out mirrored after the turn for seeds 0 and 1."""
+    from posefit.synthetic import mocap_scene
+
+    sc = mocap_scene(_cmu_clip("131_01"), "side_ortho", n_frames=248)
+    order = ["pelvis", "left_hip", "left_knee", "left_ankle", "right_hip", "right_knee"]
+    order += ["right_ankle", "spine", "thorax", "neck", "head", "left_shoulder"]
+    order += ["left_elbow", "left_wrist", "right_shoulder", "right_elbow", "right_wrist"]
+    noise = np.random.default_rng(seed).normal(0.0, 1.0, sc.tracks.uv.shape)
+    noise = noise[:, [order.index(m) for m in sc.tracks.markers]]
+    tracks = dataclasses.replace(sc.tracks, uv=sc.tracks.uv + noise)
+    return sc, tracks, sc.config(given=True, hints=sc.truth_hints(0))
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_a_body_mirrored_after_a_turn_is_mirrored_back(seed, monkeypatch):
+    from posefit.solvers import branches
+
+    sc, tracks, config = _turning_walk(seed)
+    result = solve_fit(tracks, config)
+    assert mpjpe(result.poses.xyz, sc.truth.xyz) < 0.06  # 48 and 42 mm
+    # without the move: each segment's chain and sweep held the mirrored side (127, 136 mm)
+    monkeypatch.setattr(branches, "MIRROR_ROUNDS", 0)
+    before = solve_fit(tracks, config)
+    assert mpjpe(before.poses.xyz, sc.truth.xyz) > 0.1
+
+
+def test_a_whole_body_mirror_is_scored_as_a_full_evaluation_scores_it(monkeypatch):
+    """The mirror's gain is summed from cached tails and the frames between; it must equal
+    events + hints + limits evaluated on every frame before and after."""
+    from posefit.solvers import branches
+
+    gains = []
+    plain = branches._tail_mirrors
+
+    def checked(g, runs, base_unary, signs_of, rows_cost):
+        out = plain(g, runs, base_unary, signs_of, rows_cost)
+        every = np.arange(runs[0].owner.size)
+
+        def total(gs):
+            own = sum(
+                branches._chain_cost(runs[k], gs[k])
+                + float(base_unary[k][np.arange(gs[k].size), (gs[k] < 0).astype(int)].sum())
+                for k in range(len(gs))
+            )
+            return own + float(rows_cost(signs_of(gs), every).sum())
+
+        if out is not None:
+            gains.append((out[1], total(g) - total(out[0]), total(g)))
+        return out
+
+    monkeypatch.setattr(branches, "_tail_mirrors", checked)
+    _, tracks, config = _turning_walk(0)
+    solve_fit(tracks, config)
+    assert gains  # the scene takes a mirror
+    for gain, full, before in gains:
+        assert gain == pytest.approx(full, rel=1e-9)
+        assert gain > 0.1 * before  # 2,704 of 6,977

@@ -554,6 +554,11 @@ def choose_branches(
         c = sum((limit_cost(h, skeleton, d) for h in chosen), np.zeros(F))
         return c if per_frame else float(c.sum())
 
+    def rows_cost(s: np.ndarray, rows: np.ndarray) -> np.ndarray:
+        """(n,) the limits' cost in frames ``rows`` (n,) at their signs ``s`` (n, K)."""
+        d = np.where((s > 0)[:, :, None], D[rows, :, 0], D[rows, :, 1])
+        return sum((limit_cost(h, skeleton, d) for h in limits), np.zeros(rows.size))
+
     involved = [set(involved_segments(h, skeleton)) for h in limits]
 
     decided = ["hint" if hinted[k] else "unresolved" for k in range(K)]
@@ -568,6 +573,17 @@ def choose_branches(
             g = _greedy_flips(g, free, lambda gs: limits_cost(signs_of(gs)))
         before_sweeps = list(g)
         g = _sweeps(g, runs, base_unary, touched, signs_of, limits_cost)
+        # A walker's turn seen side-on can leave the body mirrored from there on: each
+        # segment's own chain and sweep holds its side because flipping it alone breaks the
+        # hinges it shares with the others. Mirroring all of them from one time on, each at
+        # its own next plane passing, is the move that undoes it (the whole 131_01 clip
+        # side-on, orthographic, σ 1 px, frame-0 hints: the chain and sweeps stopped at a
+        # cost of 6,977 where the truth's signs cost 3,645; 126.7 -> 48.2 mm).
+        for _ in range(MIRROR_ROUNDS):
+            mirrored = _tail_mirrors(g, runs, base_unary, signs_of, rows_cost)
+            if mirrored is None:
+                break
+            g = _sweeps(mirrored[0], runs, base_unary, touched, signs_of, limits_cost)
         named = ((Parallel, "parallel_limit"), (Perpendicular, "perpendicular_limit"),
                  (Hinge, "joint_limit"))  # fmt: skip
 
@@ -731,6 +747,92 @@ def _greedy_flips(g: list[np.ndarray], free: list[int], total) -> list[np.ndarra
             if c < best_cost - 1e-12:
                 best, best_cost, improved = trial, c, True
     return best
+
+
+MIRROR_ROUNDS = 4  # whole-body mirrors tried in turn, each followed by the sweeps
+
+
+def _tail_mirrors(
+    g, runs, base_unary, signs_of, rows_cost
+) -> tuple[list[np.ndarray], float] | None:
+    """The run signs ``g`` with every segment mirrored from one frame on (each from its first
+    plane passing at or after that frame; at least two segments) where that lowers events +
+    hints + limits the most, and by how much; None if no such mirror lowers them.
+
+    One candidate per plane passing. A mirror changes the limits' cost from its first
+    changed frame on, but past the last segment's passing every flipped column is simply
+    negated: that tail's cost is a prefix sum, cached per set of flipped segments, and only
+    the frames between are evaluated (a whole 10,000-frame clip must not cost each candidate
+    a pass over every frame)."""
+    K = len(g)
+    F = runs[0].owner.size
+    cur = signs_of(g)
+    every = np.arange(F)
+    c0 = np.concatenate([[0.0], np.cumsum(rows_cost(cur, every))])
+    tails: dict[tuple[int, ...], np.ndarray] = {}
+
+    def tail_sums(flip: tuple[int, ...]) -> np.ndarray:
+        if flip not in tails:
+            s = cur.copy()
+            s[:, list(flip)] *= -1
+            tails[flip] = np.concatenate([[0.0], np.cumsum(rows_cost(s, every))])
+        return tails[flip]
+
+    def own(k: int, gk: np.ndarray) -> float:
+        unary = base_unary[k][np.arange(gk.size), (gk < 0).astype(int)]
+        return _chain_cost(runs[k], gk) + float(unary.sum())
+
+    firsts = [runs[k].spans[1:, 0] for k in range(K)]  # each run's first frame after the 1st
+    base_own = [own(k, g[k]) for k in range(K)]
+    mirrors: dict[tuple[int, int], tuple] = {}
+
+    def mirror(k: int, j: int) -> tuple:
+        """Segment k mirrored from its passing j on: its run signs, the gain in its own
+        costs, and its frame signs over [lo, hi), where they are neither the current ones
+        (before lo) nor their negation (from hi on)."""
+        if (k, j) not in mirrors:
+            gk = g[k].copy()
+            gk[j + 1 :] *= -1
+            col = runs[k].frame_signs(gk)
+            differs = np.flatnonzero(col != cur[:, k])
+            lo = int(differs[0]) if differs.size else F
+            short = np.flatnonzero(col != -cur[:, k])  # frames not yet mirrored
+            hi = max(lo, int(short[-1]) + 1 if short.size else 0)
+            mirrors[k, j] = (gk, base_own[k] - own(k, gk), lo, hi, col[lo:hi])
+        return mirrors[k, j]
+
+    best, best_gain = None, 1e-9
+    starts = np.unique(np.concatenate([f for f in firsts if f.size] or [np.zeros(0, int)]))
+    for a in starts:
+        trial, flip, gain = list(g), [], 0.0
+        lo, hi = F, 0
+        for k in range(K):
+            j = int(np.searchsorted(firsts[k], a))
+            if j < firsts[k].size:
+                trial[k], own_gain, lo_k, hi_k, _ = mirror(k, j)
+                flip.append(k)
+                gain += own_gain
+                lo, hi = min(lo, lo_k), max(hi, hi_k)
+        if len(flip) < 2:
+            continue
+        hi = max(hi, lo)
+        tail = tail_sums(tuple(flip))
+        # the frames between cannot cost less than nothing: the gain bounded without them
+        # spares most candidates their evaluation
+        gain += (c0[F] - c0[lo]) - (tail[F] - tail[hi])
+        if gain <= best_gain:
+            continue
+        rows = np.arange(lo, hi)
+        s = cur[rows].copy()
+        for k in flip:
+            _, _, lo_k, hi_k, part = mirror(k, int(np.searchsorted(firsts[k], a)))
+            s[: lo_k - lo, k] = cur[lo:lo_k, k]
+            s[lo_k - lo : hi_k - lo, k] = part
+            s[hi_k - lo :, k] = -cur[hi_k:hi, k]
+        gain -= float(rows_cost(s, rows).sum())
+        if gain > best_gain:
+            best, best_gain = trial, gain
+    return None if best is None else (best, best_gain)
 
 
 def _sweeps(g, runs, base_unary, touched, signs_of, limits_cost, n_sweeps: int = 2):
