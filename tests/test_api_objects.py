@@ -47,6 +47,26 @@ def _tracks(frames=(0, 1, 2), uv=None, weight=None):
         (lambda: posefit.Hint(True, "elbow", "away"), "frame must be a frame number"),
         (lambda: posefit.Camera("pinhole", fx="900", fy=900.0, cx=0.0, cy=0.0), "fx must be"),
         (lambda: posefit.Camera(image_size=(0, 720)), "image_size must be"),
+        # the config parser's bounds (a root depth of 1e-300 m overflowed in the refinement)
+        (lambda: posefit.Segment("a", "b", 1e-300), "length 1e-300 is out of range: below"),
+        (lambda: posefit.Segment("a", "b", 1e300), "length 1e+300 is out of range (beyond"),
+        (lambda: posefit.Camera(scale=1e-300), "scale 1e-300 is out of range: below 0.001"),
+        (
+            lambda: posefit.Camera("pinhole", fx=0.5, fy=900.0, cx=0.0, cy=0.0),
+            "fx 0.5 is out of range: below 1 px",
+        ),
+        (
+            lambda: posefit.Camera("pinhole", fx=9e2, fy=9e2, cx=0.0, cy=0.0, root_depth=1e-9),
+            "root_depth 1e-09 is out of range: below 0.001 m",
+        ),
+        (
+            lambda: posefit.ScaleSpec("reference_distance", points=((0, 0), (9, 0)), distance=0.0),
+            "distance must be a positive number",
+        ),
+        (
+            lambda: posefit.ScaleSpec("reference_distance", points=((0, 0), (9, 0)), distance=1e-9),
+            "distance 1e-09 is out of range: below 0.0001 m",
+        ),
     ],
 )
 def test_a_wrong_field_is_refused_by_name(build, words):

@@ -105,6 +105,7 @@ def test_not_utf8(tmp_path, capsys):
 
 
 SEG = '[[segments]]\nparent = "{p}"\nchild = "{c}"\nlength = {L}\n'
+PINHOLE = '[camera]\nmodel = "pinhole"\nfx = 1000.0\nfy = 1000.0\ncx = 640.0\ncy = 360.0\n'
 CONFIG_CASES = {
     "toml syntax": ('root = "s"\n[[segments]\n', "c.toml: not valid TOML"),
     "no root": (SEG.format(p="s", c="e", L=0.3), "c.toml:root: missing"),
@@ -182,6 +183,35 @@ CONFIG_CASES = {
         "c.toml:segments[1].length: 1e+300 is out of range",
     ),
     "absurd scale": (ARM + "[camera]\nscale = 1e12\n", "camera.scale: 1000000000000.0 is out"),
+    # tiny positive values: a root depth of 1e-300 m ended in an OverflowError's traceback,
+    # a scale or length of 1e-300 in numpy's RuntimeWarnings, fx = 1e-300 in a wrong
+    # diagnosis ("no segment is seen")
+    "tiny length": (
+        'root = "s"\n' + SEG.format(p="s", c="e", L="1e-300") + SEG.format(p="e", c="w", L=0.25),
+        "c.toml:segments[1].length: 1e-300 is out of range: below 0.0001 m",
+    ),
+    "tiny scale": (ARM + "[camera]\nscale = 1e-300\n", "camera.scale: 1e-300 is out of range"),
+    "tiny root depth": (
+        ARM + PINHOLE + "root_depth = 1e-200\n",
+        "c.toml:camera.root_depth: 1e-200 is out of range: below 0.001 m",
+    ),
+    "tiny focal length": (
+        ARM + PINHOLE.replace("fy = 1000.0", "fy = 1e-300"),
+        "c.toml:camera.fy: 1e-300 is out of range: below 1 px",
+    ),
+    "tiny reference distance": (
+        ARM
+        + '[scale]\nsource = "reference_distance"\npoints = [[0, 0], [100, 0]]\n'
+        + "distance = 1e-300\n",
+        "c.toml:scale.distance: 1e-300 is out of range: below 0.0001 m",
+    ),
+    "tiny distance limit": (
+        'root = "s"\n'
+        + SEG.format(p="s", c="e", L=0.2)
+        + SEG.format(p="s", c="w", L=0.2)
+        + '[[limits]]\ntype = "distance"\nbetween = ["e", "w"]\ndistance = 1e-300\n',
+        "c.toml:limits[1].distance: 1e-300 is out of range: below 0.0001 m",
+    ),
 }
 
 

@@ -15,7 +15,9 @@ import numpy as np
 from .errors import ConfigError
 from .io.files import read_input
 from .model import (
+    CAMERA_BOUNDS,
     DISTORTION_COUNTS,
+    MAX_VALUE,
     Camera,
     Config,
     Hint,
@@ -24,6 +26,7 @@ from .model import (
     ScaleSpec,
     Segment,
     Skeleton,
+    bound_problem,
 )
 from .skeleton import make_skeleton
 
@@ -127,7 +130,7 @@ def parse_config(data: dict[str, Any], *, source: str | None = None) -> Config:
                     f"{where}.{key}",
                     f"{seg[key]!r}: spaces around a marker name (the tracks' are trimmed)",
                 )
-        length = _number(seg.get("length"), f"{where}.length", fail)
+        length = _number(seg.get("length"), f"{where}.length", fail, kind="length")
         segments.append(Segment(seg["parent"], seg["child"], length))
     skeleton = make_skeleton(root, segments, source=source)
     camera = _camera(data.get("camera", {}), fail, source)
@@ -148,19 +151,26 @@ def parse_config(data: dict[str, Any], *, source: str | None = None) -> Config:
     return Config(skeleton, camera, scale, hints, options, source)
 
 
-# far beyond any length (m), focal length, scale or coordinate (px) a config can mean; squares
-# of larger values overflow on the way (a length of 1e300 m: warnings from numpy and casadi)
-MAX_VALUE = 1e9
-
-
-def _number(value: Any, where: str, fail, *, positive: bool = True) -> float:
+def _number(
+    value: Any, where: str, fail, *, positive: bool = True, kind: str | None = None
+) -> float:
+    """``value`` as a float: finite, within :data:`MAX_VALUE` in magnitude, positive unless
+    ``positive`` is False, and within ``kind``'s bounds (a key of
+    :data:`posefit.model.LOWER_BOUNDS`) when given."""
     if isinstance(value, bool) or not isinstance(value, int | float):
         raise fail(where, f"must be a number, got {value!r}")
     value = float(value)
     if not math.isfinite(value) or (positive and value <= 0):
         raise fail(where, f"must be a positive number, got {value!r}")
-    if abs(value) > MAX_VALUE:
-        raise fail(where, f"{value!r} is out of range (beyond {MAX_VALUE:g})")
+    problem = (
+        bound_problem(value, kind)
+        if kind is not None
+        else f"{value!r} is out of range (beyond {MAX_VALUE:g})"
+        if abs(value) > MAX_VALUE
+        else None
+    )
+    if problem:
+        raise fail(where, problem)
     return value
 
 
@@ -182,7 +192,7 @@ def _camera(table: Any, fail, source: str | None) -> Camera:
     values: dict[str, Any] = {"model": model}
     for key in ("scale", "fx", "fy", "root_depth"):
         if key in table:
-            values[key] = _number(table[key], f"camera.{key}", fail)
+            values[key] = _number(table[key], f"camera.{key}", fail, kind=CAMERA_BOUNDS[key])
     for key in ("cx", "cy"):
         if key in table:
             values[key] = _number(table[key], f"camera.{key}", fail, positive=False)
@@ -325,7 +335,7 @@ def _scale(table: Any, camera: Camera, skeleton: Skeleton, fail) -> ScaleSpec:
         if p[0] == p[1]:
             raise fail("scale.points", "the two points coincide")
         points = ((p[0][0], p[0][1]), (p[1][0], p[1][1]))
-        distance = _number(table.get("distance"), "scale.distance", fail)
+        distance = _number(table.get("distance"), "scale.distance", fail, kind="length")
     motion = table.get("root_motion", "auto")
     if motion not in _ROOT_MOTIONS:
         raise fail(

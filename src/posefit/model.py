@@ -31,6 +31,39 @@ def _is_whole(v: Any) -> bool:
     return isinstance(v, (int, np.integer)) and not isinstance(v, (bool, np.bool_))
 
 
+# Far beyond any length (m), focal length, scale or coordinate (px) a config can mean:
+# squares of larger values overflow on the way (a length of 1e300 m: warnings from numpy and
+# casadi).
+MAX_VALUE = 1e9
+# The smallest value of each positive quantity a body or a camera can have: (bound, unit,
+# why). Far below them the numbers break before any check can say why (a root depth of
+# 1e-300 m squared its 1e303 px/m scale into an OverflowError; a scale or a length of 1e-300
+# divided by zero in numpy; fx = 1e-300 left no segment "seen"), and nothing real is there:
+# the bounds sit orders of magnitude below any real subject, so they refuse only typos and
+# unit slips. The config parser (posefit.config) and the objects' checks read these alike.
+LOWER_BOUNDS: dict[str, tuple[float, str, str]] = {
+    # 0.1 mm: smaller than any marker, let alone a segment between two of them
+    "length": (1e-4, "m", "shorter than any segment (lengths are metres)"),
+    # 1 mm: nearer than any lens focuses
+    "root_depth": (1e-3, "m", "nearer than any lens focuses (depths are metres)"),
+    # one pixel per kilometre: no subject is filmed that small
+    "scale": (1e-3, "px/m", "a metre a thousandth of a pixel (the scale is px per metre)"),
+    # 1 px: a 100 px image would span 178 deg (real lenses: a few hundred px and up)
+    "focal": (1.0, "px", "a field of view of 180 deg (focal lengths are pixels)"),
+}
+
+
+def bound_problem(value: float, kind: str) -> str | None:
+    """Why the positive finite ``value`` is implausible as a ``kind`` (a key of
+    :data:`LOWER_BOUNDS`), or None: below its lower bound, or above :data:`MAX_VALUE`."""
+    low, unit, why = LOWER_BOUNDS[kind]
+    if value < low:
+        return f"{value!r} is out of range: below {low:g} {unit}, {why}"
+    if value > MAX_VALUE:
+        return f"{value!r} is out of range (beyond {MAX_VALUE:g})"
+    return None
+
+
 @dataclass(frozen=True)
 class Segment:
     """A rigid link from ``parent`` to ``child`` marker, ``length`` metres long."""
@@ -47,6 +80,9 @@ class Segment:
             )
         if self.length <= 0:
             raise ValueError(f"Segment {self.parent}-{self.child}: length must be > 0 m")
+        problem = bound_problem(float(self.length), "length")
+        if problem:
+            raise ValueError(f"Segment {self.parent}-{self.child}: length {problem}")
         object.__setattr__(self, "length", float(self.length))
 
 
@@ -131,9 +167,12 @@ class Camera:
             v = getattr(self, key)
             if v is not None and not (_is_number(v) and np.isfinite(v) and v > 0):
                 raise ValueError(f"Camera: {key} must be a positive number, got {v!r}")
+            problem = None if v is None else bound_problem(float(v), CAMERA_BOUNDS[key])
+            if problem:
+                raise ValueError(f"Camera: {key} {problem}")
         for key in ("cx", "cy"):
             v = getattr(self, key)
-            if v is not None and not (_is_number(v) and np.isfinite(v)):
+            if v is not None and not (_is_number(v) and np.isfinite(v) and abs(v) <= MAX_VALUE):
                 raise ValueError(f"Camera: {key} must be a finite number of px, got {v!r}")
         if self.image_size is not None and not (
             len(self.image_size) == 2 and all(_is_whole(v) and v > 0 for v in self.image_size)
@@ -159,6 +198,7 @@ class Camera:
         return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
 
 
+CAMERA_BOUNDS = {"scale": "scale", "fx": "focal", "fy": "focal", "root_depth": "root_depth"}
 DISTORTION_COUNTS = (4, 5, 8, 12, 14)  # the lengths OpenCV takes a distortion vector in
 RootMotion = Literal["auto", "fixed", "moving"]
 ScaleSource = Literal[
@@ -209,6 +249,22 @@ class ScaleSpec:
         absent = [k for k in needs if getattr(self, k) is None]
         if absent:
             raise ValueError(f"ScaleSpec: source {self.source!r} needs {', '.join(absent)}")
+        if self.points is not None:
+            pts = np.asarray(self.points, dtype=float)
+            if pts.shape != (2, 2) or not (np.abs(pts) <= MAX_VALUE).all():
+                raise ValueError(
+                    f"ScaleSpec: points must be two finite image points ((x1, y1), (x2, y2)) "
+                    f"px, got {self.points!r}"
+                )
+        if self.distance is not None:
+            d = self.distance
+            if not (_is_number(d) and np.isfinite(d) and d > 0):
+                raise ValueError(
+                    f"ScaleSpec: distance must be a positive number of metres, got {d!r}"
+                )
+            problem = bound_problem(float(d), "length")
+            if problem:
+                raise ValueError(f"ScaleSpec: distance {problem}")
 
 
 @dataclass(frozen=True)

@@ -83,7 +83,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import ConfigError
-from ..model import Skeleton
+from ..model import Skeleton, bound_problem
 
 _KEYS = {"type", "joint", "child", "axis", "sign", "cone", "weight"}
 _DISTANCE_KEYS = {"type", "between", "distance", "weight"}
@@ -330,6 +330,10 @@ def _parse_distance(item: dict, skeleton: Skeleton, fail) -> Distance:
     distance = item.get("distance")
     if isinstance(distance, bool) or not isinstance(distance, int | float) or distance <= 0:
         raise fail("distance", f"must be a positive number of metres, got {distance!r}")
+    problem = bound_problem(float(distance), "length") if math.isfinite(distance) else None
+    if problem:
+        # two siblings of one length allow 0 m, and a distance of 1e-300 divided the cost
+        raise fail("distance", problem)
     lengths = skeleton.lengths[path]
     reach = float(lengths.sum())
     shortest = max(0.0, 2 * float(lengths.max()) - reach)
