@@ -145,3 +145,22 @@ def test_the_summary_counts_frames_with_a_marker_left_empty(tmp_path, capsys):
     c.write_text(ARM + "[camera]\nscale = 100.0\n")
     assert main(["solve", str(t), "-c", str(c), "-o", str(tmp_path / "o.csv")]) == 0
     assert "0 / 30  (and 30 in part: some markers empty)" in capsys.readouterr().out
+
+
+def test_an_interior_marker_placed_unseen_is_named_with_its_frames(tmp_path, capsys):
+    # the elbow seen at frame 10 only, shoulder and wrist throughout: the fit placed it in
+    # every frame (on the circle the two lengths leave), 120 mm off, without a word
+    rows = [r for r in arm_rows().splitlines() if ",e," not in r or r.startswith("10,")]
+    code, err, out = solve(tmp_path, capsys, "\n".join(rows) + "\n")
+    assert code == 0, err
+    assert "marker e unseen in 29 of 30 frame(s) (0..9, 11..29) while a marker beyond" in err
+    assert np.isfinite(read_poses(out).xyz[:, 1]).all()  # placed, as the README says
+
+
+def test_a_root_unseen_between_its_sightings_is_named_with_its_frames(tmp_path, capsys):
+    rows = [
+        r for r in arm_rows().splitlines() if ",s," not in r or not 12 <= int(r.split(",")[0]) <= 16
+    ]
+    code, err, _ = solve(tmp_path, capsys, "\n".join(rows) + "\n")
+    assert code == 0, err
+    assert "the root 's' unseen in 5 of 30 frame(s) between its sightings (12..16)" in err

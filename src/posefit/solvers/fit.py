@@ -36,6 +36,7 @@ import numpy as np
 from ..camera import backproject_pinhole, project_orthographic, project_pinhole, ray_distance
 from ..config import parse_options
 from ..errors import ConfigError, SolveError
+from ..frames import frame_runs
 from ..model import Config, Poses, Result, Skeleton, Tracks
 from ..scale import focal_px, stated_depth
 from ..skeleton import forward_kinematics, segment_name
@@ -451,6 +452,7 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
             + ": left empty"
         )
     unsupported |= never[None, :]
+    warnings += _placed_unseen_warnings(placed, unsupported, skeleton, sub.frames)
     unresolved = [
         segment_name(sg)
         for sg, by in zip(skeleton.segments, branches.decided_by, strict=True)
@@ -786,6 +788,40 @@ def _relabel_runs(
                 by = "continuity"
             items.append((int(a), int(b), int(signs[a, k]), by, ev))
         branches.runs[k] = items
+
+
+def _placed_unseen_warnings(
+    placed: np.ndarray, unsupported: np.ndarray, skeleton: Skeleton, frames: np.ndarray
+) -> list[str]:
+    """A warning per marker the result places in frames where it is unseen: the root
+    between its sightings, and a marker with one beyond it seen there (an elbow hidden,
+    its wrist seen). Such a marker is not invented (what is seen beyond it holds it to a
+    circle about the line from its parent), but where on that circle comes from the
+    smoothness prior and the limits: an elbow seen at one frame of 60 was placed in all,
+    120 mm off, unsaid, while a leaf's gap was left empty with a warning. ``placed``,
+    ``unsupported``: (n, M) over the solved frames ``frames``."""
+    out = []
+    n = len(frames)
+    for m, name in enumerate(skeleton.markers):
+        gap = ~placed[:, m] & ~unsupported[:, m]
+        if not gap.any():
+            continue
+        count, runs = int(gap.sum()), frame_runs(frames, gap)
+        if m == 0:
+            out.append(
+                f"the root {name!r} unseen in {count} of {n} frame(s) between its sightings "
+                f"({runs}): its image position there is the smoothness prior's, from the "
+                "markers seen, not seen (and the poses there are relative to it)"
+            )
+            continue
+        parent = skeleton.segments[m - 1].parent
+        out.append(
+            f"marker {name} unseen in {count} of {n} frame(s) ({runs}) while a marker beyond "
+            "it is seen: placed there on the circle the segment lengths leave it about the "
+            f"line from {parent} to the marker seen beyond it, at the point the smoothness "
+            "prior (and any [[limits]]) choose, not seen: it can be far off there"
+        )
+    return out
 
 
 def _descendants(parents: np.ndarray, m: int) -> np.ndarray:
