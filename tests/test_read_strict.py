@@ -290,3 +290,52 @@ def test_the_poses_reader_refuses_an_empty_marker_and_part_of_a_point(tmp_path):
         assert says in str(err.value)
     path.write_text("frame,marker,X,Y,Z\n0,s,0,0,0\n0,e,,,\n")  # not reconstructed: fine
     assert np.isnan(read_poses(path).xyz[0, 1]).all()
+
+
+# --- numbers as CSV writes them ------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        # Python's int() and float() take underscores and other scripts' digits: frame
+        # 1_0 was read as 10, x 4_51.823 as 451.823, a full-width 1 as 1
+        ("frame,marker,x,y\n1_0,s,1,2\n", "2: frame: not an integer: '1_0' (plain decimal"),
+        ("frame,marker,x,y\n\uff11,s,1,2\n", "2: frame: not an integer: '\uff11' (plain"),
+        ("frame,marker,x,y\n0,s,4_51.823,2\n", "2: x: not a number: '4_51.823' (plain"),
+        ("frame,marker,x,y\n0,s,1,\u0663\n", "2: y: not a number: '\u0663' (plain"),
+        ("frame,s_x,s_y\n0,1_0,2\n", "2: s_x: not a number: '1_0'"),
+        ("frame,marker,x,y,time\n0,s,1,2,0_1\n", "2: time: not a number: '0_1'"),
+        ("frame,marker,x,y\n0,s,1e999,2\n", "2: x: not a finite number: '1e999'"),
+        # NaN in a weight read as full weight, in a time as none, while inf was refused
+        ("frame,marker,x,y,weight\n0,s,1,2,nan\n", "2: weight: not a number: 'nan' (an empty"),
+        ("frame,s_x,s_y,s_weight\n0,1,2,NaN\n", "2: s_weight: not a number: 'NaN'"),
+        (
+            "scorer,n,n,n\nbodyparts,a,a,a\ncoords,x,y,likelihood\n0,1,2,nan\n",
+            "4: a likelihood: not a number: 'nan'",
+        ),
+        ("frame,marker,x,y,time\n0,s,1,2,nan\n", "2: time: not a number: 'nan' (an empty"),
+        ("frame,s_x,s_y,time\n0,1,2,nan\n", "2: time: not a number: 'nan'"),
+    ],
+)
+def test_numbers_only_in_spellings_csv_tools_write(tmp_path, text, message):
+    p = write(tmp_path, text)
+    assert error_of(read_tracks, p).startswith(f"{p}:{message}")
+
+
+def test_common_spellings_of_numbers_are_read(tmp_path):
+    text = (
+        "frame,marker,x,y,time,weight\n"
+        "+0,s,1.5e2,-3,0,1\n"
+        "1e0,s,.5,7.,0.1,\n"  # an empty weight is full weight
+        "2.0,s,nan,NaN,,nan\n"  # a missing point's every cell as numpy writes them
+    )
+    t = read_tracks(write(tmp_path, text))
+    np.testing.assert_array_equal(t.frames, [0, 1, 2])
+    np.testing.assert_array_equal(t.uv[:2, 0], [[150.0, -3.0], [0.5, 7.0]])
+    np.testing.assert_array_equal(t.weight[:, 0], [1, 1, 0])
+
+
+def test_poses_refuse_python_only_spellings_too(tmp_path):
+    p = write(tmp_path, "frame,marker,X,Y,Z\n0,s,0_1,0,0\n")
+    assert error_of(read_poses, p).startswith(f"{p}:2: X: not a number: '0_1'")

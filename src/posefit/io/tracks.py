@@ -9,6 +9,7 @@ import csv
 import io
 import logging
 import math
+import re
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -128,18 +129,56 @@ def _decimal_commas(row: list[str], n_fields: int) -> bool:
 MAX_COORDINATE = 1e9
 
 
-def _float(cell: str, path: Path, line: int, column: str, pixel: bool = False) -> float:
-    """A number, or NaN for an empty cell; ``pixel``: a coordinate, refused beyond
-    ``MAX_COORDINATE``."""
-    cell = cell.strip()
-    if cell == "" or cell.lower() == "nan":
-        return math.nan
+# A number as CSV from any tool writes it: ASCII digits, an optional sign, decimal point and
+# exponent (-3, 451.8, .5, 1.5e2). Python's float() also takes "1_0" (as 10) and other
+# scripts' digits ("１"): no other reader does, so they are slips, not numbers.
+_NUMBER = re.compile(r"[+-]?([0-9]+\.?[0-9]*|\.[0-9]+)([eE][+-]?[0-9]+)?", re.ASCII)
+
+
+def _parse_number(
+    cell: str, path: Path, line: int, column: str, *, frame: bool = False, empty: str = ""
+) -> float:
+    """The finite number in the stripped, non-empty ``cell``, refusing Python-only
+    spellings, NaN and infinities; ``frame``: the message asks for an integer; ``empty``:
+    what an empty cell of the column means, said where the cell is NaN."""
+    what, like = ("an integer", "12") if frame else ("a number", "-3, 451.8 or 1.5e2")
+    if _NUMBER.fullmatch(cell):
+        value = float(cell)
+        if math.isfinite(value):
+            return value
+        # 1e999: beyond a float, read as inf
+        raise InputError(f"{column}: not a finite number: {cell!r}", path=path, where=str(line))
     try:
         value = float(cell)
     except ValueError:
-        raise InputError(f"{column}: not a number: {cell!r}", path=path, where=str(line)) from None
-    if not math.isfinite(value):
+        raise InputError(f"{column}: not {what}: {cell!r}", path=path, where=str(line)) from None
+    if math.isnan(value):
+        raise InputError(
+            f"{column}: not {what}: {cell!r}" + (f" (an empty cell is {empty})" if empty else ""),
+            path=path,
+            where=str(line),
+        )
+    if math.isinf(value):
         raise InputError(f"{column}: not a finite number: {cell!r}", path=path, where=str(line))
+    raise InputError(
+        f"{column}: not {what}: {cell!r} (plain decimal numbers only, such as {like}: no "
+        "underscores, ASCII digits)",
+        path=path,
+        where=str(line),
+    )
+
+
+def _float(
+    cell: str, path: Path, line: int, column: str, pixel: bool = False, empty: str = ""
+) -> float:
+    """A number, or NaN for an empty cell; "nan" too unless ``empty`` says what an empty
+    cell of the column means (numpy writes a missing coordinate as "nan", but a NaN weight
+    or time was read as full weight or no time while inf was refused); ``pixel``: a
+    coordinate, refused beyond ``MAX_COORDINATE``."""
+    cell = cell.strip()
+    if cell == "" or (not empty and cell.lower() == "nan"):
+        return math.nan
+    value = _parse_number(cell, path, line, column, empty=empty)
     if pixel and abs(value) > MAX_COORDINATE:
         raise InputError(
             f"{column}: {cell!r} is no pixel coordinate (beyond {MAX_COORDINATE:g} px)",
@@ -172,11 +211,11 @@ MAX_FRAME = 2**31 - 1  # frame numbers are stored as int64; beyond this a float 
 
 
 def _frame(cell: str, path: Path, line: int) -> int:
+    """A frame number: a whole number >= 0, spelled as any number is (1, +1, 1e0, 1.0)."""
     cell = cell.strip()
-    try:
-        value = float(cell)
-    except ValueError:
-        raise InputError(f"frame: not an integer: {cell!r}", path=path, where=str(line)) from None
+    if not _NUMBER.fullmatch(cell):
+        _parse_number(cell, path, line, "frame", frame=True)  # raises, saying why
+    value = float(cell)
     if not value.is_integer() or value < 0:
         raise InputError(
             f"frame: must be an integer >= 0, got {cell!r}", path=path, where=str(line)
@@ -215,8 +254,10 @@ def _wide_key(column: str) -> str:
     return column.lower()
 
 
-def _weight(cell: str, path: Path, line: int, column: str) -> float:
-    w = _float(cell, path, line, column)
+def _weight(cell: str, path: Path, line: int, column: str, point_given: bool = True) -> float:
+    """A confidence in 0..1; an empty cell is full weight. "nan" is refused beside a given
+    point, taken beside a missing one (numpy writes a missing row's every cell so)."""
+    w = _float(cell, path, line, column, empty="full weight" if point_given else "")
     if math.isnan(w):
         return 1.0
     if not 0.0 <= w <= 1.0:
@@ -301,10 +342,10 @@ def _read_long(path: Path, header: list[str], body: list[list[str]], line: int) 
                 where=str(n),
             )
         x, y = _point(row, i_x, i_y, path, n, ("x", "y"))
-        w = 1.0 if i_w is None else _weight(row[i_w], path, n, "weight")
+        w = 1.0 if i_w is None else _weight(row[i_w], path, n, "weight", not math.isnan(x))
         obs[key] = (x, y, w)
         if i_t is not None:
-            t = _float(row[i_t], path, n, "time")
+            t = _float(row[i_t], path, n, "time", empty="no time given")
             if not math.isnan(t):
                 if frame in times and times[frame][0] != t:
                     raise InputError(
@@ -359,10 +400,10 @@ def _read_wide(path: Path, header: list[str], body: list[list[str]], line: int) 
         seen.add(frame)
         for m, (jx, jy, jw) in enumerate(cols):
             x, y = _point(row, jx, jy, path, n, (header[jx], header[jy]))
-            w = 1.0 if jw is None else _weight(row[jw], path, n, header[jw])
+            w = 1.0 if jw is None else _weight(row[jw], path, n, header[jw], not math.isnan(x))
             obs[(frame, m)] = (x, y, w)
         if i_t is not None:
-            t = _float(row[i_t], path, n, "time")
+            t = _float(row[i_t], path, n, "time", empty="no time given")
             if not math.isnan(t):
                 times.setdefault(frame, (t, n))
     return _assemble(path, markers, obs, times)
@@ -418,7 +459,7 @@ def _read_dlc(path: Path, rows: list[list[str]], line: int) -> Tracks:
             c = cols[name]
             x, y = _point(row, c["x"], c["y"], path, n, (f"{name} x", f"{name} y"))
             w = (
-                _weight(row[c["likelihood"]], path, n, f"{name} likelihood")
+                _weight(row[c["likelihood"]], path, n, f"{name} likelihood", not math.isnan(x))
                 if "likelihood" in c
                 else 1.0
             )
