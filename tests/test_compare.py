@@ -223,6 +223,33 @@ def test_cli_compare_truth_of_other_frames_and_markers(tmp_path, capsys):
     assert not (tmp_path / "o2").exists()
 
 
+def test_cli_compare_truth_without_its_root_is_left_out_or_refused(tmp_path, capsys):
+    # a truth whose root rows were blank scored nothing (MPJPE '-') while compare.json said
+    # 12 frames scored, unwarned; blank in half the frames, those were dropped unsaid
+    from posefit.io import write_poses
+
+    tracks_path, cfg_path, truth = arm_scene(tmp_path, n_frames=12)
+    xyz = truth.xyz.copy()
+    xyz[:5, 0] = np.nan
+    path = tmp_path / "gt.csv"
+    write_poses(path, Poses(truth.markers, truth.frames, xyz))
+    argv = ["compare", str(tracks_path), "-c", str(cfg_path), "-o", str(tmp_path / "o")]
+    assert cli.main([*argv, "--truth", str(path)]) == 0
+    err = capsys.readouterr().err
+    assert f"{path}: the truth gives no root 'right_shoulder'" in err
+    assert "in 5 frame(s) (0..4): not scored" in err
+    naive = json.loads((tmp_path / "o" / "compare.json").read_text())["methods"]["naive"]
+    assert naive["truth"]["frames_scored"] == 7
+
+    xyz[:, 0] = np.nan
+    write_poses(path, Poses(truth.markers, truth.frames, xyz))
+    argv[-1] = str(tmp_path / "o2")
+    assert cli.main([*argv, "--truth", str(path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and f"{path}: the truth never gives the root 'right_shoulder'" in err[0]
+    assert not (tmp_path / "o2").exists()
+
+
 def test_cli_compare_output_folder_that_is_a_file(tmp_path, capsys):
     tracks_path, cfg_path, _ = arm_scene(tmp_path, n_frames=5)
     before = tracks_path.read_text()

@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from .errors import InputError, PosefitError
+from .frames import frame_runs
 from .io.atomic import atomic_text, output_batch
 from .metrics import align, mpjpe_per_marker_mm, score, smoothness
 from .model import Config, Poses, Result, Tracks
@@ -169,7 +170,8 @@ def check_truth(truth: Poses, config: Config, tracks: Tracks, *, path: str | Non
             path or "truth",
             int((~keep).sum()),
         )
-    covered = np.isin(tracks.frames, truth.frames)
+    keep &= _scorable(truth, config, keep, path)
+    covered = np.isin(tracks.frames, truth.frames[keep])
     if not covered.all():
         # not an error (a truth of part of a take), but the scores are then over part of it
         log.warning(
@@ -189,6 +191,44 @@ def check_truth(truth: Poses, config: Config, tracks: Tracks, *, path: str | Non
         )
     extra = {k: v[keep] for k, v in truth.extra.items()}
     return Poses(truth.markers, truth.frames[keep], truth.xyz[keep], extra)
+
+
+def _scorable(truth: Poses, config: Config, keep: np.ndarray, path: str | None) -> np.ndarray:
+    """(F,) bool over the truth's frames: those that can score a result, the root and some
+    marker beyond it given (the scores are relative to the root: a truth whose root rows
+    were blank scored nothing while compare.json said 60 frames scored, unwarned). The
+    others among ``keep`` are warned about by their frames; a truth that never gives the
+    root, or nothing beyond it, is an :class:`InputError`."""
+    sk = config.skeleton
+    given = np.isfinite(np.asarray(truth.xyz, dtype=float)).all(axis=-1)  # (F, M_truth)
+    index = [truth.markers.index(m) for m in sk.markers]
+    root, beyond = given[:, index[0]], given[:, index[1:]].any(axis=1)
+    name = path or "truth"
+    if not (root & keep).any():
+        raise InputError(
+            f"the truth never gives the root {sk.root!r} (its X, Y, Z are empty in every "
+            "frame the tracks have): the scores are relative to it",
+            path=path,
+        )
+    if not (root & beyond & keep).any():
+        raise InputError(
+            f"the truth gives no marker but the root {sk.root!r} in any frame the tracks "
+            "have: nothing to score",
+            path=path,
+        )
+    for lost, why in (
+        (keep & ~root, f"no root {sk.root!r} (the scores are relative to it)"),
+        (keep & root & ~beyond, "no marker but the root"),
+    ):
+        if lost.any():
+            log.warning(
+                "%s: the truth gives %s in %d frame(s) (%s): not scored",
+                name,
+                why,
+                int(lost.sum()),
+                frame_runs(truth.frames, lost),
+            )
+    return root & beyond
 
 
 TRUTH_LENGTH_TOLERANCE = 1.25  # truth/config segment length ratio beyond which to warn
