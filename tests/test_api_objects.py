@@ -24,6 +24,16 @@ def _tracks(frames=(0, 1, 2), uv=None, weight=None):
     return posefit.Tracks(SK.markers, np.asarray(frames), uv, weight)
 
 
+def _half_point():
+    uv = np.zeros((3, 3, 2))
+    uv[1, 2, 0] = np.nan  # x unseen, y given
+    return uv
+
+
+def _config(*hints):
+    return posefit.Config(SK, posefit.Camera(scale=400.0), posefit.ScaleSpec("given"), hints)
+
+
 @pytest.mark.parametrize(
     "build, words",
     [
@@ -47,6 +57,14 @@ def _tracks(frames=(0, 1, 2), uv=None, weight=None):
         (lambda: posefit.Hint(True, "elbow", "away"), "frame must be a frame number"),
         (lambda: posefit.Camera("pinhole", fx="900", fy=900.0, cx=0.0, cy=0.0), "fx must be"),
         (lambda: posefit.Camera(image_size=(0, 720)), "image_size must be"),
+        # what the CSV reader and the config parser refuse: a hint naming no segment made
+        # solve fail with "tuple.index(x): x not in tuple"
+        (lambda: _tracks(frames=(-3, -2, -1)), "frames must be frame numbers >= 0, got -3"),
+        (lambda: _tracks(uv=_half_point()), "uv[1, 2] ('wrist') has one coordinate NaN"),
+        (lambda: _config(posefit.Hint(0, "knee", "toward")), "hints[0] names 'knee', not the"),
+        (lambda: _config(posefit.Hint(0, "shoulder", "away")), "hints[0] names the root"),
+        (lambda: _config(("elbow", 0, "away")), "hints[0] must be a posefit.Hint"),
+        (lambda: posefit.Config("skeleton.toml"), "skeleton must be a posefit.Skeleton"),
         # the config parser's bounds (a root depth of 1e-300 m overflowed in the refinement)
         (lambda: posefit.Segment("a", "b", 1e-300), "length 1e-300 is out of range: below"),
         (lambda: posefit.Segment("a", "b", 1e300), "length 1e+300 is out of range (beyond"),
@@ -97,3 +115,10 @@ def test_numbers_as_numpy_or_python_give_them_are_taken():
     tracks = _tracks(frames=np.arange(3.0))
     assert tracks.frames.dtype.kind == "i" and tracks.frames.tolist() == [0, 1, 2]
     assert posefit.Hint(np.int64(4), "elbow", "away").frame == 4
+
+
+def test_a_config_takes_its_hints_as_a_list_too():
+    hint = posefit.Hint(0, "elbow", "toward")
+    assert _config(*[hint]).hints == (hint,)
+    config = posefit.Config(SK, posefit.Camera(scale=400.0), posefit.ScaleSpec("given"), [hint])
+    assert config.hints == (hint,)

@@ -307,6 +307,30 @@ class Config:
     options: dict[str, dict[str, Any]] = field(default_factory=dict)
     source: str | None = None  # the file it came from, for messages
 
+    def __post_init__(self) -> None:
+        # as the config parser checks [[hints]]: a hint naming no segment was taken, and
+        # solve then failed with "tuple.index(x): x not in tuple"
+        if not isinstance(self.skeleton, Skeleton):
+            raise ValueError(
+                "Config: skeleton must be a posefit.Skeleton (posefit.make_skeleton), got "
+                f"{type(self.skeleton).__name__}"
+            )
+        object.__setattr__(self, "hints", tuple(self.hints))  # a list adds to no tuple
+        children = self.skeleton.markers[1:]
+        for k, h in enumerate(self.hints):
+            if not isinstance(h, Hint):
+                raise ValueError(f"Config: hints[{k}] must be a posefit.Hint, got {h!r}")
+            if h.child == self.skeleton.root:
+                raise ValueError(
+                    f"Config: hints[{k}] names the root {h.child!r}: a hint names a segment "
+                    "by its child"
+                )
+            if h.child not in children:
+                raise ValueError(
+                    f"Config: hints[{k}] names {h.child!r}, not the child of any segment "
+                    f"(the skeleton's: {', '.join(children)})"
+                )
+
 
 @dataclass(frozen=True)
 class Tracks:
@@ -348,8 +372,18 @@ class Tracks:
             frames = self.frames
         if (np.diff(frames) <= 0).any():
             raise ValueError("Tracks: frames must be increasing, each frame once")
+        # as the CSV reader refuses them: a negative frame number, half a point
+        if F and frames.min() < 0:
+            raise ValueError(f"Tracks: frames must be frame numbers >= 0, got {frames.min()}")
         if np.isinf(uv).any():
             raise ValueError("Tracks: uv must be finite px (NaN where missing)")
+        half = np.isnan(uv).any(axis=-1) & ~np.isnan(uv).all(axis=-1)
+        if half.any():
+            i, m = np.argwhere(half)[0]
+            raise ValueError(
+                f"Tracks: uv[{i}, {m}] ({self.markers[m]!r}) has one coordinate NaN: a point "
+                "needs both (both NaN where unseen)"
+            )
         if not ((weight >= 0) & (weight <= 1 + 1e-9)).all():
             raise ValueError("Tracks: weight must lie in 0..1 (0 where unseen, never NaN)")
         if self.time is not None and np.asarray(self.time).shape != (F,):
