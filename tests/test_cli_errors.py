@@ -409,3 +409,13 @@ def test_a_closed_stdout_is_no_traceback(tmp_path):
     err = p.stderr.read().decode()
     assert p.wait() == 0
     assert "Traceback" not in err and (tmp_path / "out.csv").exists()
+
+
+def test_a_config_and_a_hints_file_with_a_byte_order_mark_are_read(tmp_path, capsys):
+    # an editor's UTF-8 BOM read as "not valid TOML: Invalid statement (at line 1, column 1)"
+    # (a CSV with one was read)
+    hints = tmp_path / "h.toml"
+    hints.write_text('\ufeff[[hints]]\nframe = 0\nchild = "e"\ndepth = "away"\n')
+    code, err, out = run(tmp_path, capsys, config="\ufeff" + ARM, extra=("--hints", str(hints)))
+    assert code == 0, err
+    assert out.exists()

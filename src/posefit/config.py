@@ -56,7 +56,8 @@ def load_config(path: str | Path) -> Config:
 def _read_toml(path: Path, what: str) -> dict[str, Any]:
     raw = read_input(path, what=what, error=ConfigError)
     try:
-        return tomllib.loads(raw.decode("utf-8"))
+        # utf-8-sig: an editor's byte-order mark read as "Invalid statement" at line 1
+        return tomllib.loads(raw.decode("utf-8-sig"))
     except UnicodeDecodeError:
         raise ConfigError("not a text file (TOML must be UTF-8)", path=path) from None
     except tomllib.TOMLDecodeError as exc:
