@@ -383,6 +383,14 @@ def test_a_hint_at_a_frame_the_tracks_lack_is_warned_about(tmp_path, capsys, met
         (["solve", "tracks.csv", "-c", "c.toml", "--method", "foo"], "invalid choice: 'foo'"),
         ([], "required: COMMAND"),
         (["frob"], "invalid choice: 'frob'"),
+        # an unknown argument after the command is the command's: it was said as
+        # "posefit: error: ... (see posefit --help)"
+        (
+            ["solve", "t.csv", "-c", "c.toml", "--bogus"],
+            "posefit solve: error: unrecognized arguments: --bogus (see posefit solve --help)",
+        ),
+        (["compare", "t.csv", "-c", "c.toml", "x", "solve"], "posefit compare: error: unrec"),
+        (["--bogus", "solve", "t.csv", "-c", "c.toml"], "posefit: error: unrecognized arg"),
     ],
 )
 def test_a_command_line_mistake_is_one_line(capsys, argv, said):

@@ -228,9 +228,31 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _parse(parser: argparse.ArgumentParser, argv: Sequence[str] | None) -> argparse.Namespace:
+    """``parser.parse_args``, but an unknown argument after the command is the command's
+    mistake, said in its form (``posefit solve: error: ... (see posefit solve --help)``, as
+    a missing -c is): argparse leaves extras to the top parser, which said "posefit: error"."""
+    args, extra = parser.parse_known_args(argv)
+    if extra:
+        words = list(sys.argv[1:] if argv is None else argv)
+        sub = _subcommands(parser).get(args.command)
+        after = args.command in words and extra[0] in words[words.index(args.command) + 1 :]
+        (sub if sub is not None and after else parser).error(
+            f"unrecognized arguments: {' '.join(extra)}"
+        )
+    return args
+
+
+def _subcommands(parser: argparse.ArgumentParser) -> dict[str, argparse.ArgumentParser]:
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            return dict(action.choices)
+    return {}
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args = _parse(parser, argv)
     _setup_logging(args.verbose)
     try:
         return args.func(args)
