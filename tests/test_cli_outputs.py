@@ -3,6 +3,7 @@ cannot take an output (never a traceback), and all of a run's outputs or none.""
 
 from __future__ import annotations
 
+import json
 import os
 from pathlib import Path
 
@@ -205,6 +206,26 @@ def test_solve_to_stdout_keeps_the_summary_out_of_the_csv(arm):
     assert lines[0] == "frame,marker,X,Y,Z"
     assert all(line.count(",") == 4 for line in lines), out
     assert "wrote /dev/stdout" in err and "frames reconstructed" in err
+
+
+def test_a_report_to_stdout_keeps_the_summary_out_of_it(arm, tmp_path):
+    # the summary went to standard output after the report, spoiling its JSON
+    tracks, config = arm
+    argv = ["solve", str(tracks), "-c", str(config), "--method", "naive"]
+    code, out, err = run_posefit(*argv, "-o", str(tmp_path / "z.csv"), "--report", "/dev/stdout")
+    assert code == 0, err
+    assert json.loads(out)["method"] == "naive"
+    assert "frames reconstructed" in err and "wrote" in err
+
+
+def test_compare_to_stdout_says_its_output_is_a_folder(arm):
+    tracks, config = arm
+    code, out, err = run_posefit("compare", str(tracks), "-c", str(config), "-o", "/dev/stdout")
+    assert code == 2 and not out
+    assert err.strip() == (
+        "posefit: error: /dev/stdout: is not a folder: compare's -o names the folder it "
+        "writes into (compare.json, the figures, a recording)"
+    )
 
 
 def test_solve_to_a_file_prints_the_summary_on_stdout(arm, tmp_path):

@@ -102,8 +102,10 @@ def run_solve(args: argparse.Namespace) -> int:
         from .viz.recording import open_viewer
 
         open_viewer(view_path)
-    # A result written to standard output must not get the summary mixed into it.
-    say = sys.stderr if is_stdout(out) else sys.stdout
+    # An output written to standard output (the result, or the report: -o x.csv --report
+    # /dev/stdout lost the summary) must not get the summary mixed into it.
+    written = (out, report_path, rrd_path, ask_path)
+    say = sys.stderr if any(p is not None and is_stdout(p) for p in written) else sys.stdout
     print(format_summary(report), file=say)
     if ask_path is not None and requests:
         print(
@@ -149,7 +151,13 @@ def run_compare(args: argparse.Namespace) -> int:
         Path(args.output) if args.output else tracks_path.with_name(f"{tracks_path.stem}.compare")
     )
     if outdir.exists() and not outdir.is_dir():
-        raise OutputError("is a file: -o names the folder compare writes into", path=outdir)
+        # a device such as /dev/stdout too: compare writes several files
+        kind = "is a file" if outdir.is_file() else "is not a folder"
+        raise OutputError(
+            f"{kind}: compare's -o names the folder it writes into (compare.json, the "
+            "figures, a recording)",
+            path=outdir,
+        )
     inputs = [tracks_path, Path(args.config), *map(Path, args.hints)]
     if args.truth:
         inputs.append(Path(args.truth))
