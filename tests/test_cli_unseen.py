@@ -153,7 +153,10 @@ def test_an_interior_marker_placed_unseen_is_named_with_its_frames(tmp_path, cap
     rows = [r for r in arm_rows().splitlines() if ",e," not in r or r.startswith("10,")]
     code, err, out = solve(tmp_path, capsys, "\n".join(rows) + "\n")
     assert code == 0, err
-    assert "marker e unseen in 29 of 30 frame(s) (0..9, 11..29) while a marker beyond" in err
+    assert (
+        "placed where unseen while a marker beyond is seen: e 29 of 30 frame(s) (0..9, 11..29)"
+        in err
+    )
     assert np.isfinite(read_poses(out).xyz[:, 1]).all()  # placed, as the README says
 
 
@@ -164,3 +167,21 @@ def test_a_root_unseen_between_its_sightings_is_named_with_its_frames(tmp_path, 
     code, err, _ = solve(tmp_path, capsys, "\n".join(rows) + "\n")
     assert code == 0, err
     assert "the root 's' unseen in 5 of 30 frame(s) between its sightings (12..16)" in err
+
+
+def test_markers_placed_unseen_are_named_in_one_line():
+    # a video's scattered dropouts: one warning for all the interior markers placed, the
+    # longest gaps first (eight markers' lines buried the rest)
+    from posefit.model import Segment
+    from posefit.skeleton import make_skeleton
+    from posefit.solvers.fit import _placed_unseen_warnings
+
+    sk = make_skeleton(
+        "a", [Segment("a", "b", 1.0), Segment("b", "c", 1.0), Segment("c", "d", 1.0)]
+    )
+    placed = np.ones((10, 4), dtype=bool)
+    placed[3, 1] = False  # b once
+    placed[4:9, 2] = False  # c for five frames
+    warnings = _placed_unseen_warnings(placed, np.zeros_like(placed), sk, np.arange(10))
+    assert len(warnings) == 1
+    assert "seen: c 5 of 10 frame(s) (4..8); b 1 of 10 frame(s) (3)." in warnings[0]

@@ -793,35 +793,45 @@ def _relabel_runs(
 def _placed_unseen_warnings(
     placed: np.ndarray, unsupported: np.ndarray, skeleton: Skeleton, frames: np.ndarray
 ) -> list[str]:
-    """A warning per marker the result places in frames where it is unseen: the root
-    between its sightings, and a marker with one beyond it seen there (an elbow hidden,
-    its wrist seen). Such a marker is not invented (what is seen beyond it holds it to a
-    circle about the line from its parent), but where on that circle comes from the
-    smoothness prior and the limits: an elbow seen at one frame of 60 was placed in all,
-    120 mm off, unsaid, while a leaf's gap was left empty with a warning. ``placed``,
-    ``unsupported``: (n, M) over the solved frames ``frames``."""
-    out = []
+    """The warnings for markers the result places in frames where they are unseen: the root
+    between its sightings, and (one line for all of them) markers with one beyond them seen
+    there (an elbow hidden, its wrist seen). Such a marker is not invented (what is seen
+    beyond it holds it to a circle about the line from its parent), but where on that circle
+    comes from the smoothness prior and the limits: an elbow seen at one frame of 60 was
+    placed in all, 120 mm off, unsaid, while a leaf's gap was left empty with a warning. One
+    line, since a video's scattered dropouts (2 % of 17 markers' frames: 8 markers) would
+    otherwise bury the rest in eight. ``placed``, ``unsupported``: (n, M) over the solved
+    frames ``frames``."""
+    out, items = [], []
     n = len(frames)
     for m, name in enumerate(skeleton.markers):
         gap = ~placed[:, m] & ~unsupported[:, m]
         if not gap.any():
             continue
-        count, runs = int(gap.sum()), frame_runs(frames, gap)
+        count, runs = int(gap.sum()), frame_runs(frames, gap, most=2)
         if m == 0:
             out.append(
                 f"the root {name!r} unseen in {count} of {n} frame(s) between its sightings "
                 f"({runs}): its image position there is the smoothness prior's, from the "
                 "markers seen, not seen (and the poses there are relative to it)"
             )
-            continue
-        parent = skeleton.segments[m - 1].parent
+        else:
+            items.append((count, f"{name} {count} of {n} frame(s) ({runs})"))
+    if items:
+        items.sort(key=lambda c: -c[0])
+        listed = "; ".join(text for _, text in items[:MOST_PLACED])
+        if len(items) > MOST_PLACED:
+            listed += f"; and {len(items) - MOST_PLACED} more marker(s)"
         out.append(
-            f"marker {name} unseen in {count} of {n} frame(s) ({runs}) while a marker beyond "
-            "it is seen: placed there on the circle the segment lengths leave it about the "
-            f"line from {parent} to the marker seen beyond it, at the point the smoothness "
-            "prior (and any [[limits]]) choose, not seen: it can be far off there"
+            f"placed where unseen while a marker beyond is seen: {listed}. Each lies on the "
+            "circle the segment lengths leave it about the line from its parent to the "
+            "marker seen beyond it, at the point the smoothness prior (and any [[limits]]) "
+            "choose: a frame or two follows its neighbours, a long gap can be far off"
         )
     return out
+
+
+MOST_PLACED = 6  # markers the placed-unseen warning names before it counts the rest
 
 
 def _descendants(parents: np.ndarray, m: int) -> np.ndarray:
