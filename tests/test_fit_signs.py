@@ -479,10 +479,11 @@ def test_a_hint_where_the_segment_lies_in_the_image_plane_is_warned_about():
     at0 = first_frame_hints(xyz, sk)
     result = solve_fit(tracks, dataclasses.replace(config, hints=at0))
     near = [w for w in result.warnings if "nearly in the image plane" in w]
-    assert len(near) == 2
+    assert len(near) == 1  # one line, both segments in it
+    assert "frame 0 shoulder-elbow" in near[0] and "frame 0 elbow-wrist" in near[0]
     # the band it is within, the noise's, is named: a tilt of 0.35 "nearly in the plane"
     # read wrong beside the README's 0.25 for "clearly tilted"
-    assert all("within its plane band of" in w for w in near)
+    assert near[0].count("within its band of") == 2
     # where the segments are clearly tilted, no such warning
     v = segment_vectors(sk, xyz)
     tilt = np.abs(v[..., 2]) / np.linalg.norm(v, axis=-1)

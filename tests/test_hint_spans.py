@@ -146,8 +146,8 @@ def test_hints_at_many_near_plane_frames_are_one_warning_per_segment():
     every = tuple(Hint(f, s.child, "away") for s in sk.segments for f in range(240))
     result = solve_fit(tracks, dataclasses.replace(config, hints=every))
     near = [w for w in result.warnings if "nearly in the image plane" in w]
-    assert len(near) == 2  # the upper arm's and the forearm's, each naming its frames
-    assert near[0].startswith("hints at ") and "(elbow: 0.." in near[0]
+    assert len(near) == 1  # the upper arm's and the forearm's, each naming its frames
+    assert near[0].count("frames (0..") == 2 and "shoulder-elbow" in near[0]
     assert mpjpe(result.poses.xyz, xyz) < 0.002
 
 

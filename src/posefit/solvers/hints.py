@@ -161,7 +161,7 @@ def weak_hint_warnings(
     """Warnings for hints at frames where their segment lies within the plane band: there
     the image hardly tells toward from away (and, with a pinhole camera off the axis, both
     mirror points can be nearer than the parent), so a hint may mislead the whole run. One
-    line per segment for its one-frame hints; a hint over a stretch of frames only where
+    line for all one-frame hints, each segment's frames named; a hint over a stretch only where
     the segment lies in the band in every frame of it (a stretch stating the kind of motion
     has its near-plane frames, where the sign hardly matters, and its tilted ones).
     ``observed`` (n, K): both of the segment's markers seen; hints where not are skipped."""
@@ -178,30 +178,35 @@ def weak_hint_warnings(
         else:
             span_rows.setdefault(j, []).append((i, inside))
     out = []
+    items, flat = [], []
     for k, rows in near_single.items():
         seg = skeleton.segments[k]
         if len(rows) == 1:
-            where = f"hint at frame {int(frames[rows[0]])} ({seg.child})"
-            tilt = f"tilt about {mag[rows[0], k]:.2f} of its length"
+            where = f"frame {int(frames[rows[0]])} {seg.parent}-{seg.child}"
+            tilt = f"tilt {mag[rows[0], k]:.2f}"
         else:
-            where = f"hints at {len(rows)} frames ({seg.child}: {frame_list(frames[rows])})"
-            tilt = f"tilt at most {mag[rows, k].max():.2f} of its length"
+            where = f"{len(rows)} frames ({frame_list(frames[rows])}) {seg.parent}-{seg.child}"
+            tilt = f"tilt at most {mag[rows, k].max():.2f}"
+        items.append(f"{where} ({tilt} of its length, within its band of {tau[k]:.2f})")
+        if config.scale.source != "given" and mag[rows, k].min() < RULE_FLAT:
+            flat.append(seg.child)
+    if items:
+        # one line for them all: frame-0 hints on body17 gave a dozen lines, one a segment
         text = (
-            f"{where}: {seg.parent}-{seg.child} is nearly in the image plane there for the "
-            f"tracks' noise ({tilt}, within its plane band of {tau[k]:.2f}, where the image "
-            "hardly tells toward from away): a hint where it is tilted beyond that is safer "
-            "(or, if it keeps to that side of the plane, frames = [first, last] for the "
-            "stretch)"
+            f"hint(s) where the segment is nearly in the image plane for the tracks' noise, "
+            f"where the image hardly tells toward from away: {'; '.join(items)}. A hint "
+            "where the segment is tilted beyond its band is safer (or, if it keeps to that "
+            "side of the plane, frames = [first, last] for the stretch)"
         )
-        source = config.scale.source
-        if source != "given" and mag[rows, k].min() < RULE_FLAT:
+        if flat:
             # a scale the rule set lays its segment in the plane: a pendulum seen from above,
             # 62 deg out of it, read "tilt 0.00" at its widest frame, the hint blamed
+            source = config.scale.source
             what = "root depth" if config.camera.model == "pinhole" else "scale"
             text += (
-                f"; if it is clearly tilted there in the video, the {what} is wrong instead: "
-                f'[scale] source = "{source}" takes a segment to lie in the image plane, so '
-                f"give [camera] {'root_depth' if what == 'root depth' else 'scale'}"
+                f"; if {', '.join(flat)} is clearly tilted there in the video, the {what} is "
+                f'wrong instead: [scale] source = "{source}" takes a segment to lie in the '
+                f"image plane, so give [camera] {'root_depth' if what == 'root depth' else 'scale'}"
             )
         out.append(text)
     for j, rows_inside in span_rows.items():
