@@ -9,7 +9,7 @@ max, and the estimate the fit uses.
     PYTHONPATH=src python bench/scale.py --seeds 3
     PYTHONPATH=src python bench/scale.py --fit    # the fit on the synthetic scenes (minutes)
 
-``--fit``: the README's synthetic table instead: the default fit (first-frame hints) on the
+``--fit``: docs/measured.md's synthetic table instead: the default fit (first-frame hints) on the
 arm and body17 scenes of ``posefit.tree_scenes`` with the scale given and ``min_feasible``; MPJPE
 (mm), wrong depth signs (% of segment-frames), scale found / true, medians over seeds.
 """

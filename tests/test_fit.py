@@ -334,7 +334,7 @@ def test_a_pinhole_hint_where_the_segment_lies_across_its_ray_is_not_used():
     # reading, the elbow 0.11 L nearer the camera than the shoulder from where it is in the
     # image alone) and then turns away along the ray. The true "toward" at frame 0 was read
     # as "the nearer point" for the whole run and mirrored it (386 mm), reported as decided
-    # by the hint; the CMU walk's shoulders so, README's session 11.
+    # by the hint; the CMU walk's shoulders so, docs/method.md stage 2 (session 11).
     cam = Camera("pinhole", fx=1000.0, fy=1000.0, cx=640.0, cy=360.0, root_depth=3.0)
     F, L = 60, 0.30
     root = np.array([0.9, 0.1, 3.0])

@@ -13,7 +13,7 @@ pins its sign for the whole stretch around it.
 
 Measured on ``bench/windows.py``'s CMU windows (side orthographic, σ 1 px, the truth
 answering, a request skipped where the true segment is within 0.2 L of the plane): see
-README, "Hints where the fit asks".
+README.md, "Measured", and docs/measured.md, "Hint requests answered".
 """
 
 from __future__ import annotations

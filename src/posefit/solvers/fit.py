@@ -266,7 +266,7 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
         if motion == "auto":
             # the guess cannot tell a root moving sideways at one distance from one moving in
             # depth, and the curve is poor where limbs reach far toward the camera (random
-            # motions at 3 m, root 0.1 m sideways: 30-370 mm, fixed 0.1-39; README)
+            # motions at 3 m, root 0.1 m sideways: 30-370 mm, fixed 0.1-39; docs/method.md)
             warnings.append(
                 f"the root moves in the image: its depth is the [scale] rule's at frame "
                 f"{est.frame} and follows the subject's apparent size elsewhere; if the "

@@ -8,7 +8,7 @@ around the parent. Along the ray the nearer point also has the smaller camera Z,
 usually picks one of them. Off the optical axis, for a segment nearly perpendicular to its
 ray, both points can lie on the hint's side of the parent. Then the hint cannot choose
 between them, and reading it as "the nearer point" is a coin toss that a hint enforces
-over the whole run (measured in README, the fit's stage 2). Where the ray misses the
+over the whole run (measured in docs/method.md, stage 2). Where the ray misses the
 sphere (the segment looks at least its length long: it lies across its ray) the two
 readings are one point, whose camera Z beside the parent's comes from where the segment is
 in the image, not from the side it leaves that plane to; such a hint cannot choose either.
