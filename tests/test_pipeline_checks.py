@@ -167,3 +167,31 @@ def test_a_scale_rule_the_tracks_refute_names_the_segment_that_refutes_it():
     fine = ScaleSpec("widest_segment", segment=("shoulder", "elbow"))
     result = solve(tracks, dataclasses.replace(config, scale=fine))
     assert not any("cannot lie in the image plane" in w for w in result.warnings)
+
+
+def _side_pendulum(length_error: float):
+    """A spherical pendulum (1 m, 8 s at 30 fps, σ 1 px) seen side-on, orthographic, scale
+    given: its bob passes through the image plane twice a turn. The config's length is off
+    by ``length_error`` (a share of it)."""
+    from posefit.model import Segment
+    from posefit.skeleton import make_skeleton
+    from posefit.synthetic import _view, look_at, observe, pendulum_motion
+
+    bob = pendulum_motion(1.0, theta_range_deg=(5.0, 30.0), n_frames=240)
+    world = np.stack([np.zeros_like(bob), bob], axis=1)
+    skeleton = make_skeleton("anchor", [Segment("anchor", "bob", 1.0)])
+    R, t = look_at(np.array([0.0, -0.5, 5.0]), np.array([0.0, -0.5, 0.0]), np.array([0, 1.0, 0]))
+    sc = observe(world, skeleton, _view(R, t, "orthographic", 1400.0, 5.0, "side"), fps=30.0,
+                 sigma=1.0, rng=np.random.default_rng(0))  # fmt: skip
+    config = sc.config(given=True)
+    off = make_skeleton("anchor", [Segment("anchor", "bob", 1.0 + length_error)])
+    return sc.tracks, dataclasses.replace(config, skeleton=off)
+
+
+def test_a_segment_capped_below_its_length_at_a_given_scale_is_warned_about():
+    # 1 % long at the given scale, every plane passing of the bob reads as a turn back: half
+    # the frames mirrored (the probe's pendulum: 267 mm against 7.9), without a word
+    said = "never looking their full length at [camera] scale"
+    long = solve(*_side_pendulum(0.01))
+    assert any(said in w and "anchor-bob" in w for w in long.warnings), long.warnings
+    assert not any(said in w for w in solve(*_side_pendulum(0.0)).warnings)

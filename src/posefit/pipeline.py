@@ -8,6 +8,7 @@ import time
 from typing import Any, Literal
 
 import numpy as np
+from scipy.signal import find_peaks
 
 from .camera import (
     backproject_pinhole,
@@ -323,6 +324,8 @@ def consistency_warnings(prepared: Tracks, config: Config, result: Result) -> li
         )
     if not misfit:
         out += _long_segment_warnings(prepared, config, result)
+        if config.scale.source in _STATED:
+            out += _short_segment_warnings(prepared, config, result)
     reach = None if misfit else _reach_warning(prepared, config, result)
     if reach is not None:
         out.append(reach)
@@ -439,6 +442,94 @@ def _long_segment_warnings(prepared: Tracks, config: Config, result: Result) -> 
         f"segment(s) looking longer in the image than their lengths allow: {'; '.join(named)}. "
         f"Their lengths, or the scale or root depth, are too small there{also}; the fit lays "
         "them in the image plane and their depth signs near the plane are unreliable"
+    ]
+
+
+SHORT_MOST = 0.03  # a segment never reaching its length by less than this share ...
+SHORT_TIMES = 4  # ... and peaking that close in this many separate stretches is warned about
+SHORT_LEVEL = 0.002  # of its length: how far below the highest peak a peak still counts
+SHORT_HALF = 3  # frames either side of the running mean that reads a segment's image length
+
+
+def _segment_reach(prepared: Tracks, config: Config, result: Result):
+    """(F, K) m: how long each segment looks in the image at the fit's scale (orthographic:
+    its image length over the scale; through a pinhole: the distance of the fitted parent
+    from the child's pixel ray), and (F, K) its px per metre there; None without a scale or
+    depth."""
+    sk, cam = config.skeleton, config.camera
+    uv = prepared.uv  # (F, M, 2) px, undistorted
+    if cam.model == "pinhole":
+        if result.root_depth is None:
+            return None
+        root = backproject_pinhole(uv[:, 0], np.asarray(result.root_depth, float), cam)
+        parent = result.poses.xyz[:, sk.parents] + root[:, None, :]  # (F, K, 3) m
+        return ray_distance(parent, uv[:, 1:], cam), focal_px(cam) / parent[..., 2]
+    if result.scale is None:
+        return None
+    reach = np.linalg.norm(uv[:, 1:] - uv[:, sk.parents], axis=-1) / result.scale
+    return reach, np.full(reach.shape, float(result.scale))
+
+
+def _short_segment_warnings(prepared: Tracks, config: Config, result: Result) -> list[str]:
+    """One warning naming the segments that, at a stated scale or root depth, never look
+    their full length in the image but come within a few per cent of it again and again:
+    if such a segment passes through the image plane there, its length or the scale is that
+    much too large, and the sign stage reads each passing as a turn back (a pendulum
+    swinging across the view, its length 1 % long: 267 mm, half the frames mirrored, where
+    a [scale] rule would have taken the common factor: 13 mm). A segment that truly stays
+    out of the plane (a pendulum seen from above) gives the same picture: hence "if"."""
+    if result.method != "optimize":
+        return []
+    got = _segment_reach(prepared, config, result)
+    if got is None:
+        return []
+    reach, px_per_m = got
+    sk = config.skeleton
+    L = np.asarray(sk.lengths)
+    noise = max(float(result.info.get("noise_px_estimate") or 0.0), 0.1)
+    seen = np.isfinite(reach)
+    # a running mean over 2 SHORT_HALF + 1 frames: the raw maximum is the noise's
+    kernel = np.ones(2 * SHORT_HALF + 1)
+    total = np.apply_along_axis(np.convolve, 0, np.where(seen, reach, 0.0), kernel, "same")
+    count = np.apply_along_axis(np.convolve, 0, seen.astype(float), kernel, "same")
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ratio = np.where(count >= SHORT_HALF + 1, total / count, np.nan) / L
+    frames = np.asarray(prepared.frames)
+    named = []
+    for k, seg in enumerate(sk.segments):
+        col = ratio[:, k]
+        if not np.isfinite(col).any():
+            continue
+        top = float(np.nanmax(col))
+        # the running mean's noise, as a share of the length, where it looks longest
+        at = int(np.nanargmax(col))
+        sigma = noise * np.sqrt(2.0 / kernel.size) / (L[k] * px_per_m[at, k])
+        deficit = 1.0 - top
+        if not (3.0 * sigma < deficit < SHORT_MOST):
+            continue
+        # each approach's peak, and how many sit as high as the highest: a length too long
+        # caps every passing at one level (the pendulum 1 % long: 8 peaks within 0.004), a
+        # limb that merely stays out of the plane peaks where its stride takes it
+        peaks, _ = find_peaks(np.nan_to_num(col, nan=0.0), distance=kernel.size)
+        times = int(np.count_nonzero(col[peaks] >= top - 1.5 * sigma - SHORT_LEVEL))
+        if times >= SHORT_TIMES:
+            named.append(
+                f"{seg.parent}-{seg.child} ({seg.length:g} m) at most {top:.3f} of its length "
+                f"(frame {int(frames[at])}), that close {times} times"
+            )
+    if not named:
+        return []
+    given = {"orthographic": "[camera] scale", "pinhole": "[camera] root_depth"}
+    stated = given[config.camera.model]
+    if config.scale.source == "reference_distance":
+        stated = "the [scale] reference distance"
+    return [
+        f"segment(s) never looking their full length at {stated}, though they come near it "
+        f"again and again: {'; '.join(named)}. If they pass through the image plane there "
+        "(a pendulum swinging across the view), their lengths or the scale are that much too "
+        "large, and each passing is read as a turn back (half the frames mirrored); a "
+        "[scale] rule (min_feasible, widest_segment) takes a common factor instead. Right "
+        "as it is for a segment that stays out of the plane (a pendulum seen from above)"
     ]
 
 
