@@ -44,9 +44,9 @@ def _window(W=12, noise=0.5):
     seen = {}
     original = prob.newton
 
-    def spy(x0, p, *rest):
+    def spy(x0, p, *rest, **named):
         seen["x0"], seen["p"] = x0, p
-        return original(x0, p, *rest)
+        return original(x0, p, *rest, **named)
 
     prob.newton = spy
     try:
@@ -88,6 +88,17 @@ def test_the_iteration_limit_and_invalid_numbers_are_failures_not_answers():
     newton = _toy(lambda x, p: ca.sqrt(x[0]) + x[1] ** 2)
     x, facts = newton.solve(np.array([-1.0, 0.0]), np.array([0.0]), 10, 1e-10)
     assert x is None and facts["status"] == "Invalid_Number_Detected"
+
+
+def test_a_partial_solve_gives_its_last_iterate_at_the_iteration_limit():
+    # the sign repair's trials need an objective no lower than the optimum's, not a failure
+    f = lambda x, p: (x[0] ** 2 - 1) ** 2 + p[0] * x[1] ** 2  # noqa: E731
+    newton = _toy(f)
+    start = np.array([0.1, 1.0])
+    x, facts = newton.solve(start, np.array([2.0]), 2, 1e-10, partial=True)
+    assert facts["status"] == "Maximum_Iterations_Exceeded" and x is not None
+    value = float(f(ca.DM(x), ca.DM([2.0])))
+    assert 0.0 < value < float(f(ca.DM(start), ca.DM([2.0])))  # lower, not yet the minimum
 
 
 @pytest.mark.parametrize("R, per_frame", [(2, 4), (3, 32)])

@@ -445,7 +445,8 @@ def _long_segment_warnings(prepared: Tracks, config: Config, result: Result) -> 
     ]
 
 
-SHORT_MOST = 0.03  # a segment never reaching its length by less than this share ...
+SHORT_LEAST = 0.005  # a segment never reaching its length by more than this share ...
+SHORT_MOST = 0.03  # ... and less than this ...
 SHORT_TIMES = 4  # ... and peaking that close in this many separate stretches is warned about
 SHORT_LEVEL = 0.002  # of its length: how far below the highest peak a peak still counts
 SHORT_HALF = 3  # frames either side of the running mean that reads a segment's image length
@@ -505,7 +506,7 @@ def _short_segment_warnings(prepared: Tracks, config: Config, result: Result) ->
         at = int(np.nanargmax(col))
         sigma = noise * np.sqrt(2.0 / kernel.size) / (L[k] * px_per_m[at, k])
         deficit = 1.0 - top
-        if not (3.0 * sigma < deficit < SHORT_MOST):
+        if not (max(3.0 * sigma, SHORT_LEAST) < deficit < SHORT_MOST):
             continue
         # each approach's peak, and how many sit as high as the highest: a length too long
         # caps every passing at one level (the pendulum 1 % long: 8 peaks within 0.004), a

@@ -123,19 +123,27 @@ class BandedNewton:
                     return None
 
     def solve(
-        self, x0: np.ndarray, p: np.ndarray, max_iter: int, tol: float, last_px2: float = 0.0
+        self,
+        x0: np.ndarray,
+        p: np.ndarray,
+        max_iter: int,
+        tol: float,
+        last_px2: float = 0.0,
+        partial: bool = False,
     ) -> tuple[np.ndarray | None, dict]:
         """Minimise from ``x0`` (nx,) with parameters ``p``; returns (x or None, facts) with
         facts ``status`` (Ipopt's words for the same outcomes), ``iterations`` and
         ``factorizations``. ``last_px2``: a Newton step predicted to gain less than this (or
-        than ``DECREMENT * tol``, whichever is larger) is the last."""
+        than ``DECREMENT * tol``, whichever is larger) is the last. ``partial``: at
+        ``max_iter`` the last iterate instead of None (its objective no higher than any
+        before it: an upper bound of the optimum's)."""
         # One BLAS thread: at a half bandwidth of 69 OpenBLAS' threads gain nothing, and on
         # a machine whose cores are busy with other work they spin-wait: body17 went from
         # about 700 frames/s to 15-85 (2 cores shared with two other benchmarks).
         with _blas().limit(limits=1, user_api="blas"):
-            return self._solve(x0, p, max_iter, tol, max(DECREMENT * tol, last_px2))
+            return self._solve(x0, p, max_iter, tol, max(DECREMENT * tol, last_px2), partial)
 
-    def _solve(self, x0, p, max_iter, tol, last_px2):
+    def _solve(self, x0, p, max_iter, tol, last_px2, partial=False):
         self._buffers["p"][:] = p
         x = np.asarray(x0, dtype=float).copy()
         f, g, h = self._evaluate(x)
@@ -181,7 +189,7 @@ class BandedNewton:
                     return None, self._facts("Search_Direction_Becomes_Too_Small", it)
             x = x + t * step
             f, g, h = fn, gn, hn
-        return None, self._facts("Maximum_Iterations_Exceeded", max_iter)
+        return x if partial else None, self._facts("Maximum_Iterations_Exceeded", max_iter)
 
 
 @lru_cache(maxsize=1)

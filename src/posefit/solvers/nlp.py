@@ -291,10 +291,11 @@ class WindowProblem:
         return self._solver
 
     def newton(
-        self, x0: np.ndarray, p: np.ndarray, last_px2: float = 0.0
+        self, x0: np.ndarray, p: np.ndarray, last_px2: float = 0.0, partial: bool = False
     ) -> tuple[np.ndarray | None, dict]:
         """One banded Newton solve (:mod:`posefit.solvers.newton`): (x or None, facts);
-        ``last_px2``: its stopping gain (:meth:`BandedNewton.solve`)."""
+        ``last_px2``, ``partial``: its stopping gain, and the last iterate at the iteration
+        limit (:meth:`BandedNewton.solve`)."""
         if not self.layout.chart:
             raise ValueError("the Newton method needs the chart (Layout.chart)")
         if self._newton is None:
@@ -304,7 +305,7 @@ class WindowProblem:
             self._newton = BandedNewton(
                 self._nlp["x"], self._nlp["p"], self._nlp["f"], order, capped, MAX_STEP
             )
-        return self._newton.solve(x0, p, self._max_iter, self._tol, last_px2)
+        return self._newton.solve(x0, p, self._max_iter, self._tol, last_px2, partial)
 
     def _make(self, max_iter: int, tol: float, mu: str) -> ca.Function:
         opts = {

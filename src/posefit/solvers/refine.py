@@ -79,6 +79,7 @@ def refine_windows(
     changed: np.ndarray | None = None,
     distances: Sequence[Distance] = (),
     noise_px: float = 0.0,
+    trial: bool = False,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[dict]]:
     """Refine the branch solution (root ``root0`` (n, R), directions ``d0`` (n, K, 3)) window
     by window; returns (root, directions, per-frame status, per-window solver facts).
@@ -87,7 +88,11 @@ def refine_windows(
     prior and its weights (None for orthographic); ``opts``: FitOptions; ``quiet``: no
     progress or summary lines (the sign repair's trials); ``distances``: the distance limits,
     which hold the refinement too (:mod:`posefit.solvers.nlp`); ``noise_px``: the tracks'
-    estimated noise per coordinate (px; 0 if unknown), which sets where Newton stops.
+    estimated noise per coordinate (px; 0 if unknown), which sets where Newton stops;
+    ``trial``: the sign repair's trial of a flip, which needs an objective no lower than the
+    optimum's, not the optimum: Newton's last iterate where it runs out of iterations, and
+    no Ipopt retry from the start (on a tester's 240-frame pinhole toe touch, Ipopt redoing
+    from scratch what 50 Newton steps had nearly done was 12.8 of 22.7 s).
 
     ``previous``: this function's result for the same frames and options from a start that
     differs only in the frames ``changed`` (n,) bool; windows holding none of them keep their
@@ -149,13 +154,15 @@ def refine_windows(
             **held,
         )
         attempts = []
-        x, facts = prob.newton(x0, p, LAST_CHI2 * noise_px**2)
+        x, facts = prob.newton(x0, p, LAST_CHI2 * noise_px**2, partial=trial)
         attempts.append(facts)
         attempt = "first"
-        if x is None:
+        if x is None and not trial:
             x, facts = nlp.run(prob.retry_solver(opts.retry_max_iter), x0, p)
             attempts.append(facts)
             attempt = "retry" if x is not None else "fallback"
+        elif x is None:
+            attempt = "fallback"
         frames = (int(sub.frames[a]), int(sub.frames[b - 1]))
         # the window's objective at its solution (reprojection + smoothness + distances, px²): what
         # posefit.solvers.sign_repair compares

@@ -156,7 +156,7 @@ def repair_signs(
             uv_f[a:b], seen[a:b], root0[a:b], parents, lengths, camera, signs[a:b], d0
         )
 
-    def refined(signs: np.ndarray, a: int, b: int) -> tuple:
+    def refined(signs: np.ndarray, a: int, b: int, trial: bool = False) -> tuple:
         part = dataclasses.replace(
             sub,
             frames=sub.frames[a:b],
@@ -167,6 +167,7 @@ def repair_signs(
         return refine_windows(
             part, seen[a:b], root0[a:b], start(signs, a, b), scale, lengths, parents, camera,
             opts, zp[a:b], wp[a:b], quiet=True, distances=distances, noise_px=sigma_px,
+            trial=trial,
         )  # fmt: skip
 
     def again(signs: np.ndarray, before: Solution) -> tuple:
@@ -215,7 +216,9 @@ def repair_signs(
                     continue  # a window the refinement failed on: nothing to compare with
                 trial = current.signs.copy()
                 trial[lo : hi + 1, k] *= -1
-                gain = bases[sp] - objective(refined(trial, *sp)[3])
+                # the flip's objective bounded from above (its refinement may stop short):
+                # the gain then falls short of what a full refinement would show, never beyond
+                gain = bases[sp] - objective(refined(trial, *sp, trial=True)[3])
                 budget -= 1
                 if gain >= need:
                     good.append((gain, hi - lo + 1, k, lo, hi, trial))
