@@ -885,3 +885,66 @@ def test_a_whole_body_mirror_is_scored_as_a_full_evaluation_scores_it(monkeypatc
     for gain, full, before in gains:
         assert gain == pytest.approx(full, rel=1e-9)
         assert gain > 0.1 * before  # 2,704 of 6,977
+
+
+def _leg(hips_axis: np.ndarray, camera=None):
+    """A leg walking (thigh and shank swinging, the knee bending one way) below hips whose
+    left-to-right line is ``hips_axis``, a knee hinge against it true in every frame, and
+    the hips hinted: (tracks, config)."""
+    from posefit.solvers.limits import limit_cost
+
+    F = 150
+    t = np.arange(F)
+    a = 0.5 * np.sin(2 * np.pi * t / 50)  # thigh swing, rad
+    b = a - 0.3 - 0.3 * (1 + np.sin(2 * np.pi * t / 50 + 1.0))  # shank: bent back 0.3-0.9
+    side = hips_axis / np.linalg.norm(hips_axis)
+    down, fwd = np.array([0.0, 1.0, 0.0]), np.cross(side, [0.0, 1.0, 0.0])
+    thigh = np.cos(a)[:, None] * down + np.sin(a)[:, None] * fwd
+    shank = np.cos(b)[:, None] * down + np.sin(b)[:, None] * fwd
+    d = np.stack([np.tile(-side, (F, 1)), np.tile(side, (F, 1)), thigh, shank], axis=1)
+    legs = [("pelvis", "hip_l", 0.12), ("pelvis", "hip_r", 0.12)]
+    legs += [("hip_l", "knee_l", 0.4), ("knee_l", "ankle_l", 0.4)]
+    tracks, config, xyz, extra = scene(legs, F=F, d=d, noise=0.5, scale=300.0, camera=camera)
+    if camera is not None:
+        depth = float(np.median(extra["root"][:, 2]))
+        config = dataclasses.replace(config, camera=dataclasses.replace(camera, root_depth=depth))
+    sk = config.skeleton
+    hinge = {"joint": "knee_l", "child": "ankle_l", "axis": ["hip_l", "hip_r"]}
+    for sign in ("positive", "negative"):
+        (h,) = parse_limits([{**hinge, "sign": sign}], sk)
+        if limit_cost(h, sk, d).max() == 0.0:
+            break
+    hints = tuple(h for h in first_frame_hints(xyz, sk) if h.child.startswith("hip"))
+    options = {"limits": [{**hinge, "sign": sign}]}
+    return tracks, dataclasses.replace(config, hints=hints, options=options)
+
+
+def test_a_leg_its_hinge_holds_on_either_side_is_reported_unresolved():
+    # seen side-on, the hips' line runs along the line of sight, and the leg mirrored as a
+    # block (thigh and shank together) keeps its knee's hinge: its side is the convention's,
+    # not the hinge's (a tester's lunge through a pinhole: "joint_limit" on both legs, 87 mm
+    # once correct hints elsewhere moved the convention); from the front it is the hinge's
+    tracks, config = _leg(np.array([np.sin(0.25), 0.0, np.cos(0.25)]))  # 14 deg off
+    result = solve_fit(tracks, config)
+    decided = {k: v["decided_by"] for k, v in result.info["signs"].items()}
+    assert decided["hip_l-knee_l"] == decided["knee_l-ankle_l"] == "unresolved"
+    assert any("not fixed by [[hints]] or [[limits]]" in w for w in result.warnings)
+    # seen from the front, the hips' line across the image: the hinge decides the leg
+    tracks, config = _leg(np.array([1.0, 0.0, 0.0]))
+    decided = {k: v["decided_by"] for k, v in solve_fit(tracks, config).info["signs"].items()}
+    assert decided["hip_l-knee_l"] == decided["knee_l-ankle_l"] == "joint_limit"
+
+
+def test_a_limb_whose_mirror_costs_the_limits_next_to_nothing_is_reported_unresolved():
+    # 131_02 side-on from frame 160, no hints: the right arm mirrored as a block (upper arm
+    # and forearm together) costs the limits 0.02 (an elbow hinge barely bent the other way),
+    # flipping the upper arm alone far more: "joint_limit" before, for a side the limits do
+    # not tell; the signs themselves are the same
+    from posefit.synthetic import mocap_scene
+
+    sc = mocap_scene(_cmu_clip("131_02"), "side_ortho", sigma=1.0, start=160, seed=0)
+    result = solve_fit(sc.tracks, sc.config(given=True))
+    assert result.info["signs"]["right_shoulder-right_elbow"]["decided_by"] == "unresolved"
+    assert result.info["signs"]["left_hip-left_knee"]["decided_by"] == "joint_limit"
+    named = [w for w in result.warnings if "not fixed by [[hints]] or [[limits]]" in w]
+    assert named and "right_shoulder-right_elbow" in named[0]

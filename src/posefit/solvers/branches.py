@@ -42,6 +42,13 @@ MIN_RUN = 3
 FLIP_COST = 3.0  # prior cost of a sign change, in the events' χ² units
 BIG = 1e12  # cost of a run sign a hint forbids
 EXHAUSTIVE_MAX = 12  # free limited segments up to which all global flips are tried
+# the limits decide a segment's side (or a block's) only where the other side costs them at
+# least this much more (their cost's units: a limit's weight, 10, times its squared
+# violation, summed over frames). Measured: a leg mirrored as a block seen side-on
+# 0.001-0.02, a whole body with nearly straight knees and elbows (a tester's arm circles)
+# below 0.01; the walk at 60 deg's lower back, which its perpendicular does decide (wrong in
+# 105 of 130 tilted frames without it), between 0.1 and 0.3
+LIMIT_MARGIN = 0.1
 # an event whose better hypothesis costs more than this per frame is solved again with its
 # acceleration prior widened by that misfit (see all_runs)
 REFIT_MISFIT = 2.0
@@ -604,13 +611,31 @@ def choose_branches(
             trial = list(g)
             trial[k] = -trial[k]
             flipped = by_kind(signs_of(trial))
-            if sum(flipped.values()) > base + 1e-9:
+            if sum(flipped.values()) > base + LIMIT_MARGIN:
                 # where several hold a segment, the hinge is named first: it alone says
                 # which way; then a perpendicular, a parallel, a distance
                 decided[k] = "distance_limit"
                 for kind, label in named:
                     if flipped.get(kind, 0.0) > now.get(kind, 0.0) + 1e-9:
                         decided[k] = label
+        # A segment a hinge ties to its neighbour can still be mirrored with them: a leg
+        # seen side-on, whose hinge axis (the hips' line) runs along the line of sight,
+        # keeps its knee's hinge whichever side thigh and shank are on together (a tester's
+        # lunge through a pinhole: each leg "joint_limit", 0.001-0.02 between its sides, and
+        # 87 mm once correct hints elsewhere moved the convention). So each free subtree,
+        # and all free segments together, are mirrored as a block: where that costs the
+        # limits less than LIMIT_MARGIN, the block's side is reported unresolved.
+        par = np.asarray(skeleton.parents)
+        blocks = [[j for j in free if j == k or _is_below(par, j, k)] for k in free]
+        for block in [*blocks, list(free)]:
+            if all(decided[j] == "unresolved" for j in block):
+                continue
+            trial = list(g)
+            for j in block:
+                trial[j] = -trial[j]
+            if sum(by_kind(signs_of(trial)).values()) <= base + LIMIT_MARGIN:
+                for j in block:
+                    decided[j] = "unresolved"
         # a run the sweeps turned against the chain's own choice was decided by the limits,
         # not carried by continuity from the run before: named, as above, by the kinds whose
         # cost turning it back would raise
@@ -676,6 +701,17 @@ def _passing(runs: Runs, r: int, signs: np.ndarray) -> tuple[int, bool, float, n
         frame = lo + int(change[0]) + 1
     data = float(runs.data[r]) if runs.data.size else float("nan")
     return frame, crossed, float(abs(np.diff(runs.events[r])[0])), near, data
+
+
+def _is_below(parents: np.ndarray, j: int, k: int) -> bool:
+    """Whether segment ``j`` lies below segment ``k`` in the tree (``parents`` (K,): each
+    segment's parent marker)."""
+    m = j + 1
+    while m != 0:
+        m = int(parents[m - 1])
+        if m == k + 1:
+            return True
+    return False
 
 
 def sign_stretches(signs: np.ndarray) -> list[tuple[int, int]]:
