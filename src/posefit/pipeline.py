@@ -449,6 +449,7 @@ SHORT_LEAST = 0.005  # a segment never reaching its length by more than this sha
 SHORT_MOST = 0.03  # ... and less than this ...
 SHORT_TIMES = 4  # ... and peaking that close in this many separate stretches is warned about
 SHORT_LEVEL = 0.002  # of its length: how far below the highest peak a peak still counts
+SHORT_DIP = 0.005  # of its length: how far it must fall between two approaches
 SHORT_HALF = 3  # frames either side of the running mean that reads a segment's image length
 
 
@@ -511,7 +512,11 @@ def _short_segment_warnings(prepared: Tracks, config: Config, result: Result) ->
         # each approach's peak, and how many sit as high as the highest: a length too long
         # caps every passing at one level (the pendulum 1 % long: 8 peaks within 0.004), a
         # limb that merely stays out of the plane peaks where its stride takes it
-        peaks, _ = find_peaks(np.nan_to_num(col, nan=0.0), distance=kernel.size)
+        # (an approach is a peak the segment turned out of the plane from and back: a
+        # plateau's ripples are none; a noise-free sit-to-stand's thighs had 18)
+        peaks, _ = find_peaks(
+            np.nan_to_num(col, nan=0.0), distance=kernel.size, prominence=SHORT_DIP
+        )
         times = int(np.count_nonzero(col[peaks] >= top - 1.5 * sigma - SHORT_LEVEL))
         if times >= SHORT_TIMES:
             named.append(
