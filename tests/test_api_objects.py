@@ -119,6 +119,12 @@ def test_numbers_as_numpy_or_python_give_them_are_taken():
 
 def test_a_config_takes_its_hints_as_a_list_too():
     hint = posefit.Hint(0, "elbow", "toward")
-    assert _config(*[hint]).hints == (hint,)
     config = posefit.Config(SK, posefit.Camera(scale=400.0), posefit.ScaleSpec("given"), [hint])
     assert config.hints == (hint,)
+
+
+def test_tracks_refuse_a_time_that_is_not_a_number():
+    # written out as "nan", it could not be read back (the reader refuses NaN times)
+    uv = np.zeros((2, 1, 2))
+    with pytest.raises(ValueError, match="time must be finite"):
+        posefit.Tracks(("a",), np.arange(2), uv, np.ones((2, 1)), np.array([0.0, np.nan]))

@@ -948,3 +948,8 @@ def test_a_limb_whose_mirror_costs_the_limits_next_to_nothing_is_reported_unreso
     assert result.info["signs"]["left_hip-left_knee"]["decided_by"] == "joint_limit"
     named = [w for w in result.warnings if "not fixed by [[hints]] or [[limits]]" in w]
     assert named and "right_shoulder-right_elbow" in named[0]
+    # the margin is in the limits' own weights: ten times them, the same verdicts
+    heavy = [{**x, "weight": 100.0} for x in sc.limits]
+    result = solve_fit(sc.tracks, sc.config(given=True, options={"limits": heavy}))
+    assert result.info["signs"]["right_shoulder-right_elbow"]["decided_by"] == "unresolved"
+    assert result.info["signs"]["left_hip-left_knee"]["decided_by"] == "joint_limit"

@@ -140,7 +140,7 @@ def test_an_arm_touching_the_plane_is_exact_with_its_side_stated_over_the_clip(n
     assert not result_hint_requests(stated, dataclasses.replace(config, hints=clip))
 
 
-def test_hints_at_many_near_plane_frames_are_one_warning_per_segment():
+def test_hints_at_many_near_plane_frames_are_one_warning_naming_each_segment():
     tracks, config, xyz, _ = scene(ARM, F=240, d=reach(), scale=200.0)
     sk = config.skeleton
     every = tuple(Hint(f, s.child, "away") for s in sk.segments for f in range(240))

@@ -195,3 +195,12 @@ def test_a_segment_capped_below_its_length_at_a_given_scale_is_warned_about():
     long = solve(*_side_pendulum(0.01))
     assert any(said in w and "anchor-bob" in w for w in long.warnings), long.warnings
     assert not any(said in w for w in solve(*_side_pendulum(0.0)).warnings)
+
+
+@pytest.mark.parametrize("F", [3, 5, 6])
+def test_the_length_checks_take_clips_shorter_than_their_running_mean(F):
+    # the short-segment check's 7-frame running mean gave 7 rows for a 5-frame clip and
+    # an IndexError (a reviewer's find)
+    tracks, config, xyz, _ = scene(ARM, F=F, noise=0.3)
+    result = solve(tracks, hinted(config, xyz))
+    assert np.isfinite(result.poses.xyz).all()

@@ -388,6 +388,9 @@ class Tracks:
             raise ValueError("Tracks: weight must lie in 0..1 (0 where unseen, never NaN)")
         if self.time is not None and np.asarray(self.time).shape != (F,):
             raise ValueError(f"Tracks: time must be (F,) seconds, got {np.shape(self.time)}")
+        if self.time is not None and not np.isfinite(np.asarray(self.time, dtype=float)).all():
+            # as the reader refuses it: written out, a NaN time could not be read back
+            raise ValueError("Tracks: time must be finite seconds (None for no time)")
 
     @property
     def observed(self) -> np.ndarray:

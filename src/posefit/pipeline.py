@@ -8,6 +8,7 @@ import time
 from typing import Any, Literal
 
 import numpy as np
+from scipy.ndimage import uniform_filter1d
 from scipy.signal import find_peaks
 
 from .camera import (
@@ -387,22 +388,13 @@ def _long_segment_warnings(prepared: Tracks, config: Config, result: Result) -> 
     56 % wrong signs; the fit's misfit of a few px stayed under the misfit warning's)."""
     if result.method != "optimize":
         return []
-    sk, cam = config.skeleton, config.camera
-    uv = prepared.uv  # (F, M, 2) px, undistorted
+    sk = config.skeleton
     noise = float(result.info.get("noise_px_estimate") or 0.0)
     L = sk.lengths
-    if cam.model == "pinhole":
-        if result.root_depth is None:
-            return []
-        root = backproject_pinhole(uv[:, 0], np.asarray(result.root_depth, float), cam)
-        parent = result.poses.xyz[:, sk.parents] + root[:, None, :]  # (F, K, 3) m
-        reach = ray_distance(parent, uv[:, 1:], cam)  # (F, K) m
-        px_per_m = focal_px(cam) / parent[..., 2]
-    else:
-        if result.scale is None:
-            return []
-        reach = np.linalg.norm(uv[:, 1:] - uv[:, sk.parents], axis=-1) / result.scale
-        px_per_m = np.full(reach.shape, float(result.scale))
+    got = _segment_reach(prepared, config, result)
+    if got is None:
+        return []
+    reach, px_per_m = got
     # a detection of weight w has the noise of 1 / sqrt(w) of them, as the fit reads it
     w = np.minimum(prepared.weight[:, 1:], prepared.weight[:, sk.parents])
     spread = weighted_noise(max(noise, 0.1), w)
@@ -446,14 +438,18 @@ def _long_segment_warnings(prepared: Tracks, config: Config, result: Result) -> 
 
 
 SHORT_LEAST = 0.005  # a segment never reaching its length by more than this share ...
-SHORT_MOST = 0.03  # ... and less than this ...
+# ... and less than this: beyond it a segment staying out of the plane (a walk's shank
+# seen 60 deg off side-on, 0.96) is the likelier reading than a length 4 % off
+SHORT_MOST = 0.03
 SHORT_TIMES = 4  # ... and peaking that close in this many separate stretches is warned about
 SHORT_LEVEL = 0.002  # of its length: how far below the highest peak a peak still counts
 SHORT_DIP = 0.005  # of its length: how far it must fall between two approaches
 SHORT_HALF = 3  # frames either side of the running mean that reads a segment's image length
 
 
-def _segment_reach(prepared: Tracks, config: Config, result: Result):
+def _segment_reach(
+    prepared: Tracks, config: Config, result: Result
+) -> tuple[np.ndarray, np.ndarray] | None:
     """(F, K) m: how long each segment looks in the image at the fit's scale (orthographic:
     its image length over the scale; through a pinhole: the distance of the fitted parent
     from the child's pixel ray), and (F, K) its px per metre there; None without a scale or
@@ -490,22 +486,26 @@ def _short_segment_warnings(prepared: Tracks, config: Config, result: Result) ->
     L = np.asarray(sk.lengths)
     noise = max(float(result.info.get("noise_px_estimate") or 0.0), 0.1)
     seen = np.isfinite(reach)
-    # a running mean over 2 SHORT_HALF + 1 frames: the raw maximum is the noise's
-    kernel = np.ones(2 * SHORT_HALF + 1)
-    total = np.apply_along_axis(np.convolve, 0, np.where(seen, reach, 0.0), kernel, "same")
-    count = np.apply_along_axis(np.convolve, 0, seen.astype(float), kernel, "same")
+    # a running mean over 2 SHORT_HALF + 1 frames (the raw maximum is the noise's), of the
+    # frames seen in each window
+    size = 2 * SHORT_HALF + 1
+    total = uniform_filter1d(np.where(seen, reach, 0.0), size, axis=0, mode="constant")
+    count = uniform_filter1d(seen.astype(float), size, axis=0, mode="constant")
     with np.errstate(invalid="ignore", divide="ignore"):
-        ratio = np.where(count >= SHORT_HALF + 1, total / count, np.nan) / L
+        ratio = np.where(count * size >= SHORT_HALF + 1, total / count, np.nan) / L
     frames = np.asarray(prepared.frames)
     named = []
     for k, seg in enumerate(sk.segments):
         col = ratio[:, k]
-        if not np.isfinite(col).any():
+        ok = np.isfinite(col)
+        if not ok.any():
             continue
-        top = float(np.nanmax(col))
-        # the running mean's noise, as a share of the length, where it looks longest
-        at = int(np.nanargmax(col))
-        sigma = noise * np.sqrt(2.0 / kernel.size) / (L[k] * px_per_m[at, k])
+        # across a gap a straight line: an unseen stretch is no approach
+        col = np.interp(np.arange(col.size), np.flatnonzero(ok), col[ok])
+        top = float(col.max())
+        at = int(col.argmax())
+        # the running mean's noise, as a share of the length
+        sigma = noise * np.sqrt(2.0 / size) / (L[k] * float(np.nanmedian(px_per_m[:, k])))
         deficit = 1.0 - top
         if not (max(3.0 * sigma, SHORT_LEAST) < deficit < SHORT_MOST):
             continue
@@ -514,9 +514,7 @@ def _short_segment_warnings(prepared: Tracks, config: Config, result: Result) ->
         # limb that merely stays out of the plane peaks where its stride takes it
         # (an approach is a peak the segment turned out of the plane from and back: a
         # plateau's ripples are none; a noise-free sit-to-stand's thighs had 18)
-        peaks, _ = find_peaks(
-            np.nan_to_num(col, nan=0.0), distance=kernel.size, prominence=SHORT_DIP
-        )
+        peaks, _ = find_peaks(col, distance=size, prominence=SHORT_DIP)
         times = int(np.count_nonzero(col[peaks] >= top - 1.5 * sigma - SHORT_LEVEL))
         if times >= SHORT_TIMES:
             named.append(
@@ -525,15 +523,17 @@ def _short_segment_warnings(prepared: Tracks, config: Config, result: Result) ->
             )
     if not named:
         return []
-    given = {"orthographic": "[camera] scale", "pinhole": "[camera] root_depth"}
-    stated = given[config.camera.model]
     if config.scale.source == "reference_distance":
-        stated = "the [scale] reference distance"
+        stated, off = "the [scale] reference distance", "that distance's scale is off"
+    elif config.camera.model == "pinhole":
+        stated, off = "[camera] root_depth", "the root depth too small"
+    else:
+        stated, off = "[camera] scale", "the scale too large"
     return [
         f"segment(s) never looking their full length at {stated}, though they come near it "
         f"again and again: {'; '.join(named)}. If they pass through the image plane there "
-        "(a pendulum swinging across the view), their lengths or the scale are that much too "
-        "large, and each passing is read as a turn back (half the frames mirrored); a "
+        f"(a pendulum swinging across the view), their lengths are that much too large, or "
+        f"{off}, and each passing is read as a turn back (half the frames mirrored); a "
         "[scale] rule (min_feasible, widest_segment) takes a common factor instead. Right "
         "as it is for a segment that stays out of the plane (a pendulum seen from above)"
     ]

@@ -36,18 +36,27 @@ import numpy as np
 from ..model import Skeleton
 from .event_splines import event_costs, hinted_splines
 from .init import TAU_MIN
-from .limits import Hinge, Limit, Parallel, Perpendicular, involved_segments, limit_cost
+from .limits import (
+    DEFAULT_WEIGHT,
+    Hinge,
+    Limit,
+    Parallel,
+    Perpendicular,
+    involved_segments,
+    limit_cost,
+)
 
 MIN_RUN = 3
 FLIP_COST = 3.0  # prior cost of a sign change, in the events' χ² units
 BIG = 1e12  # cost of a run sign a hint forbids
 EXHAUSTIVE_MAX = 12  # free limited segments up to which all global flips are tried
 # the limits decide a segment's side (or a block's) only where the other side costs them at
-# least this much more (their cost's units: a limit's weight, 10, times its squared
-# violation, summed over frames). Measured: a leg mirrored as a block seen side-on
-# 0.001-0.02, a whole body with nearly straight knees and elbows (a tester's arm circles)
-# below 0.01; the walk at 60 deg's lower back, which its perpendicular does decide (wrong in
-# 105 of 130 tilted frames without it), between 0.1 and 0.3
+# least this much more, at the default weight of 10 (their cost's units: a limit's weight
+# times its squared violation, summed over frames; scaled with the limits' median weight).
+# Measured: a leg mirrored as a block seen side-on 0.001-0.02, a whole body with nearly
+# straight knees and elbows (a tester's arm circles) below 0.01; the walk at 60 deg's lower
+# back, which its perpendicular does decide (wrong in 105 of 130 tilted frames without it),
+# between 0.1 and 0.3
 LIMIT_MARGIN = 0.1
 # an event whose better hypothesis costs more than this per frame is solved again with its
 # acceleration prior widened by that misfit (see all_runs)
@@ -91,19 +100,21 @@ class Runs:
             trans = trans + np.array([[extra[0, 0], extra[0, 1]], [extra[1, 1], extra[1, 0]]])
         return trans
 
-    def frame_signs(self, g: np.ndarray) -> np.ndarray:
-        """(F,) sign of every frame given the run signs ``g`` (R,)."""
-        out = g[self.owner].astype(float)
-        e = self.in_band
+    def frame_signs(self, g: np.ndarray, rows: np.ndarray | None = None) -> np.ndarray:
+        """(F,) sign of every frame given the run signs ``g`` (R,); with ``rows`` (n,) frame
+        indices, of those frames only (n,)."""
+        rows = np.arange(self.owner.size) if rows is None else np.asarray(rows, dtype=int)
+        out = g[self.owner[rows]].astype(float)
+        e = self.in_band[rows]
         band = e >= 0
         if band.any():
             left = g[e[band]]
             hyp = (g[e[band] + 1] != left).astype(int)
-            out[band] = left * self.side[np.flatnonzero(band), hyp]
+            out[band] = left * self.side[rows[band], hyp]
         for r, (_, side) in self.hinted.items():
             at = np.flatnonzero(e == r)
             state, hyp = int(g[r] < 0), int(g[r + 1] != g[r])
-            out[at] = g[r] * side[state, hyp, at]
+            out[at] = g[r] * side[state, hyp, rows[at]]
         return out.astype(int)
 
 
@@ -607,11 +618,13 @@ def choose_branches(
 
         now = by_kind(signs_of(g))
         base = sum(now.values())
+        # in the limits' own weights: a user's weight of 1 (or 1,000) scales their costs
+        margin = LIMIT_MARGIN * float(np.median([h.weight for h in limits])) / DEFAULT_WEIGHT
         for k in free:
             trial = list(g)
             trial[k] = -trial[k]
             flipped = by_kind(signs_of(trial))
-            if sum(flipped.values()) > base + LIMIT_MARGIN:
+            if sum(flipped.values()) > base + margin:
                 # where several hold a segment, the hinge is named first: it alone says
                 # which way; then a perpendicular, a parallel, a distance
                 decided[k] = "distance_limit"
@@ -633,15 +646,18 @@ def choose_branches(
             trial = list(g)
             for j in block:
                 trial[j] = -trial[j]
-            if sum(by_kind(signs_of(trial)).values()) <= base + LIMIT_MARGIN:
+            if sum(by_kind(signs_of(trial)).values()) <= base + margin:
                 for j in block:
                     decided[j] = "unresolved"
-        # a run the sweeps turned against the chain's own choice was decided by the limits,
-        # not carried by continuity from the run before: named, as above, by the kinds whose
-        # cost turning it back would raise
-        # (compared over the frames turning it back changes: a run's, not the sequence's)
+        # a run the sweeps (or a whole-body mirror) turned against the chain's own choice was
+        # decided by the limits, not carried by continuity from the run before: named, as
+        # above, by the kinds whose cost turning it back would raise (compared over the
+        # frames turning it back changes: a run's, not the sequence's); not on a segment
+        # whose side the limits leave unresolved
         signs_now = signs_of(g)
         for k in touched:
+            if decided[k] == "unresolved":
+                continue
             for r in np.flatnonzero(g[k] != before_sweeps[k]):
                 trial = list(g)
                 trial[k] = g[k].copy()
@@ -827,14 +843,23 @@ def _tail_mirrors(
         costs, and its frame signs over [lo, hi), where they are neither the current ones
         (before lo) nor their negation (from hi on)."""
         if (k, j) not in mirrors:
+            rk = runs[k]
             gk = g[k].copy()
             gk[j + 1 :] *= -1
-            col = runs[k].frame_signs(gk)
-            differs = np.flatnonzero(col != cur[:, k])
-            lo = int(differs[0]) if differs.size else F
-            short = np.flatnonzero(col != -cur[:, k])  # frames not yet mirrored
-            hi = max(lo, int(short[-1]) + 1 if short.size else 0)
-            mirrors[k, j] = (gk, base_own[k] - own(k, gk), lo, hi, col[lo:hi])
+            # before passing j's near-plane frames nothing changes, and past them every
+            # frame is negated, but in a later hinted event's (its sides depend on the run
+            # before it): only the frames between are read (not all F: 17 segments' passings
+            # on 100,000 frames were a minute)
+            first = int(rk.spans[j + 1, 0])
+            band = np.flatnonzero(rk.in_band == j)
+            lo = min(first, int(band[0])) if band.size else first
+            later = [r for r in rk.hinted if r > j]
+            tail = np.flatnonzero(np.isin(rk.in_band, later))
+            hi = max(first, int(band[-1]) + 1 if band.size else first)
+            hi = max(hi, int(tail[-1]) + 1) if tail.size else hi
+            rows = np.arange(lo, hi)
+            part = rk.frame_signs(gk, rows)
+            mirrors[k, j] = (gk, base_own[k] - own(k, gk), lo, hi, part)
         return mirrors[k, j]
 
     best, best_gain = None, 1e-9

@@ -204,7 +204,8 @@ def weak_hint_warnings(
             source = config.scale.source
             what = "root depth" if config.camera.model == "pinhole" else "scale"
             text += (
-                f"; if {', '.join(flat)} is clearly tilted there in the video, the {what} is "
+                f"; if {', '.join(flat)} {'is' if len(flat) == 1 else 'are'} clearly tilted "
+                f"there in the video, the {what} is "
                 f'wrong instead: [scale] source = "{source}" takes a segment to lie in the '
                 f"image plane, so give [camera] {'root_depth' if what == 'root depth' else 'scale'}"
             )

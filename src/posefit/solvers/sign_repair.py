@@ -214,14 +214,14 @@ def repair_signs(
                     budget -= 1
                 if not np.isfinite(bases[sp]):
                     continue  # a window the refinement failed on: nothing to compare with
-                trial = current.signs.copy()
-                trial[lo : hi + 1, k] *= -1
+                flipped = current.signs.copy()
+                flipped[lo : hi + 1, k] *= -1
                 # the flip's objective bounded from above (its refinement may stop short):
                 # the gain then falls short of what a full refinement would show, never beyond
-                gain = bases[sp] - objective(refined(trial, *sp, trial=True)[3])
+                gain = bases[sp] - objective(refined(flipped, *sp, trial=True)[3])
                 budget -= 1
                 if gain >= need:
-                    good.append((gain, hi - lo + 1, k, lo, hi, trial))
+                    good.append((gain, hi - lo + 1, k, lo, hi, flipped))
             if good:
                 top = max(g[0] for g in good)
                 chosen = min((g for g in good if g[0] >= NEAR * top), key=lambda g: (g[1], -g[0]))
