@@ -81,6 +81,15 @@ def depths(skeleton: Skeleton) -> np.ndarray:
     return out[1:]
 
 
+def descendants(parents: np.ndarray, m: int) -> np.ndarray:
+    """(M,) bool: the markers below marker ``m`` in the tree (not ``m`` itself); ``parents``
+    (M-1,) each segment's parent marker, segments in tree order."""
+    below = np.zeros(len(parents) + 1, dtype=bool)
+    for k, p in enumerate(parents):  # children come after their parents
+        below[k + 1] = p == m or below[p]
+    return below
+
+
 def forward_kinematics(skeleton: Skeleton, directions: np.ndarray) -> np.ndarray:
     """Root-relative positions from unit segment directions.
 

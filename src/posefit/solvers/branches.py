@@ -34,6 +34,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from ..model import Skeleton
+from ..skeleton import descendants
 from .event_splines import event_costs, hinted_splines
 from .init import TAU_MIN
 from .limits import (
@@ -639,7 +640,8 @@ def choose_branches(
         # and all free segments together, are mirrored as a block: where that costs the
         # limits less than LIMIT_MARGIN, the block's side is reported unresolved.
         par = np.asarray(skeleton.parents)
-        blocks = [[j for j in free if j == k or _is_below(par, j, k)] for k in free]
+        below = {k: descendants(par, k + 1) for k in free}  # markers; segment j's is j + 1
+        blocks = [[j for j in free if j == k or below[k][j + 1]] for k in free]
         for block in [*blocks, list(free)]:
             if all(decided[j] == "unresolved" for j in block):
                 continue
@@ -717,17 +719,6 @@ def _passing(runs: Runs, r: int, signs: np.ndarray) -> tuple[int, bool, float, n
         frame = lo + int(change[0]) + 1
     data = float(runs.data[r]) if runs.data.size else float("nan")
     return frame, crossed, float(abs(np.diff(runs.events[r])[0])), near, data
-
-
-def _is_below(parents: np.ndarray, j: int, k: int) -> bool:
-    """Whether segment ``j`` lies below segment ``k`` in the tree (``parents`` (K,): each
-    segment's parent marker)."""
-    m = j + 1
-    while m != 0:
-        m = int(parents[m - 1])
-        if m == k + 1:
-            return True
-    return False
 
 
 def sign_stretches(signs: np.ndarray) -> list[tuple[int, int]]:

@@ -39,7 +39,7 @@ from ..errors import ConfigError, SolveError
 from ..frames import frame_runs
 from ..model import Config, Poses, Result, Skeleton, Tracks
 from ..scale import focal_px, stated_depth
-from ..skeleton import forward_kinematics, segment_name
+from ..skeleton import descendants, forward_kinematics, segment_name
 from .branches import choose_branches, sign_stretches
 from .depth import (
     beyond_reach,
@@ -436,7 +436,7 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
     never_seen[0] = False  # the root: checked above
     below = np.zeros(M, dtype=bool)
     for m in np.flatnonzero(never_seen):
-        below |= _descendants(parents, m)
+        below |= descendants(parents, m)
     never = never_seen | below
     rel[unsupported | never[None, :]] = np.nan
     n_unsupported = int((unsupported & ~never[None, :]).sum())
@@ -445,7 +445,7 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
             f"{n_unsupported} marker-frame(s) unseen, with nothing seen beyond them: left empty"
         )
     for m in np.flatnonzero(never_seen & ~below):
-        names = [skeleton.markers[j] for j in np.flatnonzero(_descendants(parents, m))]
+        names = [skeleton.markers[j] for j in np.flatnonzero(descendants(parents, m))]
         warnings.append(
             f"marker never seen: {skeleton.markers[m]}"
             + (f" (and {', '.join(names)} beyond it)" if names else "")
@@ -832,14 +832,6 @@ def _placed_unseen_warnings(
 
 
 MOST_PLACED = 6  # markers the placed-unseen warning names before it counts the rest
-
-
-def _descendants(parents: np.ndarray, m: int) -> np.ndarray:
-    """(M,) bool: the markers below marker ``m`` in the tree (not ``m`` itself)."""
-    below = np.zeros(len(parents) + 1, dtype=bool)
-    for k, p in enumerate(parents):  # children come after their parents
-        below[k + 1] = p == m or below[p]
-    return below
 
 
 # m: a distance that leaves a marker on a circle this small pins it (about the fit's own
