@@ -953,3 +953,17 @@ def test_a_limb_whose_mirror_costs_the_limits_next_to_nothing_is_reported_unreso
     result = solve_fit(sc.tracks, sc.config(given=True, options={"limits": heavy}))
     assert result.info["signs"]["right_shoulder-right_elbow"]["decided_by"] == "unresolved"
     assert result.info["signs"]["left_hip-left_knee"]["decided_by"] == "joint_limit"
+
+
+def test_an_unresolved_limb_through_a_pinhole_takes_its_flatter_reading(monkeypatch):
+    """131_02 side-on through a 5 m pinhole from frame 160, no hints: the blocks whose side
+    neither hints nor limits decide took the sign stage's convention (59.2 mm); of their
+    two readings along the rays, the one nearer the image plane: 42.3 mm."""
+    from posefit.solvers import fit
+    from posefit.synthetic import mocap_scene
+
+    sc = mocap_scene(_cmu_clip("131_02"), "side", sigma=1.0, start=160, seed=0)
+    config = sc.config(given=True)
+    assert mpjpe(solve_fit(sc.tracks, config).poses.xyz, sc.truth.xyz) < 0.05
+    monkeypatch.setattr(fit, "_flatter_conventions", lambda branches, *rest: branches)
+    assert mpjpe(solve_fit(sc.tracks, config).poses.xyz, sc.truth.xyz) > 0.055

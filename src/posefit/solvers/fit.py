@@ -40,7 +40,7 @@ from ..frames import frame_runs
 from ..model import Config, Poses, Result, Skeleton, Tracks
 from ..scale import focal_px, stated_depth
 from ..skeleton import descendants, forward_kinematics, segment_name
-from .branches import choose_branches, sign_stretches
+from .branches import Branches, choose_branches, sign_stretches
 from .depth import (
     beyond_reach,
     depth_curve,
@@ -343,6 +343,8 @@ def solve_fit(tracks: Tracks, config: Config, **overrides: Any) -> Result:
             opts.flip_cost,
             runs_cache,
         )
+        if pinhole:
+            branches = _flatter_conventions(branches, D, uv_f, seen, root0, lengths, camera, config)
         settled = previous is not None and np.array_equal(branches.signs, previous)
         previous = branches.signs
         d0 = branch_directions(D, branches.signs)
@@ -655,6 +657,55 @@ def _hinges_against(limits, skeleton: Skeleton, d: np.ndarray, config: Config) -
         f"{'a' if blame else 'A'} hinge's sign is wrong, this one's or that of another "
         "the fit kept instead (d_in and d_out run from parent to child along the tree)"
     ]
+
+
+def _flatter_conventions(
+    branches: Branches,
+    D: np.ndarray,
+    uv: np.ndarray,
+    seen: np.ndarray,
+    root: np.ndarray,
+    lengths: np.ndarray,
+    camera,
+    config: Config,
+) -> Branches:
+    """Through a pinhole, each block of segments whose side neither a hint nor the limits
+    decide (an unresolved segment with the segments below it, none of them named by a
+    hint) takes, of its two readings along the rays, the one whose segments lie nearer the
+    image plane on average: a convention either way, but off the optical axis the two are
+    far apart (a lunge's legs seen side-on 4 m away: in the plane, or 24 deg toward the
+    camera), and the body seldom turns its limbs toward the lens. ``D`` (n, K, 2, 3)
+    candidate directions, ``uv`` (n, M, 2) px filled, ``seen`` (n, M), ``root`` (n, 3) m."""
+    skeleton = config.skeleton
+    parents = np.asarray(skeleton.parents)
+    decided = branches.decided_by
+    named = {skeleton.segment_of(h.child) for h in config.hints}
+    signs = branches.signs.copy()
+    runs = list(branches.runs)
+
+    def flatness(s: np.ndarray, block: list[int]) -> float:
+        d = perspective_chain(uv, seen, root, parents, lengths, camera, s, branch_directions(D, s))
+        return float(np.nanmean(np.abs(d[:, block, 2])))
+
+    for k, by in enumerate(decided):
+        parent_segment = int(parents[k]) - 1
+        if by != "unresolved" or (parent_segment >= 0 and decided[parent_segment] == "unresolved"):
+            continue  # not the top of an unresolved block
+        below = descendants(parents, k + 1)
+        block = [k] + [j for j, b in enumerate(decided) if below[j + 1] and b == "unresolved"]
+        if named.intersection(block):
+            # a hint the fit left out there (both readings satisfy it) still says which:
+            # the flatter one was the wrong one in 4 of bench/windows.py's 18 windows
+            continue
+        mirrored = signs.copy()
+        mirrored[:, block] *= -1
+        if flatness(mirrored, block) < flatness(signs, block) - 1e-9:
+            signs = mirrored
+            for j in block:
+                runs[j] = [(a, b, -sg, why, ev) for a, b, sg, why, ev in runs[j]]
+    if np.array_equal(signs, branches.signs):
+        return branches
+    return Branches(signs, decided, runs, branches.cost, branches.passings)
 
 
 def _ray_depth(uv, pts, parents, camera) -> np.ndarray:
