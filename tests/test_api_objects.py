@@ -128,3 +128,17 @@ def test_tracks_refuse_a_time_that_is_not_a_number():
     uv = np.zeros((2, 1, 2))
     with pytest.raises(ValueError, match="time must be finite"):
         posefit.Tracks(("a",), np.arange(2), uv, np.ones((2, 1)), np.array([0.0, np.nan]))
+
+
+@pytest.mark.parametrize(
+    ("points", "message"),
+    [
+        (((1.0, 2.0), (3.0,)), "points must be two finite image points"),
+        ((("a", 2.0), (3.0, 4.0)), "points must be two finite image points"),
+        (((5.0, 5.0), (5.0, 5.0)), "the two points coincide"),
+    ],
+)
+def test_a_reference_distance_s_points_are_checked_as_the_parser_checks_them(points, message):
+    # ragged points gave numpy's "inhomogeneous shape"; coincident ones a scale of 0 px/m
+    with pytest.raises(ValueError, match=message):
+        posefit.ScaleSpec("reference_distance", points=points, distance=0.5)

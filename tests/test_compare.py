@@ -238,6 +238,7 @@ def test_cli_compare_truth_without_its_root_is_left_out_or_refused(tmp_path, cap
     err = capsys.readouterr().err
     assert f"{path}: the truth gives no root 'right_shoulder'" in err
     assert "in 5 frame(s) (0..4): not scored" in err
+    assert "the truth covers" not in err  # those frames said once, not twice
     naive = json.loads((tmp_path / "o" / "compare.json").read_text())["methods"]["naive"]
     assert naive["truth"]["frames_scored"] == 7
 

@@ -170,8 +170,9 @@ def check_truth(truth: Poses, config: Config, tracks: Tracks, *, path: str | Non
             path or "truth",
             int((~keep).sum()),
         )
-    keep &= _scorable(truth, config, keep, path)
+    # frames the truth has but cannot score are _scorable's warning, not this one's too
     covered = np.isin(tracks.frames, truth.frames[keep])
+    keep &= _scorable(truth, config, keep, path)
     if not covered.all():
         # not an error (a truth of part of a take), but the scores are then over part of it
         log.warning(

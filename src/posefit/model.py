@@ -250,12 +250,16 @@ class ScaleSpec:
         if absent:
             raise ValueError(f"ScaleSpec: source {self.source!r} needs {', '.join(absent)}")
         if self.points is not None:
-            pts = np.asarray(self.points, dtype=float)
+            shape = f"two finite image points ((x1, y1), (x2, y2)) px, got {self.points!r}"
+            try:
+                pts = np.asarray(self.points, dtype=float)
+            except (TypeError, ValueError):  # ragged or not numbers: numpy's own words
+                raise ValueError(f"ScaleSpec: points must be {shape}") from None
             if pts.shape != (2, 2) or not (np.abs(pts) <= MAX_VALUE).all():
-                raise ValueError(
-                    f"ScaleSpec: points must be two finite image points ((x1, y1), (x2, y2)) "
-                    f"px, got {self.points!r}"
-                )
+                raise ValueError(f"ScaleSpec: points must be {shape}")
+            if np.array_equal(pts[0], pts[1]):
+                # as the config parser refuses them: solve then failed with "0.0 px/m"
+                raise ValueError("ScaleSpec: the two points coincide")
         if self.distance is not None:
             d = self.distance
             if not (_is_number(d) and np.isfinite(d) and d > 0):
