@@ -558,13 +558,19 @@ def choose_branches(
     def signs_of(gs) -> np.ndarray:
         return np.stack([runs[k].frame_signs(gs[k]) for k in range(K)], axis=1)
 
+    def directions(s: np.ndarray, rows: np.ndarray | None = None) -> np.ndarray:
+        """(n, K, 3) the candidate directions signs ``s`` (n, K) choose, in all frames or
+        in ``rows`` (n,)."""
+        at = D if rows is None else D[rows]
+        return np.where((s > 0)[:, :, None], at[:, :, 0], at[:, :, 1])
+
     def limits_cost(
         s: np.ndarray, per_frame: bool = False, kind: type | None = None, of: int | None = None
     ):
         """The limits' cost at signs ``s`` (n, K): summed, or per frame; only those of
         ``kind``, or only those whose cost segment ``of`` changes (the others add the same
         to either of its signs)."""
-        d = np.where((s > 0)[:, :, None], D[:, :, 0], D[:, :, 1])
+        d = directions(s)
         chosen = [
             h
             for h, segs in zip(limits, involved, strict=True)
@@ -575,7 +581,7 @@ def choose_branches(
 
     def rows_cost(s: np.ndarray, rows: np.ndarray) -> np.ndarray:
         """(n,) the limits' cost in frames ``rows`` (n,) at their signs ``s`` (n, K)."""
-        d = np.where((s > 0)[:, :, None], D[rows, :, 0], D[rows, :, 1])
+        d = directions(s, rows)
         return sum((limit_cost(h, skeleton, d) for h in limits), np.zeros(rows.size))
 
     involved = [set(involved_segments(h, skeleton)) for h in limits]
@@ -609,9 +615,7 @@ def choose_branches(
         def by_kind(s: np.ndarray, rows: np.ndarray | None = None) -> dict[type, float]:
             # each limit evaluated once per pose (in frames ``rows`` only, if given: the
             # costs are per frame); its cost filed under its kind
-            d = np.where((s > 0)[:, :, None], D[:, :, 0], D[:, :, 1])
-            if rows is not None:
-                d = d[rows]
+            d = directions(s) if rows is None else directions(s[rows], rows)
             out: dict[type, float] = {}
             for h in limits:
                 out[type(h)] = out.get(type(h), 0.0) + float(limit_cost(h, skeleton, d).sum())
@@ -856,13 +860,14 @@ def _tail_mirrors(
     best, best_gain = None, 1e-9
     starts = np.unique(np.concatenate([f for f in firsts if f.size] or [np.zeros(0, int)]))
     for a in starts:
-        trial, flip, gain = list(g), [], 0.0
+        trial, flip, parts, gain = list(g), [], [], 0.0
         lo, hi = F, 0
         for k in range(K):
             j = int(np.searchsorted(firsts[k], a))
             if j < firsts[k].size:
-                trial[k], own_gain, lo_k, hi_k, _ = mirror(k, j)
+                trial[k], own_gain, lo_k, hi_k, part = mirror(k, j)
                 flip.append(k)
+                parts.append((k, lo_k, hi_k, part))
                 gain += own_gain
                 lo, hi = min(lo, lo_k), max(hi, hi_k)
         if len(flip) < 2:
@@ -875,10 +880,8 @@ def _tail_mirrors(
         if gain <= best_gain:
             continue
         rows = np.arange(lo, hi)
-        s = cur[rows].copy()
-        for k in flip:
-            _, _, lo_k, hi_k, part = mirror(k, int(np.searchsorted(firsts[k], a)))
-            s[: lo_k - lo, k] = cur[lo:lo_k, k]
+        s = cur[rows].copy()  # before each segment's lo_k: its current signs
+        for k, lo_k, hi_k, part in parts:
             s[lo_k - lo : hi_k - lo, k] = part
             s[hi_k - lo :, k] = -cur[hi_k:hi, k]
         gain -= float(rows_cost(s, rows).sum())

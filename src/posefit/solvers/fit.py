@@ -683,9 +683,15 @@ def _flatter_conventions(
     signs = branches.signs.copy()
     runs = list(branches.runs)
 
-    def flatness(s: np.ndarray, block: list[int]) -> float:
-        d = perspective_chain(uv, seen, root, parents, lengths, camera, s, branch_directions(D, s))
+    def chain(s: np.ndarray) -> np.ndarray:
+        return perspective_chain(
+            uv, seen, root, parents, lengths, camera, s, branch_directions(D, s)
+        )
+
+    def flatness(d: np.ndarray, block: list[int]) -> float:
         return float(np.nanmean(np.abs(d[:, block, 2])))
+
+    now = None  # the current signs' chain, made when first needed, remade only on a flip
 
     for k, by in enumerate(decided):
         parent_segment = int(parents[k]) - 1
@@ -699,8 +705,10 @@ def _flatter_conventions(
             continue
         mirrored = signs.copy()
         mirrored[:, block] *= -1
-        if flatness(mirrored, block) < flatness(signs, block) - 1e-9:
-            signs = mirrored
+        now = chain(signs) if now is None else now
+        alt = chain(mirrored)
+        if flatness(alt, block) < flatness(now, block) - 1e-9:
+            signs, now = mirrored, alt
             for j in block:
                 runs[j] = [(a, b, -sg, why, ev) for a, b, sg, why, ev in runs[j]]
     if np.array_equal(signs, branches.signs):
